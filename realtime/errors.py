@@ -1,0 +1,24 @@
+"""Errors that reach the user: each names the file, the field and what is expected."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class RealtimeError(Exception):
+    """Base class for errors the command line reports as one clear line."""
+
+
+class FileFormatError(RealtimeError, ValueError):
+    """A user file is missing, unreadable or holds a value that is not allowed.
+
+    The message reads ``FILE: FIELD: PROBLEM`` so the user knows where to look and what
+    to write instead.
+    """
+
+    def __init__(self, path: str | Path | None, field: str | None, problem: str) -> None:
+        self.path = None if path is None else str(path)
+        self.field = field
+        self.problem = problem
+        where = [p for p in (self.path, field) if p]
+        super().__init__(": ".join([*where, problem]))
