@@ -15,7 +15,7 @@ __all__ = ["load_scene", "solve", "solve_many"]
 def __getattr__(name: str):
     # The solver pulls in numba; import it only when a script asks for it.
     if name in ("solve", "solve_many"):
-        from realtime import solve as _solve
+        from realtime import solver
 
-        return getattr(_solve, name)
+        return getattr(solver, name)
     raise AttributeError(name)

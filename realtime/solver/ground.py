@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from realtime.solve.rigarrays import RigArrays
-from realtime.solve.transforms import rot_z
+from realtime.solver.rigarrays import RigArrays
+from realtime.solver.transforms import rot_z
 
 
 @dataclass(frozen=True)
