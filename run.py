@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Entry point: ``python run.py [SCENE]`` opens the program; ``python run.py --help`` lists commands."""
+"""Entry point: ``python run.py [SCENE]`` opens the program; ``--help`` lists the commands."""
 
 import sys
 

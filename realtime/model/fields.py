@@ -109,7 +109,8 @@ class FieldReader:
             raise self.fail(key, f"expected a list of {size} numbers, got {_kind(value)}")
         out = []
         for item in value:
-            if isinstance(item, bool) or not isinstance(item, int | float) or not math.isfinite(item):
+            bad = isinstance(item, bool) or not isinstance(item, int | float)
+            if bad or not math.isfinite(item):
                 raise self.fail(key, f"expected {size} finite numbers, got {value!r}")
             out.append(float(item))
         return tuple(out)
@@ -127,7 +128,8 @@ class FieldReader:
         """Fail on misspelt keys: a silently ignored ``max_sped_kmh`` costs a day."""
         unknown = sorted(set(self.data) - known)
         if unknown:
-            raise self.fail(unknown[0], f"unknown field; expected one of {', '.join(sorted(known))}")
+            expected = ", ".join(sorted(known))
+            raise self.fail(unknown[0], f"unknown field; expected one of {expected}")
 
 
 def _kind(value: Any) -> str:

@@ -12,14 +12,22 @@ from dataclasses import dataclass, field
 from realtime.model.fields import FieldReader
 
 WHEEL_NAMES = ("FL", "FR", "RL", "RR")
+AXES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
 
 
 @dataclass(frozen=True)
 class WheelBinding:
-    """One wheel of a model: its parts and its axle centre in the model's rig frame (m)."""
+    """One wheel of a model: its parts, axle centre, radius and width in the rig frame (m).
+
+    ``center`` is where the wheel spins about its own axle: in the vehicle frame (+Y
+    forward, +X right, +Z up, metres, origin at the model's rear-axle centre). ``radius``
+    and ``width`` are the measured tyre size (``None`` when unknown).
+    """
 
     parts: tuple[str, ...]
     center: tuple[float, float, float]
+    radius: float | None = None
+    width: float | None = None
 
 
 @dataclass(frozen=True)
@@ -28,8 +36,11 @@ class RigGeometry:
 
     ``model`` is relative to the rig file's folder. ``up``/``forward``/``scale`` say how
     the model's own axes and units map to the rig frame (+Y forward, +X right, +Z up,
-    metres). ``body`` and the wheels name nodes, or ``component:N`` for the N-th
-    connected piece of a merged mesh.
+    metres). ``origin`` is the model's rear-axle centre at wheel-centre height in those
+    converted coordinates: ``p_vehicle = R(up, forward) @ p_model * scale - origin``.
+    ``body`` and the wheels name nodes, or ``component:N`` for the N-th connected piece of
+    the model (pieces numbered in file order); an empty ``body`` means "everything that is
+    not a wheel".
     """
 
     model: str
@@ -38,6 +49,7 @@ class RigGeometry:
     up: str = "+Z"
     forward: str = "+Y"
     scale: float = 1.0
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @staticmethod
     def from_reader(reader: FieldReader) -> RigGeometry:
@@ -51,29 +63,43 @@ class RigGeometry:
                 wheel = table.table(name)
                 if wheel is None:
                     continue
-                wheel.reject_unknown({"parts", "center"})
+                wheel.reject_unknown({"parts", "center", "radius", "width"})
+                parts = tuple(_names(wheel, "parts"))
+                if not parts:
+                    raise wheel.fail("parts", "expected at least one node or component:N")
                 wheels[name] = WheelBinding(
-                    parts=tuple(_names(wheel, "parts")),
+                    parts=parts,
                     center=wheel.vector("center", 3, required=True),
+                    radius=wheel.number("radius", positive=True),
+                    width=wheel.number("width", positive=True),
                 )
-        axes = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
+        reader.reject_unknown({"model", "body", "wheels", "up", "forward", "scale", "origin"})
+        up = reader.string("up", "+Z", choices=AXES)
+        forward = reader.string("forward", "+Y", choices=AXES)
+        if up[1] == forward[1]:
+            raise reader.fail("forward", f"must be perpendicular to up ({up}), got {forward}")
         return RigGeometry(
             model=model,
             body=body,
             wheels=wheels,
-            up=reader.string("up", "+Z", choices=axes),
-            forward=reader.string("forward", "+Y", choices=axes),
+            up=up,
+            forward=forward,
             scale=reader.number("scale", 1.0, positive=True),
+            origin=reader.vector("origin", 3, (0.0, 0.0, 0.0)),
         )
 
     def to_dict(self) -> dict:
         data: dict = {"model": self.model, "up": self.up, "forward": self.forward,
-                      "scale": self.scale, "body": list(self.body)}
+                      "scale": self.scale, "origin": list(self.origin), "body": list(self.body)}
         if self.wheels:
-            data["wheels"] = {
-                name: {"parts": list(w.parts), "center": list(w.center)}
-                for name, w in self.wheels.items()
-            }
+            data["wheels"] = {}
+            for name, w in self.wheels.items():
+                entry: dict = {"parts": list(w.parts), "center": list(w.center)}
+                if w.radius is not None:
+                    entry["radius"] = w.radius
+                if w.width is not None:
+                    entry["width"] = w.width
+                data["wheels"][name] = entry
         return data
 
 

@@ -95,7 +95,8 @@ class Scene:
         for tr in self.tracks:
             if tr.name == name:
                 return tr
-        raise KeyError(f"no vehicle named {name!r}; vehicles: {', '.join(t.name for t in self.tracks)}")
+        names = ", ".join(t.name for t in self.tracks)
+        raise KeyError(f"no vehicle named {name!r}; vehicles: {names}")
 
 
 def resolve_scene_file(path: str | Path) -> Path:
@@ -139,7 +140,8 @@ def load_scene(path: str | Path) -> Scene:
     for index, tr in enumerate(take.tracks):
         rig_path = (take_path.parent / tr.rig).resolve()
         if not rig_path.exists():
-            raise FileFormatError(take_path, f"tracks[{index}].rig", f"rig file {rig_path} not found")
+            raise FileFormatError(take_path, f"tracks[{index}].rig",
+                                  f"rig file {rig_path} not found")
         if rig_path not in rigs:
             rigs[rig_path] = load_rig(rig_path)
         settings = vehicles.table(tr.name) if vehicles is not None else None

@@ -136,8 +136,8 @@ def key_from_dict(reader: FieldReader) -> DriverKey:
         x=reader.number("x", required=True),
         y=reader.number("y", required=True),
         heading_deg=reader.number("heading_deg", required=True),
-        tan_in=reader.number("tan_in", non_negative=True),
-        tan_out=reader.number("tan_out", non_negative=True),
+        tan_in=reader.number("tan_in", positive=True),
+        tan_out=reader.number("tan_out", positive=True),
         reverse=reader.boolean("reverse"),
         speed_kmh=reader.number("speed_kmh", non_negative=True),
     )

@@ -1,8 +1,36 @@
-"""Ground stage (the GD rig): place the zero-plane vehicle on the terrain.
+"""Ground stage (the GD rig): place the zero-plane vehicles on the terrain.
 
 Contract used by the pipeline: :func:`ground_stage` takes every vehicle's zero-rig pose
 ``x, y, psi`` of shape (V, F) and returns a :class:`GroundPose` of (V, F, ...) arrays.
 On flat ground (``terrain is None``) the result is the zero rig lifted to wheel height.
+
+On a terrain (DESIGN step 5), per frame and wheel:
+
+1. The wheel is a disc of its radius standing along its rolling direction, swept across
+   the tyre width; its centre goes to ``max h(d) + sqrt(r^2 - d^2)`` over the footprint,
+   evaluated exactly on the terrain's triangles (:mod:`realtime.terrain.footprint`), so
+   it touches and never sinks, kerbs and sharp bumps included.
+2. The four centres form the ground net. Its normal (cross product of the diagonals)
+   is the chassis up axis; forward is the zero-rig heading projected vertically onto the
+   net (the thesis's look-at constraint: seen from above, the heading never changes);
+   the vehicle origin keeps the zero rig's x, y and sits where the suspension offsets
+   average zero (the net's centre).
+3. Each wheel's suspension offset along the up axis is what is left, clamped to the rig's
+   travel: a wheel that would compress past its travel lifts the body instead (so it
+   still never sinks); one that would droop past it hangs in the air.
+4. A tilted chassis moves the wheels horizontally (a front wheel on a slope is nearer
+   the rear axle seen from above), so the contact is found again where the wheels really
+   are, until they stop moving (fixed point, typically 2-4 rounds on slopes, 1 on flat).
+
+A wheel with nothing under it is flagged in ``off_terrain`` and takes its height from the
+other wheels' net (three left: the plane through them; fewer: their mean), or from the
+nearest frame with ground when none has any, so nothing is ever NaN.
+
+Finding the contacts: ``method="grid"`` (heightfields; no rays), ``"mesh"`` (one Embree
+call per solve casts a few seed rays per wheel and frame, then the kernel walks the mesh
+from the triangles they hit), ``"sampled"`` (brute force, for comparison: the maximum over
+``samples`` rays per wheel, one Embree call per fixed-point round). ``"auto"`` picks grid
+for heightfields, mesh otherwise.
 """
 
 from __future__ import annotations
@@ -13,6 +41,12 @@ import numpy as np
 
 from realtime.solver.rigarrays import RigArrays
 from realtime.solver.transforms import rot_z
+from realtime.terrain import Terrain
+from realtime.terrain.footprint import grid_contacts, mesh_contacts
+
+GROUND_METHODS = ("auto", "grid", "mesh", "sampled")
+SEED_SAMPLES = (3, 2)  # seed rays per wheel (along, across) for the mesh walk
+BRUTE_SAMPLES = (9, 3)  # rays per wheel for the brute-force method
 
 
 @dataclass(frozen=True)
@@ -27,12 +61,226 @@ class GroundPose:
     off_terrain: np.ndarray  # (V, F, 4) bool: no terrain under this wheel
 
 
+@dataclass(frozen=True)
+class GroundStats:
+    """What one ground stage cost: rays cast, Embree calls and fixed-point rounds."""
+
+    method: str
+    rays: int
+    embree_calls: int
+    rounds: int
+
+
 def ground_stage(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
-                 terrain: object | None = None) -> GroundPose:
-    """Ground stage for all vehicles; ``terrain=None`` is the flat zero plane."""
-    if terrain is not None:
-        raise NotImplementedError("terrain ground detection lands with the terrain issue")
-    return flat_ground(rigs, x, y, psi)
+                 terrain: Terrain | None = None, *, wheel_yaw: np.ndarray | None = None,
+                 method: str = "auto", samples: tuple[int, int] | None = None) -> GroundPose:
+    """Ground stage for all vehicles; ``terrain=None`` is the flat zero plane.
+
+    x, y, psi: (V, F) zero-rig pose. ``wheel_yaw`` (V, F, 4): optional per-wheel steer
+    relative to the heading, turning each footprint with its wheel.
+    """
+    return ground_detect(rigs, x, y, psi, terrain, wheel_yaw=wheel_yaw, method=method,
+                         samples=samples)[0]
+
+
+def ground_detect(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
+                  terrain: Terrain | None, *, wheel_yaw: np.ndarray | None = None,
+                  method: str = "auto", samples: tuple[int, int] | None = None,
+                  rounds: int = 8, tolerance: float = 2e-5) -> tuple[GroundPose, GroundStats]:
+    """:func:`ground_stage` plus its :class:`GroundStats` (for benchmarks)."""
+    x, y, psi = (np.asarray(a, dtype=float) for a in (x, y, psi))
+    if terrain is None:
+        return flat_ground(rigs, x, y, psi), GroundStats("flat", 0, 0, 0)
+    if method not in GROUND_METHODS:
+        raise ValueError(f"unknown ground method {method!r}; expected one of {GROUND_METHODS}")
+    if method == "auto":
+        method = "grid" if terrain.is_heightfield else "mesh"
+    if method == "grid" and not terrain.is_heightfield:
+        raise ValueError("ground method 'grid' needs a heightfield terrain")
+    v, f = x.shape
+    n = v * f
+    rest = np.repeat(rigs.wheel_rest, f, axis=0)  # (N, 4, 3)
+    radius = np.repeat(rigs.wheel_radius, f, axis=0)
+    half_width = np.repeat(rigs.wheel_width, f, axis=0) / 2
+    travel = np.repeat(rigs.suspension_travel, f)
+    px, py, heading = x.ravel(), y.ravel(), psi.ravel()
+    hx, hy = -np.sin(heading), np.cos(heading)
+    yaw = np.broadcast_to(heading[:, None], (n, 4))
+    if wheel_yaw is not None:
+        yaw = yaw + np.asarray(wheel_yaw, dtype=float).reshape(n, 4)
+    fx, fy = -np.sin(yaw), np.cos(yaw)  # (N, 4) rolling direction of each footprint
+    cx, cy = hx[:, None], hy[:, None]
+    wx = px[:, None] + rest[..., 0] * cy + rest[..., 1] * cx
+    wy = py[:, None] - rest[..., 0] * cx + rest[..., 1] * cy
+    finder = _ContactFinder(terrain, method, samples, wx, wy, fx, fy, radius, half_width)
+
+    centre = np.zeros((n, 4, 3))
+    contact = np.zeros((n, 4, 3))
+    found = np.zeros((n, 4), dtype=bool)
+    suspension = np.zeros((n, 4))
+    position = np.zeros((n, 3))
+    rotation = np.zeros((n, 3, 3))
+    fallback = None
+    active = np.arange(n)
+    done_rounds = 0
+    for _ in range(rounds):
+        done_rounds += 1
+        z, ok, cpt = finder.evaluate(active, wx[active], wy[active])
+        rows = (active, slice(None))
+        found[rows], contact[rows] = ok, cpt
+        want = np.stack([wx[active], wy[active], z], axis=-1)
+        if fallback is None:
+            fallback = _fallback_height(want[..., 2] - rest[..., 2], ok, v, f, radius[:, 2])
+        want = _fill_missing(want, ok, rest[active], fallback[active])
+        pos, rot, susp, wheel = _fit_chassis(want, px[active], py[active], hx[active],
+                                             hy[active], rest[active], travel[active])
+        position[active], rotation[active], suspension[active] = pos, rot, susp
+        centre[active] = wheel
+        shift = np.hypot(wheel[..., 0] - wx[active], wheel[..., 1] - wy[active]).max(axis=1)
+        wx[active], wy[active] = wheel[..., 0], wheel[..., 1]
+        active = active[shift > tolerance]
+        if len(active) == 0:
+            break
+    missing = ~found
+    below = centre.copy()
+    below[..., 2] -= radius
+    contact[missing] = below[missing]
+    pose = GroundPose(
+        position=position.reshape(v, f, 3),
+        rotation=rotation.reshape(v, f, 3, 3),
+        wheel_center=centre.reshape(v, f, 4, 3),
+        suspension=suspension.reshape(v, f, 4),
+        contact=contact.reshape(v, f, 4, 3),
+        off_terrain=missing.reshape(v, f, 4),
+    )
+    return pose, GroundStats(method, finder.rays, finder.calls, done_rounds)
+
+
+class _ContactFinder:
+    """Wheel-centre heights over footprints, for any subset of the (N, 4) wheels."""
+
+    def __init__(self, terrain: Terrain, method: str, samples: tuple[int, int] | None,
+                 wx, wy, fx, fy, radius, half_width) -> None:
+        self.terrain, self.method = terrain, method
+        self.fx, self.fy, self.r, self.hw = fx, fy, radius, half_width
+        self.rays = 0
+        self.calls = 0
+        if method == "mesh":
+            along, across = samples or SEED_SAMPLES
+            d, u = _pattern(along, across, radius, half_width, 0.8)
+            hits = self._cast(wx[..., None] + d * fx[..., None] + u * fy[..., None],
+                              wy[..., None] + d * fy[..., None] - u * fx[..., None])
+            self.seeds = hits.prim.reshape(*wx.shape, -1)
+            self.seed_x, self.seed_y = wx.copy(), wy.copy()
+        elif method == "sampled":
+            self.samples = samples or BRUTE_SAMPLES
+
+    def _cast(self, sx: np.ndarray, sy: np.ndarray):
+        self.rays += sx.size
+        self.calls += 1
+        return self.terrain.cast_down(sx, sy)
+
+    def evaluate(self, rows: np.ndarray, wx: np.ndarray, wy: np.ndarray):
+        """Centre heights (k, 4), found mask and contact points (k, 4, 3) for ``rows``."""
+        fx, fy, r, hw = self.fx[rows], self.fy[rows], self.r[rows], self.hw[rows]
+        if self.method == "sampled":
+            best = self._brute(wx, wy, fx, fy, r, hw)
+        else:
+            flat = [np.ascontiguousarray(a.ravel()) for a in (wx, wy, fx, fy, r, hw)]
+            best = np.empty((flat[0].size, 4))
+            if self.method == "grid":
+                hf = self.terrain.heightfield
+                grid_contacts(hf.heights, hf.origin[0], hf.origin[1], hf.spacing[0],
+                              hf.spacing[1], *flat, best)
+            else:
+                reach = np.hypot(wx - self.seed_x[rows], wy - self.seed_y[rows]).ravel() + 1e-3
+                ptr, idx = self.terrain.neighbours
+                seeds = np.ascontiguousarray(self.seeds[rows].reshape(-1, self.seeds.shape[-1]))
+                mesh_contacts(self.terrain.triangles, ptr, idx, seeds, *flat, reach, best)
+            best = best.reshape(*wx.shape, 4)
+        ok = np.isfinite(best[..., 0])
+        d, u = best[..., 1], best[..., 2]
+        cpt = np.stack([wx + d * fx + u * fy, wy + d * fy - u * fx, best[..., 3]], axis=-1)
+        return np.where(ok, best[..., 0], 0.0), ok, cpt
+
+    def _brute(self, wx, wy, fx, fy, r, hw) -> np.ndarray:
+        d, u = _pattern(*self.samples, r, hw, 1.0)
+        sx = wx[..., None] + d * fx[..., None] + u * fy[..., None]
+        sy = wy[..., None] + d * fy[..., None] - u * fx[..., None]
+        hits = self._cast(sx, sy)
+        top = self.terrain.bounds[1, 2] + 1.0
+        h = (top - hits.t).reshape(sx.shape)
+        value = np.where(hits.hit.reshape(sx.shape),
+                         h + np.sqrt(np.maximum(r[..., None] ** 2 - d**2, 0.0)), -np.inf)
+        k = np.argmax(value, axis=-1)[..., None]
+        pick = [np.take_along_axis(a, k, -1)[..., 0] for a in (value, d, u, h)]
+        return np.stack(pick, axis=-1)
+
+
+def _pattern(along: int, across: int, r: np.ndarray, hw: np.ndarray, span: float):
+    """Footprint sample offsets (..., S): ``along`` x ``across`` in the wheel's frame."""
+    a = np.linspace(-span, span, along) if along > 1 else np.zeros(1)
+    c = np.linspace(-1.0, 1.0, across) if across > 1 else np.zeros(1)
+    ga, gc = (g.ravel() for g in np.meshgrid(a, c, indexing="ij"))
+    return r[..., None] * ga, hw[..., None] * gc
+
+
+def _fallback_height(q: np.ndarray, ok: np.ndarray, v: int, f: int, rear_radius) -> np.ndarray:
+    """Per frame, a rear-wheel-centre height for frames with no wheel on terrain: the mean
+    of the nearest frame (same vehicle) that has some; the zero plane when none has."""
+    count = ok.sum(axis=1)
+    mean = np.where(count > 0, np.where(ok, q, 0.0).sum(axis=1) / np.maximum(count, 1), np.nan)
+    mean, valid = mean.reshape(v, f), (count > 0).reshape(v, f)
+    idx = np.broadcast_to(np.arange(f), (v, f))
+    before = np.maximum.accumulate(np.where(valid, idx, -1), axis=1)
+    after = np.minimum.accumulate(np.where(valid, idx, f)[:, ::-1], axis=1)[:, ::-1]
+    use_after = (before < 0) | ((after < f) & (after - idx < idx - before))
+    pick = np.where(use_after, after, before)
+    rows = np.arange(v)[:, None]
+    out = np.where((pick >= 0) & (pick < f), mean[rows, np.clip(pick, 0, f - 1)], np.nan)
+    out = np.where(np.isnan(out), rear_radius.reshape(v, f), out)
+    return out.ravel()
+
+
+def _fill_missing(want: np.ndarray, ok: np.ndarray, rest: np.ndarray,
+                  fallback: np.ndarray) -> np.ndarray:
+    """Give wheels with no terrain a centre height from the others (see module doc)."""
+    if ok.all():
+        return want
+    q = want[..., 2] - rest[..., 2]
+    count = ok.sum(axis=1, keepdims=True)
+    mean = np.where(ok, q, 0.0).sum(axis=1, keepdims=True) / np.maximum(count, 1)
+    # Three wheels: FL + RR = FR + RL on the net's plane, so a missing wheel is the sum of
+    # its two neighbours minus the opposite one.
+    total = np.where(ok, q, 0.0).sum(axis=1, keepdims=True)
+    planar = total - 2.0 * q[:, ::-1]
+    fill = np.where(count == 3, planar, np.where(count > 0, mean, fallback[:, None]))
+    out = want.copy()
+    out[..., 2] = np.where(ok, q, fill) + rest[..., 2]
+    return out
+
+
+def _fit_chassis(want, x, y, hx, hy, rest, travel):
+    """Chassis pose, suspension and final wheel centres from desired centres (k, 4, 3)."""
+    q = want.copy()
+    q[..., 2] -= rest[..., 2]  # remove front/rear radius difference: level on flat ground
+    normal = np.cross(q[:, 1] - q[:, 2], q[:, 0] - q[:, 3])
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    nx, ny, nz = normal.T
+    forward = np.stack([hx, hy, -(nx * hx + ny * hy) / nz], axis=1)
+    forward /= np.linalg.norm(forward, axis=1, keepdims=True)
+    right = np.cross(forward, normal)
+    rotation = np.stack([right, forward, normal], axis=-1)
+    placed = np.einsum("kij,kwj->kwi", rotation, rest)
+    along = np.einsum("kwi,ki->kw", want - placed, normal)
+    z = (along.mean(axis=1) - x * nx - y * ny) / nz
+    suspension = along - (x * nx + y * ny + z * nz)[:, None]
+    excess = np.maximum(suspension.max(axis=1) - travel, 0.0)
+    z += excess / nz
+    suspension = np.maximum(suspension - excess[:, None], -travel[:, None])
+    position = np.stack([x, y, z], axis=1)
+    wheel = position[:, None] + placed + suspension[..., None] * normal[:, None]
+    return position, rotation, suspension, wheel
 
 
 def flat_ground(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray) -> GroundPose:

@@ -1,0 +1,57 @@
+"""``run.py solve SCENE [--out motion.csv]``: solve a scene, summarise each vehicle."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from realtime.errors import RealtimeError
+from realtime.model.scene import load_scene
+from realtime.solver.motion import Motion
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", help="scene folder or its scene.toml")
+    parser.add_argument("--out", help="write per-frame channels to this CSV file")
+    parser.add_argument("--fps", type=float, help="override the take's frame rate")
+
+
+def summary(motion: Motion) -> list[str]:
+    limits = {k: v for k, v in motion.limit_frames().items() if v}
+    active = ", ".join(f"{k} {v}" for k, v in limits.items()) or "none"
+    lines = [
+        f"{motion.name}: {motion.frame_count} frames, {motion.distance:.1f} m, "
+        f"top speed {np.max(np.abs(motion.speed)) * 3.6:.1f} km/h",
+        f"  limits active (frames): {active}",
+    ]
+    off = np.any(motion.off_terrain, axis=1)
+    if off.any():
+        lines.append(f"  off terrain: {int(off.sum())} frames (wheels with no ground under them)")
+    for r in motion.key_report:
+        late = "never reached" if not np.isfinite(r.lateness) else f"late {r.lateness:.2f} s"
+        lines.append(f"  key {r.index} at {r.t:.2f} s: {late}, miss {r.miss:.3f} m")
+    return lines
+
+
+def run(args: argparse.Namespace) -> int:
+    from realtime.export.csv import write_csv
+    from realtime.solver import solve_many
+
+    scene = load_scene(args.scene)
+    fps = args.fps or scene.fps
+    if fps <= 0:
+        raise RealtimeError(f"--fps must be positive, got {fps}")
+    start = time.perf_counter()
+    motions = solve_many(scene.rigs, scene.keys, terrain=scene.terrain, fps=fps,
+                         names=[t.name for t in scene.tracks])
+    elapsed = time.perf_counter() - start
+    print(f"scene {scene.name}: {len(motions)} vehicles at {fps:g} fps, solved in "
+          f"{elapsed * 1000:.1f} ms")
+    for m in motions:
+        print("\n".join(summary(m)))
+    if args.out:
+        write_csv(motions, args.out)
+        print(f"wrote {args.out}")
+    return 0

@@ -1,0 +1,245 @@
+"""The zero rig: the motion a real vehicle can make while chasing the intent.
+
+A kinematic bicycle (rear-axle reference, no lateral slip) steps through the frames.
+While the intent is feasible it is copied exactly (so the zero rig equals the Bezier rig
+wherever no limit binds). When a limit would be broken the vehicle leaves the intent and
+drives under the limits: steering clipped to its angle and rate, speed to its maximum and
+to a braking envelope that lets it stop where the keys stop, acceleration and braking
+clipped. A path-following law (curvature feed-forward plus critically damped feedback on
+lateral and heading error) and a timing law (intent speed plus catch-up) bring it back;
+once within a millimetre, a hundredth of a degree and 2 cm/s of the intent it rejoins.
+
+Time-stepping is inherent here, so the loop is compiled with numba and runs every
+vehicle in one call.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from realtime.solver.motion import (
+    LIMIT_ACCEL,
+    LIMIT_BRAKE,
+    LIMIT_SPEED,
+    LIMIT_STEER,
+    LIMIT_STEER_RATE,
+)
+
+REJOIN_DISTANCE = 1e-3  # m
+REJOIN_HEADING = 1.5e-4  # rad (0.0086 deg)
+REJOIN_SPEED = 0.02  # m/s
+CATCH_UP_GAIN = 1.5  # 1/s, how fast lateness is made up
+CATCH_UP_BRAKE = 3.0  # m/s^2, gentlest deceleration used to settle onto the intent
+EPS = 1e-7
+
+
+@njit(cache=True)
+def _lookup(table: np.ndarray, n: int, step: float, s: float) -> tuple:
+    """Linear interpolation of the distance table at s: x, y, heading, curvature."""
+    f = s / step
+    if f <= 0.0:
+        i, t = 0, 0.0
+    elif f >= n - 1:
+        i, t = n - 2, 1.0
+    else:
+        i = int(f)
+        t = f - i
+    a = table[:, i]
+    b = table[:, i + 1]
+    return (a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t,
+            a[3] + (b[3] - a[3]) * t)
+
+
+@njit(cache=True)
+def _direction_at(table: np.ndarray, n: int, step: float, s: float) -> float:
+    i = int(s / step + 0.5)
+    return table[4, max(0, min(n - 1, i))]
+
+
+@njit(cache=True)
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def _stoppable(speed_cap: float, distance: float, brake: float, dt: float) -> float:
+    """Highest speed from which braking at ``brake`` in steps of dt stops within distance."""
+    if brake >= 1e30:
+        return min(speed_cap, distance / dt)
+    bdt = brake * dt
+    discrete = bdt * (math.sqrt(0.25 + 2.0 * max(distance, 0.0) / (bdt * dt)) - 0.5)
+    return min(speed_cap, discrete)
+
+
+@njit(cache=True)
+def integrate_zero_rig(
+    dt: float,
+    intent: np.ndarray,  # (V, 6, F): x, y, heading, curvature, speed, distance
+    intent_dir: np.ndarray,  # (V, F)
+    tables: np.ndarray,  # (V, 5, N): x, y, heading, curvature, direction
+    table_n: np.ndarray,  # (V,)
+    table_step: np.ndarray,  # (V,)
+    stops: np.ndarray,  # (V, R + 1) distance where each run starts (and the last ends)
+    run_dir: np.ndarray,  # (V, R) direction of each run (runs are split at stops)
+    run_rests: np.ndarray,  # (V, R) 1 where the run ends at rest, 0 where the path ends moving
+    intent_run: np.ndarray,  # (V, F) run the intent is on at each frame
+    limits: np.ndarray,  # (V, 6): wheelbase, max speed, steer, steer rate, accel, brake
+    out: np.ndarray,  # (V, 6, F): x, y, heading, speed, steer, progress
+    flags: np.ndarray,  # (V, F) int
+) -> None:
+    n_vehicles = intent.shape[0]
+    frames = intent.shape[2]
+    for v in range(n_vehicles):
+        wb, vmax, dmax, rate, amax, bmax = limits[v]
+        table = tables[v]
+        n = table_n[v]
+        step = table_step[v]
+        x, y, psi = intent[v, 0, 0], intent[v, 1, 0], intent[v, 2, 0]
+        speed = intent[v, 4, 0]
+        delta = math.atan(wb * intent[v, 3, 0])
+        delta = max(-dmax, min(dmax, delta))
+        prog = intent[v, 5, 0]
+        cdir = intent_dir[v, 0]
+        run = intent_run[v, 0]
+        locked = True
+        out[v, 0, 0], out[v, 1, 0], out[v, 2, 0] = x, y, psi
+        out[v, 3, 0], out[v, 4, 0], out[v, 5, 0] = speed, delta, prog
+        for j in range(1, frames):
+            bits = 0
+            if locked:
+                dref = math.atan(wb * intent[v, 3, j])
+                sp_ref = abs(intent[v, 4, j])
+                sp = abs(speed)
+                if intent_dir[v, j] == cdir:
+                    acc, dec = (sp_ref - sp) / dt, 0.0
+                else:  # crossing a cusp between frames: stop, then pull away
+                    acc, dec = sp_ref / dt, -sp / dt
+                if abs(dref) > dmax + EPS:
+                    bits |= LIMIT_STEER
+                if abs(dref - delta) > rate * dt + EPS:
+                    bits |= LIMIT_STEER_RATE
+                if sp_ref > vmax + EPS:
+                    bits |= LIMIT_SPEED
+                if acc > amax + EPS:
+                    bits |= LIMIT_ACCEL
+                if -min(acc, dec) > bmax + EPS:
+                    bits |= LIMIT_BRAKE
+                # Anticipate: can it still stop where its run ends?
+                r = intent_run[v, j]
+                to_stop = stops[v, r + 1] - intent[v, 5, j]
+                brake_to = bmax if run_rests[v, r] > 0 else 1e300
+                if sp_ref > _stoppable(1e300, to_stop, brake_to, dt) + 1e-6:
+                    bits |= LIMIT_BRAKE
+                if bits == 0:
+                    x, y, psi = intent[v, 0, j], intent[v, 1, j], intent[v, 2, j]
+                    speed, delta, prog = intent[v, 4, j], dref, intent[v, 5, j]
+                    cdir = intent_dir[v, j]
+                    run = intent_run[v, j]
+                    out[v, 0, j], out[v, 1, j], out[v, 2, j] = x, y, psi
+                    out[v, 3, j], out[v, 4, j], out[v, 5, j] = speed, delta, prog
+                    continue
+                locked = False
+                bits = 0
+            # Off the intent. A run ends at a stop (a hold or a change of gear); move to the
+            # next one once stopped there and the intent has gone on.
+            sp = abs(speed)
+            lo, hi = stops[v, run], stops[v, run + 1]
+            if sp < 1e-9 and prog >= hi - 1e-6 and intent_run[v, j] > run:
+                run += 1
+                cdir = run_dir[v, run]
+                lo, hi = stops[v, run], stops[v, run + 1]
+            # Where along the run are we?
+            for _ in range(2):
+                px, py, ph, pk = _lookup(table, n, step, prog)
+                tx, ty = -math.sin(ph) * cdir, math.cos(ph) * cdir
+                prog = max(lo, min(hi, prog + (x - px) * tx + (y - py) * ty))
+            px, py, ph, pk = _lookup(table, n, step, prog)
+            # Timing: follow the intent's speed and make up lateness, never pass it.
+            lag = intent[v, 5, j] - prog
+            gentle = min(bmax, CATCH_UP_BRAKE)
+            settle = min(CATCH_UP_GAIN * abs(lag), math.sqrt(2.0 * gentle * abs(lag)))
+            target = abs(intent[v, 4, j]) + (settle if lag >= 0 else -settle)
+            target = max(0.0, target)
+            # Never pass the intent, and be able to stop where the run ends.
+            brake_to = bmax if run_rests[v, run] > 0 else 1e300
+            cap = min(max(lag, 0.0) / dt, _stoppable(1e300, hi - prog, brake_to, dt))
+            if target > vmax:
+                target = vmax
+                bits |= LIMIT_SPEED
+            if target > cap:
+                target = cap
+            dv = target - sp
+            if dv > amax * dt:
+                dv = amax * dt
+                bits |= LIMIT_ACCEL
+            elif dv < -bmax * dt:
+                dv = -bmax * dt
+                bits |= LIMIT_BRAKE
+            sp_new = sp + dv
+            # Steering: curvature feed-forward with critically damped error feedback.
+            ey = -(x - px) * math.cos(ph) - (y - py) * math.sin(ph)
+            epsi = _wrap(psi - ph)
+            reach = max(wb, 0.6 * sp_new)
+            if abs(epsi) < 0.5 and abs(ey) < reach:
+                kcmd = pk - ey / (reach * reach) - 2.0 * cdir * epsi / reach
+            else:
+                # Far off: pure pursuit of a point ahead on the run, robust to any error.
+                look = min(hi, prog + reach + abs(ey))
+                gx, gy, _, _ = _lookup(table, n, step, look)
+                dx, dy = gx - x, gy - y
+                dist = math.hypot(dx, dy)
+                if dist > 1e-6:
+                    # angle from the direction of travel to the goal, CCW positive
+                    fx, fy = -math.sin(psi) * cdir, math.cos(psi) * cdir
+                    alpha = math.atan2(fx * dy - fy * dx, fx * dx + fy * dy)
+                    kcmd = cdir * 2.0 * math.sin(alpha) / dist
+                else:
+                    kcmd = pk
+            dcmd = math.atan(wb * kcmd)
+            if dcmd > dmax:
+                dcmd = dmax
+                bits |= LIMIT_STEER
+            elif dcmd < -dmax:
+                dcmd = -dmax
+                bits |= LIMIT_STEER
+            if dcmd - delta > rate * dt:
+                dcmd = delta + rate * dt
+                bits |= LIMIT_STEER_RATE
+            elif dcmd - delta < -rate * dt:
+                dcmd = delta - rate * dt
+                bits |= LIMIT_STEER_RATE
+            delta = dcmd
+            kappa = math.tan(delta) / wb
+            # Exact circular-arc step of the rear axle.
+            travel = cdir * sp_new * dt
+            dpsi = travel * kappa
+            half = 0.5 * dpsi
+            chord = travel * (math.sin(half) / half if abs(half) > 1e-9 else 1.0)
+            mid = psi + half
+            x += -math.sin(mid) * chord
+            y += math.cos(mid) * chord
+            psi += dpsi
+            speed = cdir * sp_new
+            prog = min(hi, prog + sp_new * dt)
+            # Rejoin the intent once indistinguishable from it.
+            ix, iy, ipsi = intent[v, 0, j], intent[v, 1, j], intent[v, 2, j]
+            dref = math.atan(wb * intent[v, 3, j])
+            if (
+                math.hypot(x - ix, y - iy) < REJOIN_DISTANCE
+                and abs(_wrap(psi - ipsi)) < REJOIN_HEADING
+                and abs(speed - intent[v, 4, j]) < REJOIN_SPEED
+                and intent_dir[v, j] == cdir
+                and abs(dref) <= dmax
+                and abs(dref - delta) <= rate * dt
+            ):
+                locked = True
+                x, y, psi, speed, delta, prog = ix, iy, ipsi, intent[v, 4, j], dref, intent[v, 5, j]
+            else:
+                # keep heading continuous with the intent's unwrapped heading
+                psi = ipsi + _wrap(psi - ipsi)
+            out[v, 0, j], out[v, 1, j], out[v, 2, j] = x, y, psi
+            out[v, 3, j], out[v, 4, j], out[v, 5, j] = speed, delta, prog
+            flags[v, j] = bits

@@ -1,0 +1,62 @@
+"""Secondary motion: body pitch, roll and yaw from accelerations, carried by a spring.
+
+Longitudinal acceleration pitches the nose up (accelerating) or down (braking); lateral
+acceleration ``v^2 * kappa`` rolls the body out of the turn and yaws it a little behind
+the turn. Each target goes through a damped spring so the body lags and settles.
+
+Scale: in ``reference`` mode a rig's reference acceleration maps to its limit angle, so
+each frame depends only on its neighbourhood (editing one corner never changes another).
+``timeline`` mode is the thesis's: the largest acceleration of the whole take maps to the
+limit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from realtime.model.rig import Rig
+
+SUBSTEPS = 4
+
+
+@njit(cache=True)
+def spring(target: np.ndarray, frequency: np.ndarray, damping: np.ndarray, dt: float) -> np.ndarray:
+    """Damped spring response to targets (V, F, C); starts settled on the first target."""
+    n_v, n_f, n_c = target.shape
+    out = np.empty_like(target)
+    h = dt / SUBSTEPS
+    for v in range(n_v):
+        w = 2.0 * np.pi * frequency[v]
+        z = damping[v]
+        for c in range(n_c):
+            pos = target[v, 0, c]
+            vel = 0.0
+            out[v, 0, c] = pos
+            for f in range(1, n_f):
+                goal = target[v, f, c]
+                for _ in range(SUBSTEPS):
+                    vel += h * (w * w * (goal - pos) - 2.0 * z * w * vel)
+                    pos += h * vel
+                out[v, f, c] = pos
+    return out
+
+
+def secondary_angles(rigs: list[Rig], accel: np.ndarray, lateral: np.ndarray,
+                     dt: float) -> np.ndarray:
+    """Pitch, roll, yaw (V, F, 3) in radians from longitudinal and lateral accelerations (V, F)."""
+    n_v = len(rigs)
+    limit = np.radians([[r.secondary.pitch_limit_deg, r.secondary.roll_limit_deg,
+                         r.secondary.yaw_limit_deg] for r in rigs])  # (V, 3)
+    ref = np.array([[r.secondary.reference_accel, r.secondary.reference_lateral_accel,
+                     r.secondary.reference_lateral_accel] for r in rigs])
+    timeline = np.array([r.secondary.mode == "timeline" for r in rigs])
+    drive = np.stack([accel, lateral, -lateral], axis=-1)  # (V, F, 3)
+    if timeline.any():
+        peak = np.max(np.abs(drive), axis=1)  # (V, 3)
+        ref = np.where(timeline[:, None], np.where(peak > 1e-9, peak, 1.0), ref)
+    target = limit[:, None, :] * np.clip(drive / ref[:, None, :], -1.0, 1.0)
+    freq = np.array([r.secondary.frequency for r in rigs], dtype=float)
+    damp = np.array([r.secondary.damping for r in rigs], dtype=float)
+    angles = spring(np.ascontiguousarray(target), freq, damp, dt) if n_v else target
+    return np.clip(angles, -limit[:, None, :], limit[:, None, :])
