@@ -100,11 +100,18 @@ def integrate_zero_rig(
         x, y, psi = intent[v, 0, 0], intent[v, 1, 0], intent[v, 2, 0]
         speed = intent[v, 4, 0]
         delta = math.atan(wb * intent[v, 3, 0])
-        delta = max(-dmax, min(dmax, delta))
         prog = intent[v, 5, 0]
         cdir = intent_dir[v, 0]
         run = intent_run[v, 0]
         locked = True
+        if abs(delta) > dmax:  # the first key already asks too much: start at the limit
+            delta = max(-dmax, min(dmax, delta))
+            flags[v, 0] |= LIMIT_STEER
+            locked = False
+        if abs(speed) > vmax:
+            speed = vmax if speed > 0 else -vmax
+            flags[v, 0] |= LIMIT_SPEED
+            locked = False
         out[v, 0, 0], out[v, 1, 0], out[v, 2, 0] = x, y, psi
         out[v, 3, 0], out[v, 4, 0], out[v, 5, 0] = speed, delta, prog
         for j in range(1, frames):
@@ -128,11 +135,13 @@ def integrate_zero_rig(
                 if -min(acc, dec) > bmax + EPS:
                     bits |= LIMIT_BRAKE
                 # Anticipate: can it still stop where its run ends?
+                # Anticipate: can it still stop where its run ends? (The intent moves
+                # continuously, so the continuous stopping distance applies.)
                 r = intent_run[v, j]
-                to_stop = stops[v, r + 1] - intent[v, 5, j]
-                brake_to = bmax if run_rests[v, r] > 0 else 1e300
-                if sp_ref > _stoppable(1e300, to_stop, brake_to, dt) + 1e-6:
-                    bits |= LIMIT_BRAKE
+                if run_rests[v, r] > 0 and bmax < 1e30:
+                    to_stop = max(stops[v, r + 1] - intent[v, 5, j], 0.0)
+                    if sp_ref > math.sqrt(2.0 * bmax * to_stop) + 1e-6:
+                        bits |= LIMIT_BRAKE
                 if bits == 0:
                     x, y, psi = intent[v, 0, j], intent[v, 1, j], intent[v, 2, j]
                     speed, delta, prog = intent[v, 4, j], dref, intent[v, 5, j]
@@ -159,8 +168,11 @@ def integrate_zero_rig(
             px, py, ph, pk = _lookup(table, n, step, prog)
             # Timing: follow the intent's speed and make up lateness, never pass it.
             lag = intent[v, 5, j] - prog
+            # Closing speed that brakes gently onto the intent in finite time (a geometric
+            # approach would never quite arrive), and no faster than the catch-up gain.
             gentle = min(bmax, CATCH_UP_BRAKE)
-            settle = min(CATCH_UP_GAIN * abs(lag), math.sqrt(2.0 * gentle * abs(lag)))
+            settle = _stoppable(1e300, abs(lag), gentle, dt)
+            settle = min(settle, max(CATCH_UP_GAIN * abs(lag), gentle * dt))
             target = abs(intent[v, 4, j]) + (settle if lag >= 0 else -settle)
             target = max(0.0, target)
             # Never pass the intent, and be able to stop where the run ends.

@@ -1,0 +1,389 @@
+"""Live driving: a kinematic bicycle driven by per-frame controls under its rig's limits.
+
+:class:`LiveVehicle` is what the user drives in the window. Each :meth:`LiveVehicle.step`
+advances the zero rig (rear-axle reference, no lateral slip, exact circular arc per step)
+from a controls snapshot, keeping ``|v| <= max_speed``, acceleration within ``max_accel``,
+braking within ``max_brake``, ``|steer| <= max_steer`` and the steering rate within
+``max_steer_rate``. It records every sample (time, x, y, heading, speed, steer, pedals,
+gear, active limits) so the capture step can fit driver keys to the drive.
+:meth:`LiveVehicle.motion` runs the solver's ground, secondary and wheel stages on the
+last seconds of that record and returns the current frame as a one-frame Motion, so the
+live car follows the terrain and pitches and rolls like a solved one.
+
+Where a rig sets no limit, a live driver still needs a car that feels like one; see
+:class:`DriveSettings` for the defaults used then. No GL, no window: controls are any
+object with the fields of ``realtime.app.input.Controls``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+from realtime.model.rig import KMH, Rig
+from realtime.solver.motion import (
+    LIMIT_ACCEL,
+    LIMIT_BRAKE,
+    LIMIT_SPEED,
+    LIMIT_STEER,
+    LIMIT_STEER_RATE,
+    Motion,
+)
+from realtime.solver.rigarrays import RigArrays
+from realtime.solver.transforms import rot_x
+
+if TYPE_CHECKING:
+    from realtime.terrain import Terrain
+
+
+class DriverControls(Protocol):
+    """The fields :meth:`LiveVehicle.step` reads (``realtime.app.input.Controls`` has them)."""
+
+    throttle: float  # 0..1
+    brake: float  # 0..1
+    steer: float  # -1..1, +1 = full left
+    handbrake: bool
+    reverse: bool  # reverse gear selected
+    reset: bool
+
+
+@dataclass(frozen=True)
+class DriveSettings:
+    """How the live car feels, and the limits it uses where its rig sets none."""
+
+    default_max_speed_kmh: float = 180.0
+    default_accel: float = 3.5  # m/s^2, about 0-100 km/h in 8 s
+    default_brake: float = 8.0  # m/s^2, a firm stop on dry tarmac
+    default_max_steer_deg: float = 35.0  # when the rig has neither max_steer nor turning circle
+    lock_to_lock_s: float = 0.8  # steering rate when the rig sets none: full left to full right
+    reverse_max_speed_kmh: float = 30.0  # reverse gear tops out here (or at max_speed if lower)
+    rolling_resistance: float = 0.15  # m/s^2 while rolling: coast-down
+    drag: float = 4e-4  # 1/m: aerodynamic deceleration drag * v^2
+    lateral_grip: float = 8.0  # m/s^2: steering is limited to atan(L * grip / v^2); inf = off
+    handbrake_fraction: float = 0.6  # handbrake deceleration as a fraction of the brake limit
+    standstill: float = 0.02  # m/s: below this a car without throttle stands still
+    pose_window_s: float = 2.5  # history the ground/secondary stages see for the live pose
+    pose_rate: float = 60.0  # Hz: samples of that window
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not value >= 0 or (value == 0 and f.name not in ("rolling_resistance", "drag")):
+                raise ValueError(f"DriveSettings.{f.name} must be > 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class DriveLimits:
+    """The limits a live car obeys, in SI units, resolved from a rig and settings."""
+
+    max_speed: float  # m/s forwards
+    max_reverse_speed: float  # m/s backwards
+    accel: float  # m/s^2
+    brake: float  # m/s^2
+    max_steer: float  # rad
+    steer_rate: float  # rad/s
+    wheelbase: float  # m
+
+    @staticmethod
+    def resolve(rig: Rig, settings: DriveSettings) -> DriveLimits:
+        s = settings
+        lim = rig.limits
+        max_speed = rig.max_speed if math.isfinite(rig.max_speed) else s.default_max_speed_kmh * KMH
+        if lim.max_steer_deg is None and lim.turning_circle is None:
+            max_steer = math.radians(s.default_max_steer_deg)
+        else:
+            max_steer = rig.max_steer
+        rate = rig.max_steer_rate
+        if not math.isfinite(rate):
+            rate = 2.0 * max_steer / s.lock_to_lock_s
+        return DriveLimits(
+            max_speed=max_speed,
+            max_reverse_speed=min(max_speed, s.reverse_max_speed_kmh * KMH),
+            accel=rig.max_accel if math.isfinite(rig.max_accel) else s.default_accel,
+            brake=rig.max_brake if math.isfinite(rig.max_brake) else s.default_brake,
+            max_steer=max_steer,
+            steer_rate=rate,
+            wheelbase=rig.dimensions.wheelbase,
+        )
+
+
+# Columns of the recorded history.
+_T, _X, _Y, _PSI, _V, _STEER, _THROTTLE, _BRAKE, _HANDBRAKE, _REVERSE, _FLAGS = range(11)
+_COLUMNS = 11
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A recorded drive, one entry per sample; shapes (N,). Heading is unwrapped."""
+
+    time: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    psi: np.ndarray  # rad, 0 faces +Y, counter-clockwise positive
+    speed: np.ndarray  # m/s along the heading, negative backwards
+    steer: np.ndarray  # rad bicycle steering angle, > 0 left
+    throttle: np.ndarray
+    brake: np.ndarray
+    handbrake: np.ndarray  # bool
+    reverse: np.ndarray  # bool: reverse gear selected
+    limit_flags: np.ndarray  # int: LIMIT_* bits active on the step that ended here
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+    @property
+    def duration(self) -> float:
+        return float(self.time[-1] - self.time[0]) if len(self.time) else 0.0
+
+
+class LiveVehicle:
+    """One vehicle driven live; ``step`` it at a fixed rate, draw ``motion()``.
+
+    ``start`` is ``(x, y, heading)`` of the rear-axle centre (m, m, rad); ``speed`` and
+    ``steer`` let a drive take over a moving car (see :meth:`from_motion`); ``time`` is
+    the take time of the first sample, so a recording lines up with the other tracks.
+    """
+
+    def __init__(
+        self,
+        rig: Rig,
+        start: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        terrain: Terrain | None = None,
+        *,
+        speed: float = 0.0,
+        steer: float = 0.0,
+        time: float = 0.0,
+        wheel_spin: np.ndarray | None = None,
+        settings: DriveSettings | None = None,
+        name: str | None = None,
+    ) -> None:
+        self.rig = rig
+        self.terrain = terrain
+        self.name = name or rig.name
+        self.settings = settings or DriveSettings()
+        self.limits = DriveLimits.resolve(rig, self.settings)
+        arrays = RigArrays.from_rigs([rig])
+        self._wheel_xy = [(float(w[0]), float(w[1])) for w in arrays.wheel_rest[0]]
+        self._wheel_radius = [float(r) for r in arrays.wheel_radius[0]]
+        x, y, psi = (float(v) for v in start)
+        if not all(math.isfinite(v) for v in (x, y, psi, speed, steer, time)):
+            raise ValueError(f"LiveVehicle start must be finite, got {start}, {speed}, {steer}")
+        steer = max(-self.limits.max_steer, min(self.limits.max_steer, float(steer)))
+        spin = np.zeros(4) if wheel_spin is None else np.asarray(wheel_spin, float).copy()
+        self._start = (x, y, psi, float(speed), steer, float(time), spin.copy())
+        self._buf = np.empty((1024, _COLUMNS))
+        self.reset()
+
+    @classmethod
+    def from_motion(cls, rig: Rig, motion: Motion, frame: int, terrain: Terrain | None = None,
+                    settings: DriveSettings | None = None) -> LiveVehicle:
+        """Take over a solved vehicle at ``frame``: same place, heading, speed and steer."""
+        if not 0 <= frame < motion.frame_count:
+            last = motion.frame_count - 1
+            raise ValueError(f"frame {frame} is outside {motion.name}'s frames 0..{last}")
+        car = cls(
+            rig,
+            (*motion.zero_xy[frame], motion.heading[frame]),
+            terrain,
+            speed=float(motion.speed[frame]),
+            steer=float(motion.steer[frame]),
+            time=float(motion.time[frame]),
+            wheel_spin=motion.wheel_spin[frame],
+            settings=settings,
+            name=motion.name,
+        )
+        car.reverse = bool(motion.speed[frame] < 0)
+        return car
+
+    def reset(self) -> None:
+        """Back to the start pose and speed; the recording starts again."""
+        x, y, psi, speed, steer, time, spin = self._start
+        self.x, self.y, self.psi, self.speed, self.steer, self.time = x, y, psi, speed, steer, time
+        self.reverse = speed < 0
+        self.limit_flags = 0
+        self.wheel_spin = spin.copy()
+        self._count = 0
+        self._record(0.0, 0.0, False)
+
+    # -- stepping ---------------------------------------------------------------------
+
+    def step(self, controls: DriverControls, dt: float) -> None:
+        """Advance by ``dt`` seconds under ``controls`` (use a fixed ``dt``, e.g. 1/120)."""
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ValueError(f"LiveVehicle.step: dt must be a finite time > 0 s, got {dt!r}")
+        if controls.reset:
+            self.reset()
+            return
+        lim, s = self.limits, self.settings
+        throttle = min(max(float(controls.throttle), 0.0), 1.0)
+        brake = min(max(float(controls.brake), 0.0), 1.0)
+        flags = 0
+
+        # Steering: speed-sensitive target, then the rig's rate limit.
+        v0 = self.speed
+        allowed = lim.max_steer
+        if math.isfinite(s.lateral_grip) and v0 != 0.0:
+            allowed = min(allowed, math.atan(lim.wheelbase * s.lateral_grip / (v0 * v0)))
+        request = min(max(float(controls.steer), -1.0), 1.0)
+        target = request * allowed
+        if abs(request) >= 1.0 and allowed >= lim.max_steer:
+            flags |= LIMIT_STEER
+        change = target - self.steer
+        max_change = lim.steer_rate * dt
+        steer0 = self.steer
+        if abs(change) > max_change:
+            self.steer += math.copysign(max_change, change)
+            flags |= LIMIT_STEER_RATE
+        else:
+            self.steer = target
+        self.steer = min(max(self.steer, -lim.max_steer), lim.max_steer)
+
+        # Longitudinal: engine pushes towards the gear, everything else resists motion.
+        gear = -1.0 if controls.reverse else 1.0
+        engine = 0.0 if controls.handbrake else gear * throttle * lim.accel
+        v = v0 + engine * dt
+        moving = abs(v0) > s.standstill or throttle > 0.0
+        resist = brake * lim.brake
+        if controls.handbrake:
+            resist += s.handbrake_fraction * lim.brake
+        resist = min(resist, lim.brake)
+        if moving:
+            resist += s.rolling_resistance + s.drag * v0 * v0
+        else:
+            v = 0.0
+        v = math.copysign(max(abs(v) - resist * dt, 0.0), v)
+        # The car's own limits on the change of speed and on speed.
+        direction = math.copysign(1.0, v0 if v0 != 0.0 else v)
+        along = (v - v0) * direction
+        if along > lim.accel * dt:
+            v = v0 + direction * lim.accel * dt
+        elif along < -lim.brake * dt:
+            v = v0 - direction * lim.brake * dt
+        if engine and throttle >= 1.0 and engine * direction > 0:
+            flags |= LIMIT_ACCEL
+        if brake >= 1.0 and abs(v0) > s.standstill:
+            flags |= LIMIT_BRAKE
+        top = lim.max_speed if v >= 0 else lim.max_reverse_speed
+        if abs(v) > top:
+            v = math.copysign(max(top, abs(v0) - lim.brake * dt), v)
+            flags |= LIMIT_SPEED
+
+        # Exact arc at the mean speed and steering of the step: no lateral slip.
+        distance = 0.5 * (v0 + v) * dt
+        kappa = math.tan(0.5 * (steer0 + self.steer)) / lim.wheelbase
+        dpsi = distance * kappa
+        half = 0.5 * dpsi
+        chord = distance * (math.sin(half) / half if abs(half) > 1e-9 else 1.0)
+        heading = self.psi + half
+        self.x -= math.sin(heading) * chord
+        self.y += math.cos(heading) * chord
+        self.psi += dpsi
+        self.speed = v
+        self.time += dt
+        self.reverse = bool(controls.reverse)
+        self.limit_flags = flags
+        # Each wheel rolls the distance its own contact travels (rigid body, yaw kappa*ds).
+        spin = self.wheel_spin
+        for w, ((wx, wy), r) in enumerate(zip(self._wheel_xy, self._wheel_radius, strict=True)):
+            along_w = 1.0 + kappa * wx
+            spin[w] += distance * math.copysign(math.hypot(along_w, kappa * wy), along_w) / r
+        self._record(throttle, brake, bool(controls.handbrake))
+
+    def _record(self, throttle: float, brake: float, handbrake: bool) -> None:
+        if self._count == len(self._buf):
+            grown = np.empty((2 * len(self._buf), _COLUMNS))
+            grown[: self._count] = self._buf
+            self._buf = grown
+        row = self._buf[self._count]
+        row[_T], row[_X], row[_Y], row[_PSI] = self.time, self.x, self.y, self.psi
+        row[_V], row[_STEER], row[_THROTTLE], row[_BRAKE] = self.speed, self.steer, throttle, brake
+        row[_HANDBRAKE], row[_REVERSE], row[_FLAGS] = handbrake, self.reverse, self.limit_flags
+        self._count += 1
+
+    # -- results ----------------------------------------------------------------------
+
+    @property
+    def speed_kmh(self) -> float:
+        return self.speed / KMH
+
+    @property
+    def sample_count(self) -> int:
+        return self._count
+
+    def trajectory(self) -> Trajectory:
+        """A copy of everything recorded since the start (or the last reset)."""
+        b = self._buf[: self._count]
+        return Trajectory(
+            time=b[:, _T].copy(), x=b[:, _X].copy(), y=b[:, _Y].copy(), psi=b[:, _PSI].copy(),
+            speed=b[:, _V].copy(), steer=b[:, _STEER].copy(), throttle=b[:, _THROTTLE].copy(),
+            brake=b[:, _BRAKE].copy(), handbrake=b[:, _HANDBRAKE] > 0.5,
+            reverse=b[:, _REVERSE] > 0.5, limit_flags=b[:, _FLAGS].astype(np.int64),
+        )
+
+    def recent(self) -> tuple[np.ndarray, ...]:
+        """``time, x, y, psi, speed, steer`` on a uniform grid over the pose window, (F,).
+
+        The grid ends at the current time. Before the first sample the car is taken to
+        have been cruising straight at its start speed, so springs start settled.
+        """
+        s = self.settings
+        frames = int(round(s.pose_window_s * s.pose_rate)) + 1
+        t = self.time - np.arange(frames - 1, -1, -1) / s.pose_rate
+        b = self._buf[: self._count]
+        ht = b[:, _T]
+        cols = [np.interp(t, ht, b[:, c]) for c in (_X, _Y, _PSI, _V, _STEER)]
+        before = t < ht[0]
+        if before.any():
+            x0, y0, psi0, v0 = b[0, _X], b[0, _Y], b[0, _PSI], b[0, _V]
+            back = (t[before] - ht[0]) * v0
+            cols[0][before] = x0 - math.sin(psi0) * back
+            cols[1][before] = y0 + math.cos(psi0) * back
+        return (t, *cols)
+
+    def window_motion(self, terrain: Terrain | None = None) -> Motion:
+        """The solver's ground, secondary and wheel stages over the whole pose window, (F,)
+        (e.g. to draw the recent trail); ``terrain=None`` is the zero plane."""
+        from realtime.solver import pose_from_trajectory
+
+        t, x, y, psi, v, steer = self.recent()
+        return pose_from_trajectory(self.rig, t, x, y, psi, v, steer, terrain=terrain,
+                                    name=self.name)
+
+    def motion(self) -> Motion:
+        """The current pose as a one-frame Motion (ground following and secondary motion
+        included), with wheel spin carried over continuously from the whole drive.
+
+        Secondary motion needs the recent history; the ground only the current frame. So
+        the window runs on the zero plane and the terrain stage on the current sample alone;
+        the body's secondary offset from its chassis carries over unchanged, since it
+        depends on accelerations alone.
+        """
+        from realtime.solver import pose_from_trajectory
+
+        recent = self.recent()
+        window = pose_from_trajectory(self.rig, *recent, name=self.name)
+        if self.terrain is None:
+            ground = window
+        else:
+            now = [a[-1:] for a in recent]
+            ground = pose_from_trajectory(self.rig, *now, terrain=self.terrain, name=self.name)
+        last = {
+            f.name: getattr(ground, f.name)[-1:]
+            for f in fields(ground)
+            if isinstance(getattr(ground, f.name), np.ndarray) and f.name != "wheel_rest"
+        }
+        offset = np.linalg.solve(window.chassis[-1], window.body[-1])
+        last["body"] = last["chassis"] @ offset
+        last["secondary"] = window.secondary[-1:]
+        last["accel"] = window.accel[-1:]
+        # The window's spin starts anew each call; swap in the spin of the whole drive.
+        # Wheels are hub @ rot_x(-spin), so post-multiplying rot_x(old - new) re-spins them.
+        correction = np.eye(4)[None].repeat(4, axis=0)
+        correction[:, :3, :3] = rot_x(last["wheel_spin"][0] - self.wheel_spin)
+        last["wheels"] = last["wheels"] @ correction[None]
+        last["wheel_spin"] = self.wheel_spin[None].copy()
+        last["limit_flags"] = np.array([self.limit_flags], dtype=window.limit_flags.dtype)
+        return replace(ground, key_report=[], **last)
