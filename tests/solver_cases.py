@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 from realtime.model.rig import Dimensions, Limits, Rig, Secondary
@@ -18,6 +19,14 @@ SEDAN = Rig(
     dimensions=Dimensions(wheelbase=2.9, track_front=1.6, track_rear=1.6),
     limits=Limits(max_speed_kmh=200, turning_circle=11.5, max_steer_rate_deg=60,
                   max_accel=5.0, max_brake=9.0, ackermann=1.0),
+)
+
+CITY = Rig(
+    name="city",
+    dimensions=Dimensions(wheelbase=2.3, track_front=1.41, track_rear=1.41,
+                          wheel_radius_front=0.29, wheel_radius_rear=0.29),
+    limits=Limits(max_speed_kmh=160, turning_circle=9.3, max_steer_rate_deg=60,
+                  max_accel=3.0, max_brake=8.0),
 )
 
 GENTLE = (  # a drive no sensible limit stops
@@ -44,10 +53,9 @@ THREE_POINT = (
     K(13.5, 0.2, 4.0, 180.0),
 )
 
-LEFT_CIRCLE = tuple(  # constant-speed left circle of radius 20 m
-    K(i * 2.0, 20.0 - 20.0 * __import__("math").cos(i * 0.5),
-      20.0 * __import__("math").sin(i * 0.5), __import__("math").degrees(i * 0.5),
-      speed_kmh=18.0)
+LEFT_CIRCLE = tuple(  # constant-speed left circle of radius 20 m about (-20, 0)
+    K(i * 2.0, -20.0 + 20.0 * math.cos(i * 0.5), 20.0 * math.sin(i * 0.5),
+      math.degrees(i * 0.5), speed_kmh=18.0)
     for i in range(9)
 )
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from solver_cases import FREE, GENTLE, HAIRPIN, ROOMY, SEDAN, THREE_POINT
+from solver_cases import CITY, FREE, GENTLE, HAIRPIN, ROOMY, SEDAN, THREE_POINT
 
 from realtime.model.rig import Limits
 from realtime.solver import solve, solve_many
@@ -62,7 +62,7 @@ def test_hairpin_swings_wide_rejoins_and_reports_lateness() -> None:
 
 
 def test_no_lateral_slip() -> None:
-    for rig, keys in ((SEDAN, HAIRPIN), (SEDAN, THREE_POINT), (FREE, GENTLE)):
+    for rig, keys in ((SEDAN, HAIRPIN), (CITY, THREE_POINT), (SEDAN, THREE_POINT), (FREE, GENTLE)):
         m = solve(rig, keys)
         step = np.diff(m.zero_xy, axis=0)
         speed = np.linalg.norm(step, axis=1) * m.fps
@@ -75,11 +75,12 @@ def test_no_lateral_slip() -> None:
 
 
 def test_three_point_turn_reverses_and_reaches_its_keys() -> None:
-    m = solve(SEDAN, THREE_POINT)
-    reverse = (m.time > 6.3) & (m.time < 9.2)
+    m = solve(CITY, THREE_POINT)
+    reverse = (m.time > 6.5) & (m.time < 9.2)
     assert np.all(m.speed[reverse] < 0)
-    assert all(r.miss < 0.5 and r.lateness < 0.5 for r in m.key_report)
-    assert np.abs(m.steer).max() <= SEDAN.max_steer + 1e-9
+    assert np.all(m.speed[m.time > 10.0] >= 0)
+    assert all(r.miss < 0.3 and r.lateness < 0.5 for r in m.key_report)
+    assert np.abs(m.steer).max() <= CITY.max_steer + 1e-9
 
 
 def test_solve_many_equals_solving_each_vehicle_alone() -> None:

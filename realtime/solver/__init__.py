@@ -7,25 +7,36 @@ Pipeline (DESIGN "The solver pipeline"): intent path and timing (Bezier rig) -> 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from realtime.model.rig import Rig
 from realtime.model.take import DriverKey
+from realtime.solver.assemble import assemble
 from realtime.solver.ground import ground_stage
-from realtime.solver.intent import distance_table, intent_motion
+from realtime.solver.intent import (
+    I_DIRECTION,
+    I_HEADING,
+    I_RUN,
+    I_X,
+    I_Y,
+    intent_block,
+    pack_keys,
+)
 from realtime.solver.limits import integrate_zero_rig
 from realtime.solver.motion import KeyReport, Motion
 from realtime.solver.rigarrays import RigArrays
 from realtime.solver.secondary import secondary_angles
-from realtime.solver.transforms import compose, rot_x, rot_y, rot_z
-from realtime.solver.wheels import ackermann, spin
+from realtime.solver.wheels import ackermann
 
 __all__ = ["Motion", "pose_from_trajectory", "solve", "solve_many"]
 
 Keys = Sequence[DriverKey]
 REACHED = 0.01  # m along the path: a key counts as reached this close
+COAST_DECEL = 3.0  # m/s^2: a track that ends moving rolls to a stop this gently
 
 
 def frame_count_for(keys_list: Sequence[Keys], fps: float) -> int:
@@ -59,73 +70,30 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
     time = np.arange(frames) / fps
     dt = 1.0 / fps
     arrays = RigArrays.from_rigs(list(rigs))
-    intents = [intent_motion(keys, time, min(3.0, r.max_brake))
-               for keys, r in zip(keys_list, rigs, strict=True)]
-    tables = [distance_table(it) for it in intents]
-
+    block = intent_block(keys_list, time, np.minimum(COAST_DECEL, arrays.max_brake))
     v = len(rigs)
-    intent_block = np.stack([
-        np.stack([it.xy[:, 0], it.xy[:, 1], it.heading, it.curvature, it.speed, it.distance])
-        for it in intents
-    ])
-    seg_dir = []
-    for it in intents:
-        seg = np.clip(np.searchsorted(it.timing.times, time, side="right") - 1, 0,
-                      len(it.timing.times) - 2)
-        seg_dir.append(it.path.direction[seg])
-    n_max = max(len(t.x) for t in tables)
-    table_block = np.zeros((v, 5, n_max))
-    for i, t in enumerate(tables):
-        rows = np.stack([t.x, t.y, t.heading, t.curvature, t.direction])
-        table_block[i, :, : len(t.x)] = rows
-        table_block[i, :, len(t.x):] = rows[:, -1:]
-    runs = [_runs(it, time) for it in intents]
-    r_max = max(len(r[1]) for r in runs)
-    stops = np.zeros((v, r_max + 1))
-    run_dir = np.ones((v, r_max))
-    run_rests = np.ones((v, r_max))
-    for i, (starts, dirs, rests, _) in enumerate(runs):
-        stops[i, : len(starts)], stops[i, len(starts):] = starts, starts[-1]
-        run_dir[i, : len(dirs)], run_dir[i, len(dirs):] = dirs, dirs[-1]
-        run_rests[i, : len(rests)], run_rests[i, len(rests):] = rests, rests[-1]
-    intent_run = np.stack([r[3] for r in runs])
     limits = np.stack([arrays.wheelbase, arrays.max_speed, arrays.max_steer,
                        arrays.max_steer_rate, arrays.max_accel, arrays.max_brake], axis=1)
     limits = np.where(np.isfinite(limits), limits, 1e300)
     out = np.zeros((v, 6, frames))
     flags = np.zeros((v, frames), dtype=np.int64)
     integrate_zero_rig(
-        dt, intent_block, np.stack(seg_dir), table_block,
-        np.array([len(t.x) for t in tables], dtype=np.int64),
-        np.array([t.step for t in tables]), stops, run_dir, run_rests, intent_run, limits, out,
-        flags,
+        dt, block.frames, block.frames[:, I_DIRECTION].copy(), block.table, block.table_count,
+        block.run_start, block.run_direction, block.run_rests,
+        block.frames[:, I_RUN].astype(np.int64), limits, out, flags,
     )
     x, y, psi, speed, steer, progress = (out[:, i] for i in range(6))
     pose = _pose(list(rigs), arrays, time, x, y, psi, speed, steer, terrain)
+    lateness, miss = key_report_kernel(time, progress, x, y, block.key_distance,
+                                       *pack_keys(keys_list))
     motions = []
     for i in range(v):
-        it = intents[i]
-        report = _key_report(keys_list[i], it, time, progress[i], x[i], y[i])
-        motions.append(_motion(names[i], fps, time, pose, i, it.xy, it.heading, flags[i], report))
+        report = [KeyReport(k, key.t, float(lateness[i, k]), float(miss[i, k]))
+                  for k, key in enumerate(keys_list[i])]
+        intent_xy = block.frames[i, I_X:I_Y + 1].T
+        motions.append(_motion(names[i], fps, time, pose, i, intent_xy,
+                               block.frames[i, I_HEADING], flags[i], report))
     return motions
-
-
-def _runs(intent, time: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Split the path at its stops (keys where the timing slope is zero).
-
-    Returns the distance where each run starts plus the end (R + 1,), each run's
-    direction (R,), whether it ends at rest (R,), and the intent's run per frame (F,).
-    """
-    timing, path = intent.timing, intent.path
-    stop_keys = np.flatnonzero(timing.slope <= 0.0)
-    stop_keys = np.union1d(stop_keys, [0, len(timing.times) - 1])
-    first_seg = np.minimum(stop_keys[:-1], len(path.direction) - 1)
-    starts = path.start[stop_keys]
-    dirs = path.direction[first_seg]
-    rests = (timing.slope[stop_keys[1:]] <= 0.0).astype(float)
-    frame_run = np.searchsorted(timing.times[stop_keys], time, side="right") - 1
-    frame_run = np.clip(frame_run, 0, len(dirs) - 1).astype(np.int64)
-    return starts, dirs, rests, frame_run
 
 
 def pose_from_trajectory(rig: Rig, time: np.ndarray, x: np.ndarray, y: np.ndarray,
@@ -155,17 +123,12 @@ def _pose(rigs: list[Rig], arrays: RigArrays, time: np.ndarray, x: np.ndarray, y
     accel = np.concatenate([np.zeros((len(rigs), 1)), np.diff(speed, axis=1) / dt], axis=1)
     lateral = speed**2 * curvature
     angles = secondary_angles(rigs, accel, lateral, dt)  # (V, F, 3) pitch, roll, yaw
-    chassis = compose(ground.rotation, ground.position)
     pivot = np.stack([np.zeros_like(arrays.wheelbase), arrays.wheelbase / 2, arrays.ride_height], 1)
-    sec_rot = rot_z(angles[..., 2]) @ rot_x(angles[..., 0]) @ rot_y(angles[..., 1])
-    sec_pos = pivot[:, None, :] - np.einsum("vfij,vj->vfi", sec_rot, pivot)
-    body = chassis @ compose(sec_rot, sec_pos)
     wheel_steer = ackermann(arrays, steer)
-    steer_rot = ground.rotation[:, :, None] @ rot_z(wheel_steer)  # (V, F, 4, 3, 3)
-    rolling = steer_rot[..., :, 1]
-    wheel_spin = spin(arrays, ground.wheel_center, rolling)
-    wheel_rot = steer_rot @ rot_x(-wheel_spin)
-    wheels = compose(wheel_rot, ground.wheel_center)
+    chassis, body, wheels, wheel_spin = assemble(
+        np.ascontiguousarray(ground.rotation), np.ascontiguousarray(ground.position),
+        np.ascontiguousarray(angles), pivot, np.ascontiguousarray(wheel_steer),
+        np.ascontiguousarray(ground.wheel_center), arrays.wheel_radius)
     return {
         "chassis": chassis, "body": body, "wheels": wheels, "heading": psi, "speed": speed,
         "accel": accel, "curvature": curvature, "steer": steer, "wheel_steer": wheel_steer,
@@ -183,40 +146,50 @@ def _motion(name: str, fps: float, time: np.ndarray, pose: dict, i: int, intent_
     )
 
 
-def _key_report(keys: Keys, intent, time: np.ndarray, progress: np.ndarray, x: np.ndarray,
-                y: np.ndarray) -> list[KeyReport]:
-    """When the zero rig reached each key's place along the path, and how close it passed.
+@njit(cache=True)
+def key_report_kernel(time: np.ndarray, progress: np.ndarray, x: np.ndarray, y: np.ndarray,
+                      key_distance: np.ndarray, keys: np.ndarray,
+                      counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """When each vehicle's zero rig reached each key's place along the path, and how close
+    it passed: lateness (V, K) in seconds (inf: never) and miss (V, K) in metres.
 
-    Reached: within ``REACHED`` of the key's travel distance. Miss: the closest approach of
-    the zero rig's polyline to the key within half a second of reaching it.
+    Reached means within ``REACHED`` of the key's travel distance; the miss is the closest
+    approach of the zero rig's polyline to the key within half a second of that moment.
     """
-    reached = np.maximum.accumulate(progress)
-    dist = intent.timing.distance
-    window = max(1, int(round(0.5 / (time[1] - time[0])))) if len(time) > 1 else 1
-    xy = np.stack([x, y], axis=1)
-    report = []
-    for i, key in enumerate(keys):
-        j = int(np.searchsorted(reached, dist[min(i, len(dist) - 1)] - REACHED, side="left"))
-        if j >= len(time):
-            report.append(KeyReport(i, key.t, float("inf"), _closest(xy[-window:], key)))
-            continue
-        if j > 0 and reached[j] > reached[j - 1]:
-            frac = (dist[i] - REACHED - reached[j - 1]) / (reached[j] - reached[j - 1])
-            t_hit = time[j - 1] + frac * (time[j] - time[j - 1])
-        else:
-            t_hit = time[j]
-        lateness = max(0.0, float(t_hit - key.t))
-        near = xy[max(0, j - window): j + window + 1]
-        report.append(KeyReport(i, key.t, lateness, _closest(near, key)))
-    return report
-
-
-def _closest(polyline: np.ndarray, key: DriverKey) -> float:
-    """Distance from a key's position to a polyline (N, 2)."""
-    p = np.array([key.x, key.y])
-    if len(polyline) == 1:
-        return float(np.linalg.norm(polyline[0] - p))
-    a, b = polyline[:-1], polyline[1:]
-    ab = b - a
-    t = np.clip(np.sum((p - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-18), 0, 1)
-    return float(np.min(np.linalg.norm(a + t[:, None] * ab - p, axis=1)))
+    n_v, n_f = progress.shape
+    k_max = keys.shape[1]
+    lateness = np.full((n_v, k_max), np.inf)
+    miss = np.full((n_v, k_max), np.inf)
+    window = max(1, int(round(0.5 / (time[1] - time[0])))) if n_f > 1 else 1
+    for v in range(n_v):
+        for k in range(min(counts[v], k_max)):
+            target = key_distance[v, k] - REACHED
+            best = -1.0
+            j_hit = n_f
+            for j in range(n_f):
+                best = max(best, progress[v, j])
+                if best >= target:
+                    j_hit = j
+                    break
+            kx, ky = keys[v, k, 1], keys[v, k, 2]
+            if j_hit < n_f:
+                t_hit = time[j_hit]
+                if j_hit > 0 and progress[v, j_hit] > progress[v, j_hit - 1]:
+                    frac = (target - progress[v, j_hit - 1]) / (
+                        progress[v, j_hit] - progress[v, j_hit - 1])
+                    frac = min(1.0, max(0.0, frac))
+                    t_hit = time[j_hit - 1] + frac * (time[j_hit] - time[j_hit - 1])
+                lateness[v, k] = max(0.0, t_hit - keys[v, k, 0])
+                lo, hi = max(0, j_hit - window), min(n_f - 1, j_hit + window)
+            else:
+                lo, hi = max(0, n_f - 1 - window), n_f - 1
+            closest = math.hypot(x[v, lo] - kx, y[v, lo] - ky)
+            for j in range(lo, hi):
+                ax, ay = x[v, j], y[v, j]
+                bx, by = x[v, j + 1] - ax, y[v, j + 1] - ay
+                seg2 = bx * bx + by * by
+                t = 0.0 if seg2 <= 1e-18 else ((kx - ax) * bx + (ky - ay) * by) / seg2
+                t = min(1.0, max(0.0, t))
+                closest = min(closest, math.hypot(ax + t * bx - kx, ay + t * by - ky))
+            miss[v, k] = closest
+    return lateness, miss

@@ -1,96 +1,206 @@
-"""The intent (Bezier rig) per frame: pose, speed and steering the keys ask for."""
+"""The intent (Bezier rig) per frame, for every vehicle in one compiled call.
+
+For each vehicle: Bezier segments and arc-length tables from its keys, timing slopes,
+then per frame the travel distance s(t), the pose on the path at s, its speed and its
+vehicle curvature. Also the path sampled at its table points (for the limit integrator
+to look up while off the intent) and the path's runs: stretches between stops (keys
+where the timing slope is zero, so holds and changes of gear), each in one direction.
+
+A track whose last key is still moving (a pinned ``speed_kmh``) runs on straight and
+brakes to rest at ``coast_decel`` rather than stopping dead; that extra key is virtual
+(not reported).
+"""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from realtime.model.take import DriverKey
-from realtime.solver.path import BezierPath, build_path, forward
-from realtime.solver.timing import Timing, build_timing
+from realtime.solver.path import (
+    K_HEADING,
+    K_REVERSE,
+    K_SPEED,
+    K_T,
+    K_X,
+    K_Y,
+    KEY_COLUMNS,
+    TABLE_SAMPLES,
+    build_segments,
+    param_at,
+    pose_on_segment,
+)
+from realtime.solver.timing import build_slopes, hermite
 
-GRID_STEP = 0.05  # m, spacing of the distance tables the limit integrator looks up
-GRID_MAX = 8192
+# Rows of the per-frame intent block (V, FRAME_ROWS, F).
+I_X, I_Y, I_HEADING, I_CURVATURE, I_SPEED, I_DISTANCE, I_DIRECTION, I_RUN = range(8)
+FRAME_ROWS = 8
+# Rows of the distance table (V, 6, N).
+TABLE_ROWS = 6
 
 
 @dataclass(frozen=True)
-class Intent:
-    """Where the keys put the vehicle on each frame. Shapes (F,)."""
+class IntentBlock:
+    """Every vehicle's intent. V vehicles, F frames, K = most keys (+1 virtual)."""
 
-    time: np.ndarray
-    xy: np.ndarray  # (F, 2)
-    heading: np.ndarray  # unwrapped
-    curvature: np.ndarray  # vehicle curvature d(heading)/d(signed distance)
-    speed: np.ndarray  # signed along the heading
-    distance: np.ndarray  # travel distance along the path (non-decreasing)
-    path: BezierPath
-    timing: Timing
-
-
-@dataclass(frozen=True)
-class DistanceTable:
-    """The path sampled uniformly in travel distance, for lookups while off the intent."""
-
-    step: float
-    x: np.ndarray
-    y: np.ndarray
-    heading: np.ndarray  # unwrapped
-    curvature: np.ndarray
-    direction: np.ndarray  # +1 / -1 of the segment at each sample
+    frames: np.ndarray  # (V, FRAME_ROWS, F)
+    table: np.ndarray  # (V, 6, N): distance, x, y, heading, curvature, direction
+    table_count: np.ndarray  # (V,)
+    key_distance: np.ndarray  # (V, K)
+    key_slope: np.ndarray  # (V, K)
+    key_count: np.ndarray  # (V,) keys including a virtual run-out key
+    run_start: np.ndarray  # (V, R + 1) distance where each run starts (last: where it ends)
+    run_direction: np.ndarray  # (V, R)
+    run_rests: np.ndarray  # (V, R) 1 where the run ends at rest
 
 
-def normalise_keys(keys: tuple[DriverKey, ...] | list[DriverKey]) -> list[DriverKey]:
-    keys = list(keys)
-    if not keys:
-        raise ValueError("a track needs at least one key")
-    if len(keys) == 1:  # a parked vehicle: hold its one key for a second
-        k = keys[0]
-        keys.append(DriverKey(t=k.t + 1.0, x=k.x, y=k.y, heading_deg=k.heading_deg))
-    return keys
+def pack_keys(keys_list: Sequence[Sequence[DriverKey]]) -> tuple[np.ndarray, np.ndarray]:
+    """Keys as (V, K + 1, KEY_COLUMNS) (one spare row per vehicle) and counts (V,)."""
+    counts = np.array([max(2, len(k)) for k in keys_list], dtype=np.int64)
+    packed = np.full((len(keys_list), int(counts.max()) + 1, KEY_COLUMNS), np.nan)
+    for v, keys in enumerate(keys_list):
+        if not keys:
+            raise ValueError("a track needs at least one key")
+        rows = [(k.t, k.x, k.y, k.heading, np.nan if k.tan_in is None else k.tan_in,
+                 np.nan if k.tan_out is None else k.tan_out, float(k.reverse),
+                 np.nan if k.speed is None else k.speed) for k in keys]
+        if len(rows) == 1:  # a parked vehicle: hold its one key
+            rows.append((rows[0][0] + 1.0, *rows[0][1:4], np.nan, np.nan, 0.0, np.nan))
+        packed[v, : len(rows)] = rows
+    return packed, counts
 
 
-COAST_DECEL = 3.0  # m/s^2: a track that ends moving rolls to a stop this gently
+@njit(cache=True)
+def _prepare(keys: np.ndarray, count: int, coast: float, control: np.ndarray,
+             direction: np.ndarray, length: np.ndarray, table_s: np.ndarray,
+             start: np.ndarray, slope: np.ndarray) -> int:
+    """Segments and slopes; appends the virtual run-out key when the track ends moving."""
+    for attempt in range(2):
+        build_segments(keys, count, control, direction, length, table_s)
+        start[0] = 0.0
+        for i in range(count - 1):
+            start[i + 1] = start[i] + length[i]
+        build_slopes(keys[:, K_T], start, direction, keys[:, K_SPEED], count, slope)
+        end_speed = slope[count - 1]
+        if attempt == 1 or end_speed <= 0.0:
+            return count
+        last = keys[count - 1]
+        run_out = end_speed * end_speed / (2.0 * coast)
+        d = -1.0 if last[K_REVERSE] > 0.5 else 1.0
+        new = keys[count]
+        new[:] = np.nan
+        new[K_T] = last[K_T] + 2.0 * run_out / end_speed
+        new[K_X] = last[K_X] - math.sin(last[K_HEADING]) * run_out * d
+        new[K_Y] = last[K_Y] + math.cos(last[K_HEADING]) * run_out * d
+        new[K_HEADING] = last[K_HEADING]
+        new[K_REVERSE] = last[K_REVERSE]
+        count += 1
+    return count
 
 
-def _path_and_timing(keys: list[DriverKey]) -> tuple[BezierPath, Timing]:
-    path = build_path(keys)
-    times = np.array([k.t for k in keys])
-    pinned = np.array([np.nan if k.speed is None else k.speed for k in keys])
-    return path, build_timing(times, path.start, path.direction, pinned)
+@njit(cache=True)
+def _unwrap(previous: float, angle: float) -> float:
+    return previous + (angle - previous + math.pi) % (2.0 * math.pi) - math.pi
 
 
-def intent_motion(keys: tuple[DriverKey, ...] | list[DriverKey], time: np.ndarray,
-                  coast_decel: float = COAST_DECEL) -> Intent:
-    """The keys' motion at the frame times. A track whose last key is still moving
-    (a pinned ``speed_kmh``) runs on straight and brakes to rest at ``coast_decel``,
-    rather than stopping dead; the extra stretch is not a key and is not reported."""
-    keys = normalise_keys(keys)
-    path, timing = _path_and_timing(keys)
-    end_speed = timing.slope[-1]
-    if end_speed > 0:
-        last = keys[-1]
-        run_out = end_speed**2 / (2 * coast_decel)
-        ahead = forward(np.array(last.heading)) * (-1.0 if last.reverse else 1.0) * run_out
-        keys.append(DriverKey(t=last.t + 2 * run_out / end_speed, x=last.x + float(ahead[0]),
-                              y=last.y + float(ahead[1]), heading_deg=last.heading_deg,
-                              reverse=last.reverse))
-        path, timing = _path_and_timing(keys)
-    times = timing.times
-    s, ds, _ = timing.evaluate(time)
-    xy, heading, curvature = path.at_distance(s)
-    seg_t = np.clip(np.searchsorted(times, time, side="right") - 1, 0, len(times) - 2)
-    speed = ds * path.direction[seg_t]
-    return Intent(time, xy, np.unwrap(heading), curvature, speed, s, path, timing)
+@njit(cache=True)
+def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time: np.ndarray,
+                  frames: np.ndarray, table: np.ndarray, table_count: np.ndarray,
+                  key_distance: np.ndarray, key_slope: np.ndarray, key_count: np.ndarray,
+                  run_start: np.ndarray, run_direction: np.ndarray,
+                  run_rests: np.ndarray) -> None:
+    n_v, k_max = keys.shape[0], keys.shape[1]
+    n = TABLE_SAMPLES
+    control = np.empty((k_max, 4, 2))
+    direction = np.empty(k_max)
+    length = np.empty(k_max)
+    table_s = np.empty((k_max, n))
+    start = np.empty(k_max)
+    slope = np.empty(k_max)
+    stop_keys = np.empty(k_max, dtype=np.int64)
+    for v in range(n_v):
+        kv = keys[v]
+        count = _prepare(kv, counts[v], coast[v], control, direction, length, table_s, start,
+                         slope)
+        key_count[v] = count
+        key_distance[v, :count] = start[:count]
+        key_slope[v, :count] = slope[:count]
+        times = kv[:, K_T]
+        # Runs between stops.
+        n_stops = 0
+        for i in range(count):
+            if i == 0 or i == count - 1 or slope[i] <= 0.0:
+                stop_keys[n_stops] = i
+                n_stops += 1
+        for r in range(n_stops - 1):
+            run_start[v, r] = start[stop_keys[r]]
+            run_direction[v, r] = direction[min(stop_keys[r], count - 2)]
+            run_rests[v, r] = 1.0 if slope[stop_keys[r + 1]] <= 0.0 else 0.0
+        run_start[v, n_stops - 1:] = start[stop_keys[n_stops - 1]]
+        run_direction[v, n_stops - 1:] = run_direction[v, n_stops - 2]
+        run_rests[v, n_stops - 1:] = run_rests[v, n_stops - 2]
+        # Frames.
+        run = 0
+        prev_heading = kv[0, K_HEADING]
+        for f in range(time.shape[0]):
+            s, ds, _, seg_t = hermite(time[f], times, start, slope, count)
+            while run < n_stops - 2 and time[f] >= times[stop_keys[run + 1]]:
+                run += 1
+            # the segment holding distance s (the last one starting at or before s)
+            seg = seg_t
+            while seg < count - 2 and s >= start[seg + 1] and length[seg + 1] > 0:
+                seg += 1
+            while seg > 0 and s < start[seg]:
+                seg -= 1
+            hold = length[seg] <= 0.0
+            u = 0.0 if hold else param_at(table_s[seg], s - start[seg])
+            x, y, heading, curvature = pose_on_segment(control[seg], direction[seg], hold,
+                                                       kv[seg, K_HEADING], u)
+            heading = _unwrap(prev_heading, heading)
+            prev_heading = heading
+            out = frames[v]
+            out[0, f], out[1, f], out[2, f], out[3, f] = x, y, heading, curvature
+            out[4, f] = ds * direction[seg_t]
+            out[5, f], out[6, f], out[7, f] = s, direction[seg_t], run
+        # The path at its table points, for lookups off the intent.
+        m = 0
+        prev_heading = kv[0, K_HEADING]
+        for seg in range(count - 1):
+            hold = length[seg] <= 0.0
+            for j in range(n):
+                x, y, heading, curvature = pose_on_segment(
+                    control[seg], direction[seg], hold, kv[seg, K_HEADING], j / (n - 1))
+                heading = _unwrap(prev_heading, heading)
+                prev_heading = heading
+                tv = table[v]
+                tv[0, m] = start[seg] + (0.0 if hold else table_s[seg, j])
+                tv[1, m], tv[2, m], tv[3, m], tv[4, m] = x, y, heading, curvature
+                tv[5, m] = direction[seg]
+                m += 1
+        table_count[v] = m
+        for row in range(TABLE_ROWS):
+            table[v, row, m:] = table[v, row, m - 1]
 
 
-def distance_table(intent: Intent) -> DistanceTable:
-    path = intent.path
-    total = path.total_length
-    n = int(min(GRID_MAX, max(2, np.ceil(total / GRID_STEP) + 1)))
-    step = total / (n - 1) if total > 0 else 1.0
-    s = np.linspace(0.0, total, n)
-    xy, heading, curvature = path.at_distance(s)
-    seg, _ = path.locate(s)
-    return DistanceTable(step, xy[:, 0], xy[:, 1], np.unwrap(heading), curvature,
-                         path.direction[seg].astype(float))
+def intent_block(keys_list: Sequence[Sequence[DriverKey]], time: np.ndarray,
+                 coast_decel: np.ndarray) -> IntentBlock:
+    packed, counts = pack_keys(keys_list)
+    n_v, k_max = packed.shape[:2]
+    frames = np.zeros((n_v, FRAME_ROWS, len(time)))
+    table = np.zeros((n_v, TABLE_ROWS, (k_max - 1) * TABLE_SAMPLES))
+    table_count = np.zeros(n_v, dtype=np.int64)
+    key_distance = np.zeros((n_v, k_max))
+    key_slope = np.zeros((n_v, k_max))
+    key_count = np.zeros(n_v, dtype=np.int64)
+    run_start = np.zeros((n_v, k_max))
+    run_direction = np.ones((n_v, k_max - 1))
+    run_rests = np.ones((n_v, k_max - 1))
+    intent_kernel(packed, counts, np.asarray(coast_decel, dtype=float),
+                  np.asarray(time, dtype=float), frames, table, table_count, key_distance,
+                  key_slope, key_count, run_start, run_direction, run_rests)
+    return IntentBlock(frames, table, table_count, key_distance, key_slope, key_count,
+                       run_start, run_direction, run_rests)

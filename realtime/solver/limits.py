@@ -37,26 +37,28 @@ EPS = 1e-7
 
 
 @njit(cache=True)
-def _lookup(table: np.ndarray, n: int, step: float, s: float) -> tuple:
-    """Linear interpolation of the distance table at s: x, y, heading, curvature."""
-    f = s / step
-    if f <= 0.0:
+def _lookup(table: np.ndarray, n: int, s: float) -> tuple:
+    """Interpolate the distance table (rows: s, x, y, heading, curvature, direction) at s."""
+    dist = table[0]
+    if s <= dist[0]:
         i, t = 0, 0.0
-    elif f >= n - 1:
+    elif s >= dist[n - 1]:
         i, t = n - 2, 1.0
     else:
-        i = int(f)
-        t = f - i
+        lo, hi = 0, n - 1
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if dist[mid] <= s:
+                lo = mid
+            else:
+                hi = mid
+        i = lo
+        span = dist[i + 1] - dist[i]
+        t = (s - dist[i]) / span if span > 0 else 0.0
     a = table[:, i]
     b = table[:, i + 1]
-    return (a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t,
-            a[3] + (b[3] - a[3]) * t)
-
-
-@njit(cache=True)
-def _direction_at(table: np.ndarray, n: int, step: float, s: float) -> float:
-    i = int(s / step + 0.5)
-    return table[4, max(0, min(n - 1, i))]
+    return (a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t, a[3] + (b[3] - a[3]) * t,
+            a[4] + (b[4] - a[4]) * t, a[5] if t < 0.5 else b[5])
 
 
 @njit(cache=True)
@@ -79,9 +81,8 @@ def integrate_zero_rig(
     dt: float,
     intent: np.ndarray,  # (V, 6, F): x, y, heading, curvature, speed, distance
     intent_dir: np.ndarray,  # (V, F)
-    tables: np.ndarray,  # (V, 5, N): x, y, heading, curvature, direction
+    tables: np.ndarray,  # (V, 6, N): distance, x, y, heading, curvature, direction
     table_n: np.ndarray,  # (V,)
-    table_step: np.ndarray,  # (V,)
     stops: np.ndarray,  # (V, R + 1) distance where each run starts (and the last ends)
     run_dir: np.ndarray,  # (V, R) direction of each run (runs are split at stops)
     run_rests: np.ndarray,  # (V, R) 1 where the run ends at rest, 0 where the path ends moving
@@ -96,7 +97,6 @@ def integrate_zero_rig(
         wb, vmax, dmax, rate, amax, bmax = limits[v]
         table = tables[v]
         n = table_n[v]
-        step = table_step[v]
         x, y, psi = intent[v, 0, 0], intent[v, 1, 0], intent[v, 2, 0]
         speed = intent[v, 4, 0]
         delta = math.atan(wb * intent[v, 3, 0])
@@ -162,10 +162,10 @@ def integrate_zero_rig(
                 lo, hi = stops[v, run], stops[v, run + 1]
             # Where along the run are we?
             for _ in range(2):
-                px, py, ph, pk = _lookup(table, n, step, prog)
+                px, py, ph, pk, _ = _lookup(table, n, prog)
                 tx, ty = -math.sin(ph) * cdir, math.cos(ph) * cdir
                 prog = max(lo, min(hi, prog + (x - px) * tx + (y - py) * ty))
-            px, py, ph, pk = _lookup(table, n, step, prog)
+            px, py, ph, pk, _ = _lookup(table, n, prog)
             # Timing: follow the intent's speed and make up lateness, never pass it.
             lag = intent[v, 5, j] - prog
             # Closing speed that brakes gently onto the intent in finite time (a geometric
@@ -200,7 +200,7 @@ def integrate_zero_rig(
             else:
                 # Far off: pure pursuit of a point ahead on the run, robust to any error.
                 look = min(hi, prog + reach + abs(ey))
-                gx, gy, _, _ = _lookup(table, n, step, look)
+                gx, gy, _, _, _ = _lookup(table, n, look)
                 dx, dy = gx - x, gy - y
                 dist = math.hypot(dx, dy)
                 if dist > 1e-6:

@@ -3,18 +3,25 @@
 Between keys i and i+1: P0 = p_i, P1 = p_i + tan_out_i * f_i, P2 = p_{i+1} - tan_in_{i+1} *
 f_{i+1}, P3 = p_{i+1}, with f the key's forward unit vector, negated when the segment is
 driven in reverse. Handles lie on the keys' forward axes, so the path is G1 at keys.
-Arc-length tables map distance along a segment to its Bezier parameter.
+Automatic handles are a third of the chord. Arc-length tables (chord sums over
+``TABLE_SAMPLES`` points per segment) map distance along a segment to its parameter.
+
+These are numba kernels on one vehicle's arrays; :mod:`realtime.solver.intent` runs them
+for every vehicle in one call.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
 
 import numpy as np
+from numba import njit
 
-from realtime.model.take import DriverKey
+TABLE_SAMPLES = 65  # per segment, uniform in the Bezier parameter
 
-TABLE_SAMPLES = 129  # per segment, uniform in the Bezier parameter
+# Columns of a packed key array (K, KEY_COLUMNS); NaN handle or speed = automatic.
+K_T, K_X, K_Y, K_HEADING, K_TAN_IN, K_TAN_OUT, K_REVERSE, K_SPEED = range(8)
+KEY_COLUMNS = 8
 
 
 def forward(psi: np.ndarray) -> np.ndarray:
@@ -22,130 +29,106 @@ def forward(psi: np.ndarray) -> np.ndarray:
     return np.stack([-np.sin(psi), np.cos(psi)], axis=-1)
 
 
-@dataclass(frozen=True)
-class BezierPath:
-    """A vehicle's intent path. S segments for K = S + 1 keys."""
-
-    control: np.ndarray  # (S, 4, 2) control points
-    direction: np.ndarray  # (S,) +1 forward, -1 reverse
-    length: np.ndarray  # (S,) arc length of each segment (0 for a hold)
-    start: np.ndarray  # (K,) cumulative travel distance at each key
-    key_xy: np.ndarray  # (K, 2)
-    key_heading: np.ndarray  # (K,)
-    table_u: np.ndarray  # (TABLE_SAMPLES,) parameter samples
-    table_s: np.ndarray  # (S, TABLE_SAMPLES) arc length at each sample
-
-    @property
-    def total_length(self) -> float:
-        return float(self.start[-1])
-
-    def locate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Segment index and local arc length for travel distances s (any shape)."""
-        s = np.clip(np.asarray(s, dtype=float), 0.0, self.total_length)
-        seg = np.searchsorted(self.start, s, side="right") - 1
-        seg = np.clip(seg, 0, len(self.length) - 1)
-        return seg, s - self.start[seg]
-
-    def param(self, seg: np.ndarray, local_s: np.ndarray) -> np.ndarray:
-        """Bezier parameter u for local arc length on each segment (vectorised)."""
-        table = self.table_s[seg]  # (..., N)
-        n = TABLE_SAMPLES
-        # Binary search per element: the tables are monotone in u.
-        idx = np.clip(
-            np.sum(table <= local_s[..., None], axis=-1) - 1, 0, n - 2
-        )
-        s0 = np.take_along_axis(table, idx[..., None], -1)[..., 0]
-        s1 = np.take_along_axis(table, idx[..., None] + 1, -1)[..., 0]
-        span = np.where(s1 > s0, s1 - s0, 1.0)
-        frac = np.clip((local_s - s0) / span, 0.0, 1.0)
-        return (idx + frac) / (n - 1)
-
-    def evaluate(self, seg: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Position (..., 2), vehicle heading, and vehicle curvature at (segment, u).
-
-        Heading is the direction the vehicle faces (the tangent, turned by pi in reverse);
-        vehicle curvature is d(heading)/d(signed distance), the bicycle model's kappa.
-        Hold segments (zero length) return the key's position and heading.
-        """
-        c = self.control[seg]  # (..., 4, 2)
-        u = u[..., None]
-        w = 1.0 - u
-        pos = w**3 * c[..., 0, :] + 3 * w**2 * u * c[..., 1, :] + 3 * w * u**2 * c[..., 2, :] \
-            + u**3 * c[..., 3, :]
-        d1 = 3 * (w**2 * (c[..., 1, :] - c[..., 0, :]) + 2 * w * u * (c[..., 2, :] - c[..., 1, :])
-                  + u**2 * (c[..., 3, :] - c[..., 2, :]))
-        d2 = 6 * (w * (c[..., 2, :] - 2 * c[..., 1, :] + c[..., 0, :])
-                  + u * (c[..., 3, :] - 2 * c[..., 2, :] + c[..., 1, :]))
-        direction = self.direction[seg]
-        speed2 = np.sum(d1 * d1, axis=-1)
-        hold = self.length[seg] <= 0.0
-        tangent_heading = np.arctan2(-d1[..., 0], d1[..., 1])
-        heading = np.where(direction > 0, tangent_heading, tangent_heading + np.pi)
-        heading = np.where(hold, self.key_heading[seg], heading)
-        cross = d1[..., 0] * d2[..., 1] - d1[..., 1] * d2[..., 0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            geometric = np.where(speed2 > 1e-18, cross / np.maximum(speed2, 1e-18) ** 1.5, 0.0)
-        curvature = np.where(hold, 0.0, geometric * direction)
-        return pos, heading, curvature
-
-    def at_distance(self, s: np.ndarray) -> tuple[np.ndarray, ...]:
-        seg, local = self.locate(s)
-        return self.evaluate(seg, self.param(seg, local))
+@njit(cache=True)
+def build_segments(keys: np.ndarray, count: int, control: np.ndarray, direction: np.ndarray,
+                   length: np.ndarray, table_s: np.ndarray) -> None:
+    """Control points (S, 4, 2), directions (S,), lengths (S,) and arc-length tables
+    (S, TABLE_SAMPLES) for ``count`` keys; S = count - 1. Holds (equal positions) get
+    zero-length segments and are driven in the gear of the segment before them."""
+    n = TABLE_SAMPLES
+    for i in range(count - 1):
+        a, b = keys[i], keys[i + 1]
+        d = -1.0 if b[K_REVERSE] > 0.5 else 1.0
+        dx, dy = b[K_X] - a[K_X], b[K_Y] - a[K_Y]
+        chord = math.hypot(dx, dy)
+        hold = chord <= 1e-9
+        out_len = chord / 3.0 if math.isnan(a[K_TAN_OUT]) else a[K_TAN_OUT]
+        in_len = chord / 3.0 if math.isnan(b[K_TAN_IN]) else b[K_TAN_IN]
+        if hold:
+            out_len = in_len = 0.0
+        control[i, 0, 0], control[i, 0, 1] = a[K_X], a[K_Y]
+        control[i, 1, 0] = a[K_X] - math.sin(a[K_HEADING]) * out_len * d
+        control[i, 1, 1] = a[K_Y] + math.cos(a[K_HEADING]) * out_len * d
+        control[i, 2, 0] = b[K_X] + math.sin(b[K_HEADING]) * in_len * d
+        control[i, 2, 1] = b[K_Y] - math.cos(b[K_HEADING]) * in_len * d
+        control[i, 3, 0], control[i, 3, 1] = b[K_X], b[K_Y]
+        direction[i] = d
+        total = 0.0
+        px, py = a[K_X], a[K_Y]
+        table_s[i, 0] = 0.0
+        for j in range(1, n):
+            x, y, _, _, _, _ = evaluate(control[i], j / (n - 1))
+            total += math.hypot(x - px, y - py)
+            table_s[i, j] = total
+            px, py = x, y
+        length[i] = 0.0 if hold else total
+    # A hold keeps the gear of the segment before it (or after it, at the start), so
+    # stopping and moving off again is never taken for a change of direction.
+    first_moving = -1
+    for i in range(count - 1):
+        if length[i] > 0:
+            first_moving = i
+            break
+    last = direction[first_moving] if first_moving >= 0 else 1.0
+    for i in range(count - 1):
+        if length[i] > 0:
+            last = direction[i]
+        else:
+            direction[i] = last
 
 
-def build_path(keys: tuple[DriverKey, ...] | list[DriverKey]) -> BezierPath:
-    """Bezier segments and arc-length tables for a vehicle's keys (at least one key)."""
-    xy = np.array([[k.x, k.y] for k in keys], dtype=float)
-    heading = np.array([k.heading for k in keys], dtype=float)
-    if len(keys) == 1:  # a parked vehicle: one hold segment
-        xy = np.vstack([xy, xy])
-        heading = np.concatenate([heading, heading])
-        keys = [keys[0], keys[0]]
-    direction = np.array([-1.0 if k.reverse else 1.0 for k in keys[1:]])
-    f = forward(heading)
-    p0, p3 = xy[:-1], xy[1:]
-    chord = np.linalg.norm(p3 - p0, axis=1)
-    direction = _holds_keep_direction(direction, chord <= 1e-9)
-    auto = chord / 3.0
-    out_len = np.array([k.tan_out if k.tan_out is not None else np.nan for k in keys[:-1]])
-    in_len = np.array([k.tan_in if k.tan_in is not None else np.nan for k in keys[1:]])
-    out_len = np.where(np.isnan(out_len), auto, out_len)
-    in_len = np.where(np.isnan(in_len), auto, in_len)
-    hold = chord <= 1e-9
-    out_len = np.where(hold, 0.0, out_len)
-    in_len = np.where(hold, 0.0, in_len)
-    p1 = p0 + (out_len * direction)[:, None] * f[:-1]
-    p2 = p3 - (in_len * direction)[:, None] * f[1:]
-    control = np.stack([p0, p1, p2, p3], axis=1)
-
-    u = np.linspace(0.0, 1.0, TABLE_SAMPLES)
+@njit(cache=True)
+def evaluate(c: np.ndarray, u: float) -> tuple:
+    """Position, first and second derivative of the Bezier with control points c (4, 2)."""
     w = 1.0 - u
-    basis = np.stack([w**3, 3 * w**2 * u, 3 * w * u**2, u**3], axis=1)  # (N, 4)
-    samples = np.einsum("nj,sjd->snd", basis, control)  # (S, N, 2)
-    steps = np.linalg.norm(np.diff(samples, axis=1), axis=2)
-    table_s = np.concatenate([np.zeros((len(control), 1)), np.cumsum(steps, axis=1)], axis=1)
-    length = np.where(hold, 0.0, table_s[:, -1])
-    start = np.concatenate([[0.0], np.cumsum(length)])
-    return BezierPath(
-        control=control,
-        direction=direction,
-        length=length,
-        start=start,
-        key_xy=xy,
-        key_heading=heading,
-        table_u=u,
-        table_s=table_s,
-    )
+    b0, b1, b2, b3 = w * w * w, 3.0 * w * w * u, 3.0 * w * u * u, u * u * u
+    x = b0 * c[0, 0] + b1 * c[1, 0] + b2 * c[2, 0] + b3 * c[3, 0]
+    y = b0 * c[0, 1] + b1 * c[1, 1] + b2 * c[2, 1] + b3 * c[3, 1]
+    d0, d1, d2 = 3.0 * w * w, 6.0 * w * u, 3.0 * u * u
+    dx = d0 * (c[1, 0] - c[0, 0]) + d1 * (c[2, 0] - c[1, 0]) + d2 * (c[3, 0] - c[2, 0])
+    dy = d0 * (c[1, 1] - c[0, 1]) + d1 * (c[2, 1] - c[1, 1]) + d2 * (c[3, 1] - c[2, 1])
+    ddx = 6.0 * (w * (c[2, 0] - 2.0 * c[1, 0] + c[0, 0]) + u * (c[3, 0] - 2.0 * c[2, 0] + c[1, 0]))
+    ddy = 6.0 * (w * (c[2, 1] - 2.0 * c[1, 1] + c[0, 1]) + u * (c[3, 1] - 2.0 * c[2, 1] + c[1, 1]))
+    return x, y, dx, dy, ddx, ddy
 
 
-def _holds_keep_direction(direction: np.ndarray, hold: np.ndarray) -> np.ndarray:
-    """A hold is driven in the gear of the segment before it (or after, at the start),
-    so stopping and moving off again is never mistaken for a change of direction."""
-    out = direction.copy()
-    moving = np.flatnonzero(~hold)
-    if len(moving) == 0:
-        return np.ones_like(direction)
-    for i in np.flatnonzero(hold):
-        before = moving[moving < i]
-        out[i] = out[before[-1]] if len(before) else direction[moving[0]]
-    return out
+@njit(cache=True)
+def param_at(table: np.ndarray, local_s: float) -> float:
+    """Bezier parameter for a distance along one segment, from its arc-length table."""
+    n = table.shape[0]
+    if local_s <= 0.0:
+        return 0.0
+    if local_s >= table[n - 1]:
+        return 1.0
+    lo, hi = 0, n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if table[mid] <= local_s:
+            lo = mid
+        else:
+            hi = mid
+    span = table[lo + 1] - table[lo]
+    frac = (local_s - table[lo]) / span if span > 0 else 0.0
+    return (lo + frac) / (n - 1)
+
+
+@njit(cache=True)
+def pose_on_segment(control: np.ndarray, direction: float, hold: bool, key_heading: float,
+                    u: float) -> tuple:
+    """Position, vehicle heading and vehicle curvature at parameter u of a segment.
+
+    The heading is the way the vehicle faces (the tangent, turned by pi in reverse); the
+    vehicle curvature is d(heading)/d(signed distance), the bicycle model's kappa. A hold
+    stands at its key with the key's heading.
+    """
+    x, y, dx, dy, ddx, ddy = evaluate(control, u)
+    if hold:
+        return x, y, key_heading, 0.0
+    heading = math.atan2(-dx, dy)
+    if direction < 0:
+        heading += math.pi
+    speed2 = dx * dx + dy * dy
+    curvature = 0.0
+    if speed2 > 1e-18:
+        curvature = (dx * ddy - dy * ddx) / speed2**1.5 * direction
+    return x, y, heading, curvature

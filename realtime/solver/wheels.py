@@ -1,4 +1,4 @@
-"""Wheels: Ackermann steering per front wheel and rolling spin per wheel."""
+"""Wheels: Ackermann steering per front wheel (spin is accumulated in :mod:`assemble`)."""
 
 from __future__ import annotations
 
@@ -26,16 +26,3 @@ def ackermann(rigs: RigArrays, steer: np.ndarray) -> np.ndarray:
     delta = steer[..., None]
     a = rigs.ackermann[:, None, None]
     return np.where(FRONT, delta + a * (ideal - delta), 0.0)
-
-
-def spin(rigs: RigArrays, wheel_center: np.ndarray, rolling_dir: np.ndarray) -> np.ndarray:
-    """Accumulated spin (V, F, 4): each wheel's rolling distance along its own path / radius.
-
-    ``wheel_center`` (V, F, 4, 3) world centres; ``rolling_dir`` (V, F, 4, 3) the world
-    direction each wheel rolls forward. Reverse rolling counts negative.
-    """
-    step = np.diff(wheel_center, axis=1)  # (V, F-1, 4, 3)
-    mid_dir = 0.5 * (rolling_dir[:, 1:] + rolling_dir[:, :-1])
-    rolled = np.sum(step * mid_dir, axis=-1)
-    dist = np.concatenate([np.zeros(rolled.shape[:1] + (1, 4)), np.cumsum(rolled, axis=1)], 1)
-    return dist / rigs.wheel_radius[:, None, :]
