@@ -208,3 +208,14 @@ def test_cli_reports_bad_files_in_one_line_without_traceback(tmp_path: Path,
     assert "Traceback" not in result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ")
+
+
+def test_save_keeps_permissions_and_refuses_read_only_files(tmp_path: Path) -> None:
+    path = tmp_path / "a.rig.toml"
+    save_rig(Rig(name="a"), path)
+    assert path.stat().st_mode & 0o644 == 0o644  # readable by others, like any new file
+    path.chmod(0o444)
+    with pytest.raises(FileFormatError, match="read-only"):
+        save_rig(Rig(name="b"), path)
+    assert load_rig(path).name == "a"
+    assert [p.name for p in tmp_path.iterdir()] == ["a.rig.toml"]

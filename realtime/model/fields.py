@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import stat
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -159,11 +160,26 @@ def read_text(path: str | Path) -> str:
 
 
 def write_atomic(path: str | Path, text: str | bytes) -> None:
-    """Write a file so that readers see the old content or the new, never half of it."""
+    """Write a file so that readers see the old content or the new, never half of it.
+
+    The new file keeps the old one's permissions (or gets the usual ones for a new
+    file); a file without write permission is refused, even for root, and left as it was.
+    """
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise FileFormatError(path, None, f"folder {folder} does not exist")
+    if path.is_dir():
+        raise FileFormatError(path, None, "is a folder; give a file name")
+    mode = None
+    if path.exists():
+        mode = stat.S_IMODE(path.stat().st_mode)
+        if not mode & 0o222:
+            raise FileFormatError(path, None, "file is read-only; nothing was written")
+    if mode is None:
+        umask = os.umask(0)
+        os.umask(umask)
+        mode = 0o666 & ~umask
     data = text.encode("utf-8") if isinstance(text, str) else text
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     try:
@@ -171,8 +187,7 @@ def write_atomic(path: str | Path, text: str | bytes) -> None:
             handle.write(data)
             handle.flush()
             os.fsync(handle.fileno())
-        if path.exists() and not os.access(path, os.W_OK):
-            raise FileFormatError(path, None, "file is read-only; nothing was written")
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
