@@ -117,14 +117,14 @@ def _pose(rigs: list[Rig], arrays: RigArrays, time: np.ndarray, x: np.ndarray, y
           psi: np.ndarray, speed: np.ndarray, steer: np.ndarray, terrain: object | None) -> dict:
     """Stages 5-7 for (V, F) zero-rig arrays."""
     dt = float(time[1] - time[0]) if len(time) > 1 else 1.0 / 24.0
-    ground = ground_stage(arrays, x, y, psi, terrain)
+    wheel_steer = ackermann(arrays, steer)
+    ground = ground_stage(arrays, x, y, psi, terrain, wheel_yaw=wheel_steer)
     curvature = np.tan(steer) / arrays.wheelbase[:, None]
     # Backward differences keep every stage causal: a frame never sees the future.
     accel = np.concatenate([np.zeros((len(rigs), 1)), np.diff(speed, axis=1) / dt], axis=1)
     lateral = speed**2 * curvature
     angles = secondary_angles(rigs, accel, lateral, dt)  # (V, F, 3) pitch, roll, yaw
     pivot = np.stack([np.zeros_like(arrays.wheelbase), arrays.wheelbase / 2, arrays.ride_height], 1)
-    wheel_steer = ackermann(arrays, steer)
     chassis, body, wheels, wheel_spin = assemble(
         np.ascontiguousarray(ground.rotation), np.ascontiguousarray(ground.position),
         np.ascontiguousarray(angles), pivot, np.ascontiguousarray(wheel_steer),

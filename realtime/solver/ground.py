@@ -42,7 +42,7 @@ import numpy as np
 from realtime.solver.rigarrays import RigArrays
 from realtime.solver.transforms import rot_z
 from realtime.terrain import Terrain
-from realtime.terrain.footprint import grid_contacts, mesh_contacts
+from realtime.terrain.footprint import grid_contacts
 
 GROUND_METHODS = ("auto", "grid", "mesh", "sampled")
 SEED_SAMPLES = (3, 2)  # seed rays per wheel (along, across) for the mesh walk
@@ -86,7 +86,7 @@ def ground_stage(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
 def ground_detect(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
                   terrain: Terrain | None, *, wheel_yaw: np.ndarray | None = None,
                   method: str = "auto", samples: tuple[int, int] | None = None,
-                  rounds: int = 8, tolerance: float = 2e-5) -> tuple[GroundPose, GroundStats]:
+                  rounds: int = 8, tolerance: float = 1e-4) -> tuple[GroundPose, GroundStats]:
     """:func:`ground_stage` plus its :class:`GroundStats` (for benchmarks)."""
     x, y, psi = (np.asarray(a, dtype=float) for a in (x, y, psi))
     if terrain is None:
@@ -194,9 +194,8 @@ class _ContactFinder:
                               hf.spacing[1], *flat, best)
             else:
                 reach = np.hypot(wx - self.seed_x[rows], wy - self.seed_y[rows]).ravel() + 1e-3
-                ptr, idx = self.terrain.neighbours
                 seeds = np.ascontiguousarray(self.seeds[rows].reshape(-1, self.seeds.shape[-1]))
-                mesh_contacts(self.terrain.triangles, ptr, idx, seeds, *flat, reach, best)
+                self.terrain.walk(seeds, *flat, reach, best)
             best = best.reshape(*wx.shape, 4)
         ok = np.isfinite(best[..., 0])
         d, u = best[..., 1], best[..., 2]

@@ -1,0 +1,145 @@
+"""``run.py bench ground``: ground detection cost and accuracy, next to raw Embree.
+
+For 1, 10 and 100 vehicles x 300 frames on the default scene's 250k-triangle terrain,
+each contact method's ground stage is timed (median of ``--repeat`` calls) along with
+its rays; the very same rays are then cast straight through ``embreex`` in the same run,
+which is the limit on this machine, and the ratio is printed. A second table measures,
+on the rough course, how deep any wheel sinks with each method (terrain sampled densely
+under every wheel) against its cost: the accuracy/speed trade-off.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from realtime.model.scene import load_scene
+from realtime.solver.ground import ground_detect
+from realtime.solver.rigarrays import RigArrays
+from realtime.terrain import Terrain
+from realtime.terrain.clearance import wheel_clearance
+
+ROOT = Path(__file__).resolve().parents[2]
+METHODS = (("mesh", None), ("grid", None), ("sampled", (9, 3)), ("sampled", (33, 3)))
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--vehicles", default="1,10,100", help="vehicle counts (default 1,10,100)")
+    parser.add_argument("--frames", type=int, default=300)
+    parser.add_argument("--repeat", type=int, default=5, help="calls per case (median)")
+    parser.add_argument("--no-accuracy", action="store_true", help="skip the rough-course table")
+
+
+class _Recording(Terrain):
+    """The same terrain, keeping the rays it was asked to cast."""
+
+    def __init__(self, terrain: Terrain) -> None:
+        super().__init__(terrain.vertices, terrain.faces, heightfield=terrain.heightfield,
+                         source=terrain.source)
+        self.batches: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def cast(self, origins, directions, tfar=None):
+        self.batches.append((np.asarray(origins), np.asarray(directions)))
+        return super().cast(origins, directions, tfar)
+
+
+def drives(terrain: Terrain, v: int, f: int, seed: int = 0):
+    """(V, F) drives weaving across the terrain at 10-20 m/s, 24 fps."""
+    rng = np.random.default_rng(seed)
+    lo, hi = terrain.bounds[0, :2] + 30.0, terrain.bounds[1, :2] - 30.0
+    start = rng.uniform(lo, hi, (v, 2))
+    heading0 = rng.uniform(-np.pi, np.pi, (v, 1))
+    t = np.arange(f) / 24.0
+    psi = heading0 + 0.4 * np.sin(t[None] * rng.uniform(0.3, 0.8, (v, 1)))
+    speed = rng.uniform(10.0, 20.0, (v, 1))
+    step = speed / 24.0
+    x = start[:, :1] + np.cumsum(-np.sin(psi) * step, axis=1)
+    y = start[:, 1:] + np.cumsum(np.cos(psi) * step, axis=1)
+    return np.clip(x, lo[0], hi[0]), np.clip(y, lo[1], hi[1]), psi
+
+
+def _median_ms(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return 1000.0 * float(np.median(times))
+
+
+def _raw_ms(terrain: Terrain, batches, repeat: int) -> float:
+    scene = terrain._scene
+    prepared = [(np.ascontiguousarray(o - terrain._offset, dtype=np.float32),
+                 np.ascontiguousarray(d, dtype=np.float32)) for o, d in batches]
+
+    def cast():
+        for o, d in prepared:
+            scene.run(o, d, output=1)
+    return _median_ms(cast, repeat)
+
+
+def run(args: argparse.Namespace) -> int:
+    scene = load_scene(ROOT / "scenes" / "default")
+    base = scene.terrain
+    terrain = _Recording(base)
+    rig_list = scene.rigs
+    counts = [int(c) for c in args.vehicles.split(",")]
+    print(f"ground detection on {base} ({args.frames} frames, median of {args.repeat})")
+    print(f"{'method':<14}{'V':>5}{'ms/call':>10}{'ms/veh':>9}{'rays':>10}{'Mrays/s':>9}"
+          f"{'raw ms':>9}{'raw Mr/s':>10}{'ratio':>7}{'rounds':>7}")
+    for v in counts:
+        arrays = RigArrays.from_rigs([rig_list[i % len(rig_list)] for i in range(v)])
+        x, y, psi = drives(base, v, args.frames, seed=v)
+        for method, samples in METHODS:
+            if method == "grid" and not base.is_heightfield:
+                continue
+            ground_detect(arrays, x, y, psi, terrain, method=method, samples=samples)  # warm
+            terrain.batches.clear()
+            _, stats = ground_detect(arrays, x, y, psi, terrain, method=method, samples=samples)
+            batches = list(terrain.batches)
+            call = partial(ground_detect, arrays, x, y, psi, terrain, method=method,
+                           samples=samples)
+            ms = _median_ms(call, args.repeat)
+            label = method if samples is None else f"{method} {samples[0]}x{samples[1]}"
+            if stats.rays:
+                raw = _raw_ms(base, batches, args.repeat)
+                print(f"{label:<14}{v:>5}{ms:>10.2f}{ms / v:>9.2f}{stats.rays:>10}"
+                      f"{stats.rays / ms / 1e3:>9.2f}{raw:>9.2f}{stats.rays / raw / 1e3:>10.2f}"
+                      f"{ms / raw:>7.2f}{stats.rounds:>7}")
+            else:
+                print(f"{label:<14}{v:>5}{ms:>10.2f}{ms / v:>9.2f}{0:>10}{'-':>9}{'-':>9}"
+                      f"{'-':>10}{'-':>7}{stats.rounds:>7}")
+    if not args.no_accuracy:
+        _accuracy(args)
+    print("thesis (3ds Max, 2010): 4120 ms per vehicle per 300 frames with ground detection")
+    return 0
+
+
+def _accuracy(args: argparse.Namespace) -> None:
+    rough = load_scene(ROOT / "scenes" / "rough")
+    import realtime
+
+    motions = realtime.solve_many(rough.rigs, rough.keys, fps=rough.fps)
+    x = np.stack([m.zero_xy[:, 0] for m in motions])
+    y = np.stack([m.zero_xy[:, 1] for m in motions])
+    psi = np.stack([m.heading for m in motions])
+    arrays = RigArrays.from_rigs(rough.rigs)
+    terrain = rough.terrain
+    print(f"\naccuracy on the rough course ({terrain}, {len(motions)} vehicles x "
+          f"{x.shape[1]} frames): deepest sink into the terrain, worst float of a free wheel")
+    print(f"{'method':<14}{'ms/call':>10}{'sink mm':>9}{'float mm':>10}")
+    forward = np.stack([-np.sin(psi), np.cos(psi)], axis=-1)[:, :, None, :]
+    for method, samples in METHODS:
+        pose, _ = ground_detect(arrays, x, y, psi, terrain, method=method, samples=samples)
+        call = partial(ground_detect, arrays, x, y, psi, terrain, method=method, samples=samples)
+        ms = _median_ms(call, max(1, args.repeat // 2))
+        sink, gap = wheel_clearance(terrain, pose.wheel_center,
+                                    np.broadcast_to(forward, pose.wheel_center.shape[:-1] + (2,)),
+                                    arrays.wheel_radius[:, None], arrays.wheel_width[:, None] / 2)
+        free = (np.abs(pose.suspension) < arrays.suspension_travel[:, None, None] - 1e-6)
+        label = method if samples is None else f"{method} {samples[0]}x{samples[1]}"
+        print(f"{label:<14}{ms:>10.2f}{1000 * sink.max():>9.1f}{1000 * gap[free].max():>10.1f}")

@@ -1,0 +1,219 @@
+"""Terrain: a triangle surface answering batched ray, height and wheel-contact queries.
+
+Rays go through Embree (embreex) directly, one ``run`` call for a whole batch; trimesh is
+used only to load and clean meshes. A terrain built from a :class:`HeightField` keeps the
+grid too, and answers heights and wheel contacts from it without Embree, on the very same
+triangles. Coordinates are world metres, Z up; Embree holds float32 vertices relative to
+the terrain's centre so precision does not depend on where the terrain sits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from realtime.errors import FileFormatError
+from realtime.terrain.heightfield import HeightField
+
+METHODS = ("auto", "mesh", "grid")
+
+
+@dataclass(frozen=True)
+class RayHits:
+    """First hits of N rays: distance ``t`` (inf on a miss), triangle ``prim`` (-1 on a
+    miss) and the unit geometric normal (zero on a miss), facing the ray's origin."""
+
+    t: np.ndarray  # (N,)
+    prim: np.ndarray  # (N,) int64
+    normal: np.ndarray  # (N, 3)
+
+    @property
+    def hit(self) -> np.ndarray:
+        return self.prim >= 0
+
+
+class Terrain:
+    """A driveable surface: ``vertices`` (N, 3) and ``faces`` (M, 3), optionally a grid."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, *,
+                 heightfield: HeightField | None = None, source: str | Path | None = None):
+        self.source = None if source is None else Path(source)
+        self.vertices, self.faces = check_mesh(self.source, vertices, faces)
+        self.heightfield = heightfield
+        self.bounds = np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+        self._offset = self.bounds.mean(axis=0)
+        self._walk_mark = 0
+
+    @classmethod
+    def from_heightfield(cls, field: HeightField, source: str | Path | None = None) -> Terrain:
+        vertices, faces = field.mesh_arrays()
+        return cls(vertices, faces, heightfield=field, source=source)
+
+    def __repr__(self) -> str:
+        kind = "heightfield" if self.heightfield is not None else "mesh"
+        name = self.source.name if self.source else "in memory"
+        return f"Terrain({name}, {kind}, {self.triangle_count} triangles)"
+
+    @property
+    def triangle_count(self) -> int:
+        return len(self.faces)
+
+    @property
+    def is_heightfield(self) -> bool:
+        return self.heightfield is not None
+
+    @cached_property
+    def triangles(self) -> np.ndarray:
+        """(M, 9) float64: each triangle's three vertices, for the contact kernels."""
+        return np.ascontiguousarray(self.vertices[self.faces].reshape(-1, 9))
+
+    @cached_property
+    def neighbours(self) -> tuple[np.ndarray, np.ndarray]:
+        """Triangles sharing an edge, as CSR arrays ``(ptr (M+1,), index)``."""
+        edges = np.sort(self.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+        owner = np.repeat(np.arange(len(self.faces)), 3)
+        key = edges[:, 0] * (len(self.vertices) + 1) + edges[:, 1]
+        order = np.argsort(key, kind="stable")
+        key, owner = key[order], owner[order]
+        # Pair every triangle with every other one on the same edge (non-manifold too).
+        starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+        counts = np.diff(np.r_[starts, len(key)])
+        pairs = []
+        for size in np.unique(counts[counts > 1]):
+            group = starts[counts == size][:, None] + np.arange(size)
+            tri = owner[group]
+            a, b = np.meshgrid(np.arange(size), np.arange(size), indexing="ij")
+            keep = a != b
+            pairs.append(np.stack([tri[:, a[keep]].ravel(), tri[:, b[keep]].ravel()], axis=1))
+        pairs = np.concatenate(pairs) if pairs else np.zeros((0, 2), dtype=np.int64)
+        pairs = pairs[np.argsort(pairs[:, 0], kind="stable")]
+        ptr = np.zeros(len(self.faces) + 1, dtype=np.int64)
+        np.cumsum(np.bincount(pairs[:, 0], minlength=len(self.faces)), out=ptr[1:])
+        return ptr, np.ascontiguousarray(pairs[:, 1], dtype=np.int64)
+
+    def walk(self, seeds, wx, wy, fx, fy, r, hw, reach, out) -> None:
+        """Exact wheel contacts by walking the mesh from seed triangles (see
+        :func:`realtime.terrain.footprint.mesh_contacts`); all arrays flat (N,) or (N, S)."""
+        from realtime.terrain.footprint import mesh_contacts
+
+        if self._walk_mark + len(seeds) + 1 >= 2**62:
+            self._walk_scratch[0][:] = 0
+            self._walk_mark = 0
+        ptr, idx = self.neighbours
+        stamp, stack = self._walk_scratch
+        self._walk_mark = mesh_contacts(self.triangles, ptr, idx, seeds, wx, wy, fx, fy, r, hw,
+                                        reach, out, stamp, stack, self._walk_mark)
+
+    @cached_property
+    def _walk_scratch(self) -> tuple[np.ndarray, np.ndarray]:
+        m = len(self.faces)
+        return np.zeros(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+
+    @cached_property
+    def _scene(self):
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+
+        scene = rtcore_scene.EmbreeScene()
+        local = (self.vertices - self._offset).astype(np.float32)
+        TriangleMesh(scene, local, self.faces.astype(np.int32))
+        return scene
+
+    # Queries ---------------------------------------------------------------------------
+
+    def cast(self, origins: np.ndarray, directions: np.ndarray,
+             tfar: float | np.ndarray | None = None) -> RayHits:
+        """First hit of every ray, in one Embree call. origins, directions (N, 3)."""
+        origins = np.asarray(origins, dtype=float).reshape(-1, 3)
+        directions = np.asarray(directions, dtype=float).reshape(-1, 3)
+        n = len(origins)
+        if n == 0:
+            return RayHits(np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros((0, 3)))
+        local = np.ascontiguousarray(origins - self._offset, dtype=np.float32)
+        dirs = np.ascontiguousarray(directions, dtype=np.float32)
+        dists = None
+        if tfar is not None:
+            dists = np.ascontiguousarray(np.broadcast_to(tfar, (n,)), dtype=np.float32)
+        out = self._scene.run(local, dirs, dists=dists, output=1)
+        prim = out["primID"].astype(np.int64)
+        hit = prim >= 0
+        t = np.where(hit, out["tfar"].astype(float), np.inf)
+        normal = out["Ng"].astype(float)
+        length = np.linalg.norm(normal, axis=1, keepdims=True)
+        normal = np.where(hit[:, None], normal / np.where(length > 0, length, 1.0), 0.0)
+        facing = np.sum(normal * directions, axis=1) > 0
+        normal[facing] *= -1.0
+        return RayHits(t, np.where(hit, prim, -1), normal)
+
+    def cast_down(self, x: np.ndarray, y: np.ndarray) -> RayHits:
+        """Vertical rays from above the terrain's top at world (x, y) (flattened)."""
+        x = np.asarray(x, dtype=float).ravel()
+        y = np.asarray(y, dtype=float).ravel()
+        top = self.bounds[1, 2] + 1.0
+        origins = np.stack([x, y, np.full_like(x, top)], axis=1)
+        directions = np.zeros_like(origins)
+        directions[:, 2] = -1.0
+        return self.cast(origins, directions, tfar=top - self.bounds[0, 2] + 1.0)
+
+    def sample(self, x: np.ndarray, y: np.ndarray, method: str = "auto"
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Heights of the top surface at world (x, y) and a mask of points with terrain.
+
+        ``method``: "grid" (heightfields only), "mesh" (Embree) or "auto" (grid when
+        there is one). Heights are 0 where the mask is False.
+        """
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        if self._use_grid(method):
+            return self.heightfield.height(x, y)
+        hits = self.cast_down(x, y)
+        top = self.bounds[1, 2] + 1.0
+        h = np.where(hits.hit, top - np.where(hits.hit, hits.t, 0.0), 0.0)
+        return h.reshape(x.shape), hits.hit.reshape(x.shape)
+
+    def height(self, x: np.ndarray, y: np.ndarray, default: float = np.nan,
+               method: str = "auto") -> np.ndarray:
+        """Heights at world (x, y); ``default`` where there is no terrain."""
+        h, hit = self.sample(x, y, method)
+        return np.where(hit, h, default)
+
+    def _use_grid(self, method: str) -> bool:
+        if method not in METHODS:
+            raise ValueError(f"unknown terrain method {method!r}; expected one of {METHODS}")
+        if method == "grid" and self.heightfield is None:
+            raise ValueError("method 'grid' needs a heightfield terrain; this one is a mesh")
+        return self.heightfield is not None and method != "mesh"
+
+    def to_trimesh(self):
+        """The surface as a ``trimesh.Trimesh`` (for rendering and export)."""
+        import trimesh
+
+        return trimesh.Trimesh(self.vertices, self.faces, process=False)
+
+
+def check_mesh(path: Path | None, vertices, faces) -> tuple[np.ndarray, np.ndarray]:
+    """Validate and clean triangle arrays; errors name the file and the problem."""
+    vertices = np.asarray(vertices, dtype=float)
+    faces = np.asarray(faces)
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
+        raise FileFormatError(path, None, f"expected (N, 3) vertices and (M, 3) triangles, got "
+                              f"{vertices.shape} and {faces.shape}")
+    if len(faces) == 0 or len(vertices) == 0:
+        raise FileFormatError(path, None, "holds no triangles (a terrain needs a surface mesh)")
+    if not np.all(np.isfinite(vertices)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(vertices), axis=1))[0])
+        raise FileFormatError(path, f"vertices[{bad}]", f"non-finite coordinate "
+                              f"{vertices[bad].tolist()}; every vertex must be finite")
+    integer = np.issubdtype(faces.dtype, np.integer)
+    if not integer or faces.min() < 0 or faces.max() >= len(vertices):
+        raise FileFormatError(path, "faces", f"triangle indices must lie in 0..{len(vertices) - 1}")
+    faces = faces.astype(np.int64)
+    tri = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    extent = float(np.ptp(vertices, axis=0).max())
+    keep = area > (1e-9 * max(extent, 1e-9)) ** 2
+    if not np.any(keep):
+        raise FileFormatError(path, None, "all triangles have zero area (nothing to drive on)")
+    return np.ascontiguousarray(vertices), np.ascontiguousarray(faces[keep])

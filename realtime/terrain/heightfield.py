@@ -1,0 +1,164 @@
+"""Heightfield terrains: a regular grid of heights and the triangles it stands for.
+
+A heightfield is the same surface as its triangle mesh: every grid cell is split into two
+triangles along the diagonal from its (x0, y0) corner to its (x1, y1) corner, and
+:meth:`HeightField.height` interpolates on those triangles (not bilinearly), so the NumPy
+fast path and the Embree path answer within float rounding of each other.
+
+Files: ``.npz`` with ``heights`` (ny, nx), ``origin`` (x, y of heights[0, 0]) and
+``spacing`` (dx, dy), metres; or a grayscale ``.png`` (8 or 16 bit) with the
+``spacing`` and ``height_scale`` (metres at full white) options. Row i is y, column j is x.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from realtime.errors import FileFormatError
+
+HEIGHTFIELD_FORMAT = 1
+
+
+@dataclass(frozen=True)
+class HeightField:
+    """Heights on a regular grid: ``heights[i, j]`` at ``origin + (j * dx, i * dy)``."""
+
+    heights: np.ndarray  # (ny, nx) float64
+    origin: tuple[float, float]
+    spacing: tuple[float, float]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.heights.shape
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """xmin, ymin, xmax, ymax."""
+        ny, nx = self.heights.shape
+        x0, y0 = self.origin
+        return x0, y0, x0 + (nx - 1) * self.spacing[0], y0 + (ny - 1) * self.spacing[1]
+
+    @property
+    def triangle_count(self) -> int:
+        ny, nx = self.heights.shape
+        return 2 * (ny - 1) * (nx - 1)
+
+    def height(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Heights at world (x, y) (any equal shapes) and a mask of points on the grid.
+
+        Points off the grid get height 0 and ``False`` in the mask.
+        """
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        ny, nx = self.heights.shape
+        gx = (x - self.origin[0]) / self.spacing[0]
+        gy = (y - self.origin[1]) / self.spacing[1]
+        eps = 1e-9  # a point on the last grid line, up to rounding, is on the terrain
+        inside = (gx >= -eps) & (gx <= nx - 1 + eps) & (gy >= -eps) & (gy <= ny - 1 + eps)
+        j = np.clip(np.floor(gx), 0, nx - 2).astype(np.intp)
+        i = np.clip(np.floor(gy), 0, ny - 2).astype(np.intp)
+        s = np.where(inside, np.clip(gx - j, 0.0, 1.0), 0.0)
+        t = np.where(inside, np.clip(gy - i, 0.0, 1.0), 0.0)
+        h = self.heights
+        h00, h10 = h[i, j], h[i, j + 1]
+        h01, h11 = h[i + 1, j], h[i + 1, j + 1]
+        lower = s >= t  # triangle (00, 10, 11) below the diagonal, else (00, 11, 01)
+        z = np.where(lower, h00 + s * (h10 - h00) + t * (h11 - h10),
+                     h00 + t * (h01 - h00) + s * (h11 - h01))
+        return np.where(inside, z, 0.0), inside
+
+    def mesh_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Vertices (ny*nx, 3) and faces (2*(ny-1)*(nx-1), 3), counter-clockwise from above."""
+        ny, nx = self.heights.shape
+        xs = self.origin[0] + np.arange(nx) * self.spacing[0]
+        ys = self.origin[1] + np.arange(ny) * self.spacing[1]
+        gx, gy = np.meshgrid(xs, ys)
+        vertices = np.stack([gx, gy, self.heights], axis=-1).reshape(-1, 3)
+        i, j = np.meshgrid(np.arange(ny - 1), np.arange(nx - 1), indexing="ij")
+        v00 = (i * nx + j).ravel()
+        v10, v01, v11 = v00 + 1, v00 + nx, v00 + nx + 1
+        faces = np.empty((2 * len(v00), 3), dtype=np.int64)
+        faces[0::2] = np.stack([v00, v10, v11], axis=1)
+        faces[1::2] = np.stack([v00, v11, v01], axis=1)
+        return vertices, faces
+
+    def scaled(self, scale: float) -> HeightField:
+        return HeightField(self.heights * scale, (self.origin[0] * scale, self.origin[1] * scale),
+                           (self.spacing[0] * scale, self.spacing[1] * scale))
+
+
+def check_heightfield(path: str | Path | None, heights: np.ndarray, origin, spacing) -> HeightField:
+    """Validate raw arrays into a :class:`HeightField` (errors name the file and field)."""
+    heights = np.asarray(heights)
+    if heights.ndim != 2 or min(heights.shape) < 2:
+        raise FileFormatError(path, "heights", f"expected a 2D grid of at least 2 x 2 heights, "
+                              f"got shape {heights.shape}")
+    if not np.issubdtype(heights.dtype, np.number):
+        raise FileFormatError(path, "heights", f"expected numbers, got {heights.dtype}")
+    heights = heights.astype(float)
+    if not np.all(np.isfinite(heights)):
+        bad = np.argwhere(~np.isfinite(heights))[0]
+        raise FileFormatError(path, "heights", f"non-finite height at row {bad[0]}, "
+                              f"column {bad[1]} (every height must be a finite number)")
+    origin = _pair(path, "origin", origin, positive=False)
+    spacing = _pair(path, "spacing", spacing, positive=True)
+    return HeightField(heights, origin, spacing)
+
+
+def _pair(path, field: str, value, positive: bool) -> tuple[float, float]:
+    arr = np.asarray(value, dtype=float).ravel()
+    if arr.size == 1:
+        arr = np.repeat(arr, 2)
+    if arr.size != 2 or not np.all(np.isfinite(arr)):
+        raise FileFormatError(path, field, f"expected two finite numbers (x, y), got {value!r}")
+    if positive and np.any(arr <= 0):
+        raise FileFormatError(path, field, f"grid spacing must be greater than zero, got {value!r}")
+    return float(arr[0]), float(arr[1])
+
+
+def load_npz(path: Path) -> HeightField:
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError) as exc:
+        problem = f"cannot read as a NumPy .npz heightfield: {exc}"
+        raise FileFormatError(path, None, problem) from None
+    for key in ("heights", "origin", "spacing"):
+        if key not in arrays:
+            raise FileFormatError(path, key, "missing array (a heightfield .npz holds heights "
+                                  "(ny, nx), origin (x, y) and spacing (dx, dy))")
+    if "format" in arrays and int(arrays["format"]) != HEIGHTFIELD_FORMAT:
+        raise FileFormatError(path, "format", f"unknown format {arrays['format']!r}; this "
+                              f"version reads format {HEIGHTFIELD_FORMAT}")
+    return check_heightfield(path, arrays["heights"], arrays["origin"], arrays["spacing"])
+
+
+def save_npz(path: str | Path, field: HeightField) -> None:
+    """Write a heightfield (float32 heights, compressed)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp.npz")
+    np.savez_compressed(tmp, heights=field.heights.astype(np.float32),
+                        origin=np.array(field.origin), spacing=np.array(field.spacing),
+                        format=np.array(HEIGHTFIELD_FORMAT))
+    tmp.replace(path)
+
+
+def load_png(path: Path, spacing: float, height_scale: float) -> HeightField:
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as image:
+            mode = image.mode
+            pixels = np.asarray(image.convert("I") if mode not in ("L", "I;16", "I") else image)
+    except (OSError, UnidentifiedImageError) as exc:
+        raise FileFormatError(path, None, f"cannot read as a PNG heightfield: {exc}") from None
+    if mode not in ("L", "I;16", "I"):
+        raise FileFormatError(path, None,
+                              f"expected a grayscale PNG (8 or 16 bit), got mode {mode}")
+    full = 255.0 if mode == "L" else 65535.0
+    # Image row 0 is the top (north, +Y) edge: flip so row i grows with y.
+    heights = pixels[::-1].astype(float) / full * height_scale
+    return check_heightfield(path, heights, (0.0, 0.0), (spacing, spacing))

@@ -1,0 +1,183 @@
+"""Terrain loading, validation and queries: real files through trimesh, real Embree rays."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from PIL import Image
+
+from realtime.errors import FileFormatError
+from realtime.terrain import HeightField, Terrain, load_terrain, save_npz
+from realtime.terrain.procedural import rolling_hills, rough_course
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def hills(spacing: float = 1.0) -> HeightField:
+    return rolling_hills((-20.0, -15.0, 20.0, 15.0), spacing, amplitude=3.0, wavelength=25.0)
+
+
+def test_heightfield_and_its_mesh_answer_the_same_heights():
+    field = hills(1.3)
+    terrain = Terrain.from_heightfield(field)
+    rng = np.random.default_rng(1)
+    x, y = rng.uniform(-19.9, 19.9, 5000), rng.uniform(-14.9, 14.9, 5000)
+    grid_h, grid_hit = terrain.sample(x, y, method="grid")
+    mesh_h, mesh_hit = terrain.sample(x, y, method="mesh")
+    assert grid_hit.all() and mesh_hit.all()
+    assert np.abs(grid_h - mesh_h).max() < 1e-3
+    # The grid path is the triangle surface, not bilinear: it reproduces the vertices and
+    # is linear along each cell's diagonal.
+    ny, nx = field.shape
+    gx = field.origin[0] + np.arange(nx) * field.spacing[0]
+    gy = field.origin[1] + np.arange(ny) * field.spacing[1]
+    mx, my = np.meshgrid(gx, gy)
+    assert np.allclose(field.height(mx, my)[0], field.heights)
+    mid = field.height(gx[3] + 0.5 * field.spacing[0], gy[4] + 0.5 * field.spacing[1])[0]
+    assert mid == pytest.approx(0.5 * (field.heights[4, 3] + field.heights[5, 4]))
+
+
+def test_points_off_the_terrain_are_masked_not_nan():
+    terrain = Terrain.from_heightfield(hills())
+    for method in ("grid", "mesh"):
+        h, hit = terrain.sample(np.array([0.0, 25.0, -30.0]), np.array([0.0, 0.0, 5.0]), method)
+        assert hit.tolist() == [True, False, False]
+        assert np.all(np.isfinite(h))
+    assert np.isnan(terrain.height(100.0, 0.0))
+    assert terrain.height(100.0, 0.0, default=-1.0) == -1.0
+
+
+def test_cast_returns_distance_triangle_and_normal_in_one_call():
+    terrain = Terrain.from_heightfield(HeightField(np.zeros((3, 3)), (0.0, 0.0), (1.0, 1.0)))
+    origins = np.array([[0.5, 0.5, 2.0], [1.5, 0.2, 3.0], [5.0, 5.0, 1.0], [0.3, 0.6, -1.0]])
+    directions = np.array([[0, 0, -1.0], [0, 0, -1.0], [0, 0, -1.0], [0, 0, 1.0]])
+    hits = terrain.cast(origins, directions)
+    assert hits.hit.tolist() == [True, True, False, True]
+    assert hits.t[:2] == pytest.approx([2.0, 3.0])
+    assert np.isinf(hits.t[2]) and hits.prim[2] == -1
+    assert hits.normal[0] == pytest.approx([0, 0, 1])
+    assert hits.normal[3] == pytest.approx([0, 0, -1])  # faces the ray from below
+    assert terrain.cast(origins[:1], directions[:1], tfar=1.0).prim[0] == -1
+
+
+def test_mesh_formats_load_with_scale_and_up_axis(tmp_path):
+    field = hills(2.0)
+    vertices, faces = field.mesh_arrays()
+    reference = Terrain.from_heightfield(field)
+    probe_x, probe_y = np.array([1.0, -7.5, 12.2]), np.array([2.0, 3.3, -9.1])
+    expected = reference.height(probe_x, probe_y)
+    for ext in ("obj", "ply", "stl", "glb", "off"):
+        path = tmp_path / f"ground.{ext}"
+        trimesh.Trimesh(vertices, faces, process=False).export(path)
+        terrain = load_terrain(path)
+        assert not terrain.is_heightfield
+        assert terrain.triangle_count == len(faces)
+        assert np.abs(terrain.height(probe_x, probe_y) - expected).max() < 1e-3, ext
+    # Y-up centimetres (as many DCC exports are): x, z, -y scaled by 100.
+    yup = np.stack([vertices[:, 0], vertices[:, 2], -vertices[:, 1]], axis=1) * 100.0
+    path = tmp_path / "yup_cm.obj"
+    trimesh.Trimesh(yup, faces, process=False).export(path)
+    terrain = load_terrain(path, up="+Y", scale=0.01)
+    assert np.abs(terrain.height(probe_x, probe_y) - expected).max() < 1e-3
+
+
+def test_heightfield_files_npz_npy_png(tmp_path):
+    field = hills(1.0)
+    save_npz(tmp_path / "h.npz", field)
+    loaded = load_terrain(tmp_path / "h.npz")
+    assert loaded.is_heightfield and loaded.heightfield.shape == field.shape
+    assert np.abs(loaded.heightfield.heights - field.heights).max() < 1e-5
+    assert loaded.heightfield.origin == field.origin
+    doubled = load_terrain(tmp_path / "h.npz", scale=2.0)
+    assert doubled.height(2 * 3.0, 2 * 4.0) == pytest.approx(2 * loaded.height(3.0, 4.0), abs=1e-5)
+
+    np.save(tmp_path / "h.npy", field.heights)
+    npy = load_terrain(tmp_path / "h.npy", spacing=0.5)
+    assert npy.heightfield.extent[2] == pytest.approx(0.5 * (field.shape[1] - 1))
+
+    ramp = np.tile(np.linspace(0, 65535, 11).astype(np.uint16), (5, 1))
+    Image.fromarray(ramp).save(tmp_path / "h.png")
+    png = load_terrain(tmp_path / "h.png", spacing=2.0, height_scale=5.0)
+    assert png.height(0.0, 0.0) == pytest.approx(0.0)
+    assert png.height(20.0, 4.0) == pytest.approx(5.0)
+    assert png.height(10.0, 4.0) == pytest.approx(2.5, abs=1e-3)
+
+
+def _message(path, **options) -> str:
+    with pytest.raises(FileFormatError) as info:
+        load_terrain(path, **options)
+    return str(info.value)
+
+
+def test_bad_terrain_files_give_clear_messages(tmp_path):
+    missing = tmp_path / "nowhere.obj"
+    assert _message(missing) == f"{missing}: terrain file not found"
+    assert "unsupported terrain format '.dxf'" in _message(tmp_path / "ground.dxf")
+    assert ".obj" in _message(tmp_path / "ground.dxf")
+
+    empty = tmp_path / "empty.obj"
+    empty.write_text("# nothing here\n")
+    assert "holds no triangles" in _message(empty)
+
+    nan = tmp_path / "nan.obj"
+    nan.write_text("v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n")
+    text = _message(nan)
+    assert str(nan) in text and "vertices[1]" in text and "non-finite" in text
+
+    flat = tmp_path / "degenerate.obj"
+    flat.write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n")
+    assert "zero area" in _message(flat)
+
+    broken = tmp_path / "broken.glb"
+    broken.write_bytes(b"glTF not really")
+    assert _message(broken).startswith(f"{broken}: cannot read as a mesh")
+
+    bad_npz = tmp_path / "bad.npz"
+    np.savez(bad_npz, heights=np.zeros((4, 4)))
+    assert f"{bad_npz}: origin: missing array" in _message(bad_npz)
+    np.savez(bad_npz, heights=np.full((4, 4), np.inf), origin=[0, 0], spacing=[1, 1])
+    assert "heights: non-finite height at row 0, column 0" in _message(bad_npz)
+    np.savez(bad_npz, heights=np.zeros((4, 4)), origin=[0, 0], spacing=[0, 1])
+    assert "spacing: grid spacing must be greater than zero" in _message(bad_npz)
+
+    good = tmp_path / "good.npz"
+    save_npz(good, hills())
+    assert "terrain_options.scale: expected a number greater than zero" in _message(good, scale=-1)
+    assert "terrain_options.sclae: unknown option" in _message(good, sclae=2)
+    assert "terrain_options.up: a heightfield is always Z up" in _message(good, up="+Y")
+    obj = tmp_path / "ok.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    assert "terrain_options.up: expected one of +Z, +Y, -Y" in _message(obj, up="Z")
+
+
+def test_neighbours_cross_every_shared_edge():
+    terrain = Terrain.from_heightfield(HeightField(np.zeros((4, 5)), (0.0, 0.0), (1.0, 1.0)))
+    ptr, idx = terrain.neighbours
+    counts = np.diff(ptr)
+    # Interior triangles have 3 neighbours; edges and corners fewer; every pair symmetric.
+    assert counts.max() == 3 and counts.min() >= 1
+    pairs = {(a, b) for a in range(terrain.triangle_count) for b in idx[ptr[a]:ptr[a + 1]]}
+    assert all((b, a) in pairs for a, b in pairs)
+    assert len(pairs) == 2 * (3 * terrain.triangle_count - (2 * (3 + 4))) // 2
+
+
+def test_shipped_terrains_load_and_are_big_enough():
+    from realtime import load_scene
+
+    default = load_scene(ROOT / "scenes" / "default").terrain
+    rough = load_scene(ROOT / "scenes" / "rough").terrain
+    assert max(default.triangle_count, rough.triangle_count) >= 200_000
+    for path in (ROOT / "scenes/default/terrain/hills.npz",
+                 ROOT / "scenes/rough/terrain/course.npz"):
+        assert path.stat().st_size < 3_000_000
+    # The rough course has what its scene promises: 30 degree slopes and a 12 cm kerb.
+    field = rough.heightfield
+    gy, gx = np.gradient(field.heights, *field.spacing[::-1])
+    slope = np.degrees(np.arctan(np.hypot(gx, gy)))
+    assert 28.0 < slope[field.heights > 0.5].max() < 31.0
+    step = rough.height(0.0, 28.05) - rough.height(0.0, 27.85)
+    assert step == pytest.approx(0.12, abs=0.01)
+    assert np.allclose(rough_course().heights, field.heights, atol=1e-5)
