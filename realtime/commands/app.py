@@ -1,11 +1,101 @@
-"""Placeholder for the `app` command; replaced by its issue's work."""
+"""``run.py [SCENE]``: the interactive program (glfw window), with a headless fallback.
+
+With no display (no DISPLAY/WAYLAND_DISPLAY, or the display refuses a window) it says
+so and renders a preview still of the scene through EGL instead, prints the PNG's path
+and exits 0, so ``python run.py`` still does something useful on a server.
+``--frames-limit N`` and ``--screenshot PATH`` run a set number of frames and save the
+window (HUD and panels included) for smoke tests; ``--drive`` and ``--controls`` start
+driving a vehicle, optionally from a scripted control sequence.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
 
 from realtime.errors import RealtimeError
 
-
-def add_arguments(parser) -> None:
-    parser.add_argument("rest", nargs="*")
+DEFAULT_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "default"
 
 
-def run(args) -> int:
-    raise RealtimeError("the app command is not built yet")
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scene", nargs="?", default=None,
+                        help="scene folder or scene.toml (default: scenes/default)")
+    parser.add_argument("--frames-limit", type=int, default=None, metavar="N",
+                        help="draw N frames, then exit")
+    parser.add_argument("--screenshot", default=None, metavar="PATH",
+                        help="save the last frame as PNG (with --frames-limit; "
+                        "headless: the preview)")
+    parser.add_argument("--size", default="1280x720", help="window size WIDTHxHEIGHT")
+    parser.add_argument("--drive", default=None, metavar="VEHICLE",
+                        help="start driving this vehicle (its track's name)")
+    parser.add_argument("--controls", default=None, metavar="SCRIPT",
+                        help="scripted controls instead of keyboard/gamepad, e.g. "
+                        "'0:throttle=1; 2:throttle=0.5,steer=1'")
+    parser.add_argument("--fixed-dt", type=float, default=None, metavar="S",
+                        help="advance exactly S seconds per displayed frame (repeatable runs)")
+    parser.add_argument("--report", default=None, metavar="JSON",
+                        help="write a JSON summary of the run (frames, live vehicle state)")
+    parser.add_argument("--no-ui", action="store_true", help="hide panels and HUD")
+
+
+def run(args: argparse.Namespace) -> int:
+    from realtime.model.scene import load_scene
+    from realtime.render.context import NoDisplayError, open_window
+    from realtime.render.offscreen import parse_size
+
+    width, height = parse_size(args.size)
+    if args.frames_limit is not None and args.frames_limit < 1:
+        raise RealtimeError(f"--frames-limit {args.frames_limit}: expected at least 1 frame")
+    if args.fixed_dt is not None and not 0 < args.fixed_dt <= 1:
+        raise RealtimeError(f"--fixed-dt {args.fixed_dt}: expected seconds in (0, 1]")
+    script = None
+    if args.controls is not None:
+        from realtime.app.input import ControlScript
+
+        script = ControlScript.parse(args.controls, "--controls")
+        if args.drive is None:
+            raise RealtimeError("--controls needs --drive VEHICLE (which vehicle to drive)")
+    scene = load_scene(args.scene if args.scene is not None else DEFAULT_SCENE)
+    try:
+        window = open_window(width, height, f"realtime - {scene.name}")
+    except NoDisplayError as exc:
+        return _headless_preview(scene, args, str(exc))
+    from realtime.app.loop import App
+
+    try:
+        app = App(window, scene, script=script, drive=args.drive, ui=not args.no_ui)
+        try:
+            result = app.run(args.frames_limit, args.screenshot, args.fixed_dt)
+        finally:
+            app.close()
+    finally:
+        window.close()
+    if result.screenshot:
+        print(f"screenshot: {result.screenshot}")
+    if args.report:
+        Path(args.report).write_text(json.dumps(result.__dict__, indent=1), encoding="utf-8")
+    return 0
+
+
+def _headless_preview(scene, args: argparse.Namespace, problem: str) -> int:
+    """No window possible: say why, render one still through EGL, print where it went."""
+    from realtime.commands.render import render_scene
+
+    print(f"cannot open the interactive window: {problem}.", file=sys.stderr)
+    print("  Run it on a desktop session (or under Xvfb: xvfb-run python run.py). "
+          "Rendering a headless preview instead.", file=sys.stderr)
+    path = Path(args.screenshot) if args.screenshot else \
+        Path(tempfile.gettempdir()) / f"realtime-preview-{scene.name}.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    frame = scene.frame_count // 2
+    with tempfile.TemporaryDirectory() as tmp:
+        render_scene(scene.path, str(frame), tmp, args.size, "overview")
+        Path(tmp, f"frame_{frame:05d}.png").replace(path)
+    print(f"preview (frame {frame}, overview camera): {path}")
+    print(f"  for frames or a playblast: python run.py render {scene.path} --frames 0-"
+          f"{scene.frame_count - 1} --out renders/ --video renders/{scene.name}.mp4")
+    return 0

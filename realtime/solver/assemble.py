@@ -33,10 +33,10 @@ def assemble(rotation: np.ndarray, position: np.ndarray, angles: np.ndarray,
     right-handed rotation of -spin about its +X axle, so the wheel rolls forward.
     """
     n_v, n_f = rotation.shape[:2]
-    chassis = np.zeros((n_v, n_f, 4, 4))
-    body = np.zeros((n_v, n_f, 4, 4))
-    wheels = np.zeros((n_v, n_f, 4, 4, 4))
-    spin = np.zeros((n_v, n_f, 4))
+    chassis = np.empty((n_v, n_f, 4, 4))
+    body = np.empty((n_v, n_f, 4, 4))
+    wheels = np.empty((n_v, n_f, 4, 4, 4))
+    spin = np.empty((n_v, n_f, 4))
     sec = np.empty((3, 3))
     tmp = np.empty((3, 3))
     steer_rot = np.zeros((3, 3))
@@ -54,7 +54,7 @@ def assemble(rotation: np.ndarray, position: np.ndarray, angles: np.ndarray,
                 for j in range(3):
                     c[i, j] = r[i, j]
                 c[i, 3] = position[v, f, i]
-            c[3, 3] = 1.0
+            c[3, 0], c[3, 1], c[3, 2], c[3, 3] = 0.0, 0.0, 0.0, 1.0
             # secondary: S = Rz(yaw) Rx(pitch) Ry(roll), about the pivot
             p, q, y = angles[v, f, 0], angles[v, f, 1], angles[v, f, 2]
             cp, sp, cq, sq, cy, sy = (math.cos(p), math.sin(p), math.cos(q), math.sin(q),
@@ -79,7 +79,7 @@ def assemble(rotation: np.ndarray, position: np.ndarray, angles: np.ndarray,
             oz = pz - (sec[2, 0] * px + sec[2, 1] * py + sec[2, 2] * pz)
             for i in range(3):
                 b[i, 3] = position[v, f, i] + r[i, 0] * ox + r[i, 1] * oy + r[i, 2] * oz
-            b[3, 3] = 1.0
+            b[3, 0], b[3, 1], b[3, 2], b[3, 3] = 0.0, 0.0, 0.0, 1.0
             for w in range(4):
                 d = wheel_steer[v, f, w]
                 cd, sd = math.cos(d), math.sin(d)
@@ -87,7 +87,9 @@ def assemble(rotation: np.ndarray, position: np.ndarray, angles: np.ndarray,
                 steer_rot[1, 0], steer_rot[1, 1] = sd, cd
                 _matmul3(r, steer_rot, steered)
                 hx, hy, hz = steered[0, 1], steered[1, 1], steered[2, 1]
-                if f > 0:
+                if f == 0:
+                    spin[v, f, w] = 0.0
+                else:
                     sx = wheel_center[v, f, w, 0] - wheel_center[v, f - 1, w, 0]
                     sy_ = wheel_center[v, f, w, 1] - wheel_center[v, f - 1, w, 1]
                     sz = wheel_center[v, f, w, 2] - wheel_center[v, f - 1, w, 2]
@@ -105,5 +107,5 @@ def assemble(rotation: np.ndarray, position: np.ndarray, angles: np.ndarray,
                     for j in range(3):
                         m[i, j] = tmp[i, j]
                     m[i, 3] = wheel_center[v, f, w, i]
-                m[3, 3] = 1.0
+                m[3, 0], m[3, 1], m[3, 2], m[3, 3] = 0.0, 0.0, 0.0, 1.0
     return chassis, body, wheels, spin

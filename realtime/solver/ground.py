@@ -286,7 +286,13 @@ def flat_ground(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray) 
     v, f = x.shape
     rotation = rot_z(psi)
     position = np.stack([x, y, np.broadcast_to(rigs.wheel_radius[:, 2:3], (v, f))], axis=-1)
-    wheel_center = position[:, :, None, :] + np.einsum("vfij,vwj->vfwi", rotation, rigs.wheel_rest)
+    # Rz(psi) applied to the rest offsets, written out (einsum is slow at this shape).
+    c, s = np.cos(psi)[..., None], np.sin(psi)[..., None]
+    rest = rigs.wheel_rest[:, None]  # (V, 1, 4, 3)
+    wheel_center = np.empty((v, f, 4, 3))
+    wheel_center[..., 0] = x[..., None] + c * rest[..., 0] - s * rest[..., 1]
+    wheel_center[..., 1] = y[..., None] + s * rest[..., 0] + c * rest[..., 1]
+    wheel_center[..., 2] = position[..., 2:3] + rest[..., 2]
     contact = wheel_center.copy()
     contact[..., 2] = 0.0
     return GroundPose(

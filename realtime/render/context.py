@@ -1,0 +1,103 @@
+"""The one GL context factory: a glfw window for the program, standalone EGL for headless work.
+
+Nothing else in the code base creates a GL context. ``standalone_context()`` gives a
+headless moderngl context through EGL (Mesa's llvmpipe on a machine without a GPU);
+``open_window()`` opens a glfw window with a core-profile context and wraps it for
+moderngl. ``display_problem()`` says, before anything is opened, why a window cannot be
+shown (no display server), so callers can fall back to headless work.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+from typing import Any
+
+import moderngl
+
+from realtime.errors import RealtimeError
+
+GL_VERSION = 330
+
+
+class NoDisplayError(RealtimeError):
+    """A window was asked for where no display is available."""
+
+
+def standalone_context() -> moderngl.Context:
+    """A headless GL 3.3+ context through EGL (no display needed)."""
+    try:
+        ctx = moderngl.create_standalone_context(require=GL_VERSION, backend="egl")
+    except Exception as exc:  # moderngl raises plain Exception subclasses here
+        raise RealtimeError(
+            f"cannot create a headless OpenGL context through EGL ({exc}); install Mesa's "
+            "EGL drivers (Debian: libegl1 libegl-mesa0 libgl1-mesa-dri)"
+        ) from None
+    return ctx
+
+
+def display_problem() -> str | None:
+    """Why no window can be opened here, or ``None`` when a display looks available."""
+    if sys.platform.startswith("linux"):
+        if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+            return "no display available (neither DISPLAY nor WAYLAND_DISPLAY is set)"
+    return None
+
+
+@dataclass
+class Window:
+    """A glfw window and the moderngl context wrapping its GL context."""
+
+    handle: Any
+    ctx: moderngl.Context
+
+    @property
+    def framebuffer_size(self) -> tuple[int, int]:
+        import glfw
+
+        width, height = glfw.get_framebuffer_size(self.handle)
+        return int(width), int(height)
+
+    def should_close(self) -> bool:
+        import glfw
+
+        return bool(glfw.window_should_close(self.handle))
+
+    def swap(self) -> None:
+        import glfw
+
+        glfw.swap_buffers(self.handle)
+
+    def close(self) -> None:
+        import glfw
+
+        self.ctx.release()
+        glfw.destroy_window(self.handle)
+        glfw.terminate()
+
+
+def open_window(width: int, height: int, title: str, vsync: bool = True,
+                visible: bool = True) -> Window:
+    """Open a glfw window with a GL 3.3 core context; raises :class:`NoDisplayError`."""
+    problem = display_problem()
+    if problem is not None:
+        raise NoDisplayError(problem)
+    import glfw
+
+    glfw.set_error_callback(None)
+    if not glfw.init():
+        raise NoDisplayError("glfw could not connect to a display")
+    glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
+    glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+    glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+    glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
+    glfw.window_hint(glfw.SAMPLES, 4)
+    glfw.window_hint(glfw.VISIBLE, visible)
+    handle = glfw.create_window(int(width), int(height), title, None, None)
+    if not handle:
+        glfw.terminate()
+        raise NoDisplayError("the display refused an OpenGL 3.3 core window")
+    glfw.make_context_current(handle)
+    glfw.swap_interval(1 if vsync else 0)
+    return Window(handle=handle, ctx=moderngl.create_context(require=GL_VERSION))

@@ -1,0 +1,62 @@
+"""Solver output packed for drawing: every vehicle's per-frame transforms as (V, F, ...) arrays.
+
+The renderer never computes motion: it indexes these arrays with a frame number and
+uploads the result. Vehicles with fewer frames hold their last frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from realtime.solver.motion import Motion
+
+
+@dataclass(frozen=True)
+class FramePose:
+    """What one frame draws, for V vehicles."""
+
+    body: np.ndarray  # (V, 4, 4)
+    chassis: np.ndarray  # (V, 4, 4)
+    wheels: np.ndarray  # (V, 4, 4, 4)
+    limit_flags: np.ndarray  # (V,) int
+
+
+class MotionFrames:
+    """Stacked motions; :meth:`pose` gives one frame for all vehicles with no Python loop."""
+
+    def __init__(self, motions: list[Motion]) -> None:
+        if not motions:
+            raise ValueError("MotionFrames needs at least one motion")
+        self.motions = list(motions)
+        self.fps = float(motions[0].fps)
+        self.frame_count = max(m.frame_count for m in motions)
+        f = self.frame_count
+        self.body = np.stack([_pad(m.body, f) for m in motions])  # (V, F, 4, 4)
+        self.chassis = np.stack([_pad(m.chassis, f) for m in motions])
+        self.wheels = np.stack([_pad(m.wheels, f) for m in motions])  # (V, F, 4, 4, 4)
+        self.limit_flags = np.stack([_pad(m.limit_flags.astype(np.int64), f) for m in motions])
+
+    @property
+    def vehicle_count(self) -> int:
+        return len(self.motions)
+
+    def clamp(self, frame: int) -> int:
+        return int(min(max(frame, 0), self.frame_count - 1))
+
+    def pose(self, frame: int) -> FramePose:
+        f = self.clamp(frame)
+        return FramePose(self.body[:, f], self.chassis[:, f], self.wheels[:, f],
+                         self.limit_flags[:, f])
+
+    def positions(self) -> np.ndarray:
+        """(V * F, 3) every vehicle origin over the take, for framing cameras."""
+        return self.chassis[:, :, :3, 3].reshape(-1, 3)
+
+
+def _pad(a: np.ndarray, frames: int) -> np.ndarray:
+    a = np.asarray(a)
+    if len(a) >= frames:
+        return a[:frames]
+    return np.concatenate([a, np.repeat(a[-1:], frames - len(a), axis=0)])

@@ -1,0 +1,242 @@
+"""GPU meshes: trimesh -> vertex buffers, instanced parts, terrain and line batches.
+
+Each class follows load / draw / release: it owns its buffers and vertex arrays and
+frees them in ``release()``. Instance data is one row per instance: a mat4 (column
+major) and an RGBA tint, written in one buffer write per frame.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+
+import moderngl
+import numpy as np
+import trimesh
+
+CREASE_DEG = 35.0
+INSTANCE_FLOATS = 20  # mat4 + vec4 tint
+
+
+def mesh_arrays(mesh: trimesh.Trimesh, default_color: tuple[float, float, float],
+                paint: bool = False) -> np.ndarray:
+    """Interleaved (3 * faces, 10) float32 rows: position, normal, colour (0..1), paint.
+
+    Corners are split per face; a corner keeps the smooth vertex normal unless it bends
+    more than ``CREASE_DEG`` from the face normal, so boxes stay crisp and tyres smooth.
+    With ``paint``, faces of the colour covering the most area (the body paint) get
+    paint = 1, so the vehicle's scene colour replaces it while glass and lights stay.
+    """
+    faces = np.asarray(mesh.faces)
+    verts = np.asarray(mesh.vertices, dtype=float)
+    if len(faces) == 0:
+        return np.zeros((0, 10), dtype="f4")
+    face_n = np.asarray(mesh.face_normals, dtype=float)
+    vert_n = np.asarray(mesh.vertex_normals, dtype=float)[faces]  # (M, 3, 3)
+    smooth = np.einsum("mcj,mj->mc", vert_n, face_n) > math.cos(math.radians(CREASE_DEG))
+    normals = np.where(smooth[..., None], vert_n, face_n[:, None, :])
+    colors = _corner_colors(mesh, faces, default_color)
+    out = np.empty((len(faces) * 3, 10), dtype="f4")
+    out[:, 0:3] = verts[faces].reshape(-1, 3)
+    out[:, 3:6] = normals.reshape(-1, 3)
+    out[:, 6:9] = colors.reshape(-1, 3)
+    out[:, 9] = 0.0
+    if paint:
+        face_rgb = np.round(colors[:, 0] * 255).astype(np.int64) @ np.array([65536, 256, 1])
+        unique, inverse = np.unique(face_rgb, return_inverse=True)
+        area = np.bincount(inverse, weights=np.asarray(mesh.area_faces), minlength=len(unique))
+        out[:, 9] = np.repeat((inverse == np.argmax(area)).astype("f4"), 3)
+    return out
+
+
+def _corner_colors(mesh: trimesh.Trimesh, faces: np.ndarray,
+                   default_color: tuple[float, float, float]) -> np.ndarray:
+    visual = mesh.visual
+    kind = getattr(visual, "kind", None)
+    try:
+        if kind == "face":
+            return np.repeat(np.asarray(visual.face_colors)[:, None, :3] / 255.0, 3, axis=1)
+        if kind == "vertex":
+            return np.asarray(visual.vertex_colors)[faces][..., :3] / 255.0
+        if kind == "texture":
+            material = getattr(visual, "material", None)
+            base = getattr(material, "baseColorFactor", None)
+            if base is None:
+                base = getattr(material, "main_color", None)
+            if base is not None:
+                rgb = np.asarray(base, dtype=float)[:3]
+                rgb = rgb / 255.0 if rgb.max() > 1.0 else rgb
+                return np.broadcast_to(rgb, faces.shape + (3,)).copy()
+    except (AttributeError, IndexError, ValueError):
+        pass
+    return np.broadcast_to(np.asarray(default_color, float), faces.shape + (3,)).copy()
+
+
+def mesh_key(mesh: trimesh.Trimesh) -> str:
+    """Content hash, so identical meshes (e.g. four equal wheels) share one instanced draw."""
+    h = hashlib.blake2b(digest_size=16)
+    h.update(np.ascontiguousarray(mesh.vertices, dtype="f4").tobytes())
+    h.update(np.ascontiguousarray(mesh.faces, dtype="i4").tobytes())
+    kind = getattr(mesh.visual, "kind", None)
+    if kind in ("face", "vertex"):
+        colors = mesh.visual.face_colors if kind == "face" else mesh.visual.vertex_colors
+        h.update(np.ascontiguousarray(colors).tobytes())
+    return h.hexdigest()
+
+
+class InstancedMesh:
+    """One mesh drawn many times: per-instance world matrix and tint."""
+
+    def __init__(self, ctx: moderngl.Context, rows: np.ndarray, color_program: moderngl.Program,
+                 depth_program: moderngl.Program) -> None:
+        self.ctx = ctx
+        # Merge identical corners back into shared vertices: far fewer vertex-shader runs
+        # (it matters on software rasterisers) while creases keep their split normals.
+        unique, inverse = np.unique(np.ascontiguousarray(rows, dtype="f4"), axis=0,
+                                    return_inverse=True)
+        self.vertex_count = len(rows)
+        self.vbo = ctx.buffer(unique.tobytes())
+        self.ibo = ctx.buffer(inverse.reshape(-1).astype("u4").tobytes())
+        self.capacity = 16
+        self.instances = ctx.buffer(reserve=self.capacity * INSTANCE_FLOATS * 4, dynamic=True)
+        self.count = 0
+        self._programs = (color_program, depth_program)
+        self._build_vaos()
+
+    def _build_vaos(self) -> None:
+        color_program, depth_program = self._programs
+        inst = (self.instances, "16f 4f/i", "in_model", "in_tint")
+        self.color_vao = self.ctx.vertex_array(
+            color_program,
+            [(self.vbo, "3f 3f 3f 1f", "in_position", "in_normal", "in_color", "in_paint"), inst],
+            self.ibo, index_element_size=4,
+        )
+        self.depth_vao = self.ctx.vertex_array(
+            depth_program,
+            [(self.vbo, "3f 28x", "in_position"), (self.instances, "16f 16x/i", "in_model")],
+            self.ibo, index_element_size=4,
+        )
+
+    def rebind(self, color_program: moderngl.Program, depth_program: moderngl.Program) -> None:
+        """Rebuild the vertex arrays after a shader hot reload."""
+        self.color_vao.release()
+        self.depth_vao.release()
+        self._programs = (color_program, depth_program)
+        self._build_vaos()
+
+    def set_instances(self, data: np.ndarray) -> None:
+        """``data``: (K, 20) float32 rows (column-major mat4, then paint RGB and highlight)."""
+        k = len(data)
+        if k > self.capacity:
+            while self.capacity < k:
+                self.capacity *= 2
+            self.instances.orphan(self.capacity * INSTANCE_FLOATS * 4)
+        if k:
+            self.instances.write(np.ascontiguousarray(data, dtype="f4").tobytes())
+        self.count = k
+
+    def draw(self, depth_only: bool = False) -> None:
+        if self.count == 0 or self.vertex_count == 0:
+            return
+        vao = self.depth_vao if depth_only else self.color_vao
+        vao.render(moderngl.TRIANGLES, vertices=self.vertex_count, instances=self.count)
+
+    def release(self) -> None:
+        for obj in (self.color_vao, self.depth_vao, self.vbo, self.ibo, self.instances):
+            obj.release()
+
+
+def terrain_arrays(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 6) float32 position + area-weighted smooth normal rows, and (M, 3) uint32 faces."""
+    v = np.asarray(vertices, dtype=float)
+    f = np.asarray(faces, dtype=np.int64)
+    face_n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    # Faces wound clockwise seen from above would light from below: flip them up.
+    face_n[face_n[:, 2] < 0] *= -1
+    normals = np.zeros_like(v)
+    for corner in range(3):
+        np.add.at(normals, f[:, corner], face_n)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = np.where(length > 1e-12, normals / np.maximum(length, 1e-12), [0.0, 0.0, 1.0])
+    rows = np.concatenate([v, normals], axis=1).astype("f4")
+    return rows, f.astype("u4")
+
+
+def flat_ground(extent: float = 2000.0) -> tuple[np.ndarray, np.ndarray]:
+    """A large square on the zero plane for scenes with flat terrain."""
+    e = extent
+    verts = np.array([[-e, -e, 0.0], [e, -e, 0.0], [e, e, 0.0], [-e, e, 0.0]])
+    return verts, np.array([[0, 1, 2], [0, 2, 3]])
+
+
+class TerrainMesh:
+    """Indexed terrain (or the flat ground square) drawn with the terrain program."""
+
+    def __init__(self, ctx: moderngl.Context, vertices: np.ndarray, faces: np.ndarray,
+                 program: moderngl.Program) -> None:
+        rows, idx = terrain_arrays(vertices, faces)
+        self.ctx = ctx
+        self.vbo = ctx.buffer(rows.tobytes())
+        self.ibo = ctx.buffer(idx.tobytes())
+        self.index_count = idx.size
+        self.bounds = (np.asarray(vertices).min(axis=0), np.asarray(vertices).max(axis=0))
+        self.vao = self._vao(program)
+
+    def _vao(self, program: moderngl.Program) -> moderngl.VertexArray:
+        return self.ctx.vertex_array(
+            program, [(self.vbo, "3f 3f", "in_position", "in_normal")], self.ibo,
+            index_element_size=4,
+        )
+
+    def rebind(self, program: moderngl.Program) -> None:
+        self.vao.release()
+        self.vao = self._vao(program)
+
+    def draw(self) -> None:
+        self.vao.render(moderngl.TRIANGLES, vertices=self.index_count)
+
+    def release(self) -> None:
+        for obj in (self.vao, self.vbo, self.ibo):
+            obj.release()
+
+
+class LineBatch:
+    """Coloured world-space segments, widened on screen by the line program."""
+
+    def __init__(self, ctx: moderngl.Context, program: moderngl.Program) -> None:
+        self.ctx = ctx
+        self.capacity = 1024
+        self.vbo = ctx.buffer(reserve=self.capacity * 7 * 4, dynamic=True)
+        self.count = 0
+        self.vao = self._vao(program)
+
+    def _vao(self, program: moderngl.Program) -> moderngl.VertexArray:
+        return self.ctx.vertex_array(program, [(self.vbo, "3f 4f", "in_position", "in_color")])
+
+    def rebind(self, program: moderngl.Program) -> None:
+        self.vao.release()
+        self.vao = self._vao(program)
+
+    def set(self, points: np.ndarray, colors: np.ndarray) -> None:
+        """``points`` (S, 2, 3) segment ends, ``colors`` (S, 2, 4) or (S, 4) RGBA."""
+        points = np.asarray(points, dtype="f4").reshape(-1, 3)
+        colors = np.asarray(colors, dtype="f4")
+        if colors.ndim == 2:
+            colors = np.repeat(colors, 2, axis=0)
+        colors = colors.reshape(-1, 4)
+        n = len(points)
+        if n > self.capacity:
+            while self.capacity < n:
+                self.capacity *= 2
+            self.vbo.orphan(self.capacity * 7 * 4)
+        if n:
+            self.vbo.write(np.concatenate([points, colors], axis=1).astype("f4").tobytes())
+        self.count = n
+
+    def draw(self) -> None:
+        if self.count:
+            self.vao.render(moderngl.LINES, vertices=self.count)
+
+    def release(self) -> None:
+        self.vao.release()
+        self.vbo.release()

@@ -1,0 +1,9 @@
+#version 330
+// Full-screen triangle; the fragment shader turns each pixel into a view ray.
+out vec2 v_ndc;
+
+void main() {
+    vec2 pos = vec2(float((gl_VertexID & 1) << 2) - 1.0, float((gl_VertexID & 2) << 1) - 1.0);
+    v_ndc = pos;
+    gl_Position = vec4(pos, 0.9999, 1.0);
+}

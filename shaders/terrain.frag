@@ -1,0 +1,38 @@
+#version 330
+// Lit terrain with a world-space ground grid: 1 m minor lines, 10 m major lines.
+#include "lighting.glsl"
+
+uniform vec3 u_ground_color;
+uniform vec3 u_slope_color;
+uniform vec3 u_grid_color;
+uniform float u_grid_strength;
+
+in vec3 v_world;
+in vec3 v_normal;
+
+out vec4 f_color;
+
+float grid_line(vec2 coord, float spacing, float width_px) {
+    vec2 c = coord / spacing;
+    vec2 w = fwidth(c);
+    vec2 g = abs(fract(c - 0.5) - 0.5) / max(w, vec2(1e-6));
+    return 1.0 - min(min(g.x, g.y) / width_px, 1.0);
+}
+
+void main() {
+    vec3 n = normalize(v_normal);
+    float slope = 1.0 - clamp(n.z, 0.0, 1.0);
+    vec3 albedo = mix(u_ground_color, u_slope_color, smoothstep(0.05, 0.35, slope));
+    albedo = pow(albedo, vec3(2.2));
+    // Fade the grid where its cells get smaller than a few pixels (no moire far away).
+    vec2 cell = fwidth(v_world.xy);
+    float minor_fade = 1.0 - smoothstep(0.08, 0.25, max(cell.x, cell.y));
+    float major_fade = 1.0 - smoothstep(0.8, 2.5, max(cell.x, cell.y));
+    float minor = grid_line(v_world.xy, 1.0, 1.0) * minor_fade * 0.45;
+    float major = grid_line(v_world.xy, 10.0, 1.4) * major_fade;
+    float line = max(minor, major) * u_grid_strength;
+    vec3 grid = pow(u_grid_color, vec3(2.2));
+    albedo = mix(albedo, grid, line);
+    vec3 color = shade(albedo, n, v_world, 0.05);
+    f_color = vec4(to_display(apply_fog(color, v_world)), 1.0);
+}
