@@ -7,27 +7,18 @@ Pipeline (DESIGN "The solver pipeline"): intent path and timing (Bezier rig) -> 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
 
 from realtime.model.rig import Rig
 from realtime.model.take import DriverKey
 from realtime.solver.assemble import assemble
 from realtime.solver.ground import ground_stage
-from realtime.solver.intent import (
-    I_DIRECTION,
-    I_HEADING,
-    I_RUN,
-    I_X,
-    I_Y,
-    intent_block,
-    pack_keys,
-)
+from realtime.solver.intent import I_DIRECTION, I_HEADING, I_RUN, I_X, I_Y, intent_block
 from realtime.solver.limits import integrate_zero_rig
 from realtime.solver.motion import KeyReport, Motion
+from realtime.solver.report import key_report_kernel
 from realtime.solver.rigarrays import RigArrays
 from realtime.solver.secondary import secondary_angles
 from realtime.solver.wheels import ackermann
@@ -35,7 +26,6 @@ from realtime.solver.wheels import ackermann
 __all__ = ["Motion", "pose_from_trajectory", "solve", "solve_many"]
 
 Keys = Sequence[DriverKey]
-REACHED = 0.01  # m along the path: a key counts as reached this close
 COAST_DECEL = 3.0  # m/s^2: a track that ends moving rolls to a stop this gently
 
 
@@ -84,8 +74,8 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
     )
     x, y, psi, speed, steer, progress = (out[:, i] for i in range(6))
     pose = _pose(list(rigs), arrays, time, x, y, psi, speed, steer, terrain)
-    lateness, miss = key_report_kernel(time, progress, x, y, block.key_distance,
-                                       *pack_keys(keys_list))
+    lateness, miss = key_report_kernel(time, progress, x, y, block.key_distance, block.keys,
+                                       block.key_input_count)
     motions = []
     for i in range(v):
         report = [KeyReport(k, key.t, float(lateness[i, k]), float(miss[i, k]))
@@ -144,52 +134,3 @@ def _motion(name: str, fps: float, time: np.ndarray, pose: dict, i: int, intent_
         name=name, fps=fps, time=time, intent_xy=intent_xy, intent_heading=intent_heading,
         limit_flags=flags, key_report=report, **{k: a[i] for k, a in pose.items()},
     )
-
-
-@njit(cache=True)
-def key_report_kernel(time: np.ndarray, progress: np.ndarray, x: np.ndarray, y: np.ndarray,
-                      key_distance: np.ndarray, keys: np.ndarray,
-                      counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """When each vehicle's zero rig reached each key's place along the path, and how close
-    it passed: lateness (V, K) in seconds (inf: never) and miss (V, K) in metres.
-
-    Reached means within ``REACHED`` of the key's travel distance; the miss is the closest
-    approach of the zero rig's polyline to the key within half a second of that moment.
-    """
-    n_v, n_f = progress.shape
-    k_max = keys.shape[1]
-    lateness = np.full((n_v, k_max), np.inf)
-    miss = np.full((n_v, k_max), np.inf)
-    window = max(1, int(round(0.5 / (time[1] - time[0])))) if n_f > 1 else 1
-    for v in range(n_v):
-        for k in range(min(counts[v], k_max)):
-            target = key_distance[v, k] - REACHED
-            best = -1.0
-            j_hit = n_f
-            for j in range(n_f):
-                best = max(best, progress[v, j])
-                if best >= target:
-                    j_hit = j
-                    break
-            kx, ky = keys[v, k, 1], keys[v, k, 2]
-            if j_hit < n_f:
-                t_hit = time[j_hit]
-                if j_hit > 0 and progress[v, j_hit] > progress[v, j_hit - 1]:
-                    frac = (target - progress[v, j_hit - 1]) / (
-                        progress[v, j_hit] - progress[v, j_hit - 1])
-                    frac = min(1.0, max(0.0, frac))
-                    t_hit = time[j_hit - 1] + frac * (time[j_hit] - time[j_hit - 1])
-                lateness[v, k] = max(0.0, t_hit - keys[v, k, 0])
-                lo, hi = max(0, j_hit - window), min(n_f - 1, j_hit + window)
-            else:
-                lo, hi = max(0, n_f - 1 - window), n_f - 1
-            closest = math.hypot(x[v, lo] - kx, y[v, lo] - ky)
-            for j in range(lo, hi):
-                ax, ay = x[v, j], y[v, j]
-                bx, by = x[v, j + 1] - ax, y[v, j + 1] - ay
-                seg2 = bx * bx + by * by
-                t = 0.0 if seg2 <= 1e-18 else ((kx - ax) * bx + (ky - ay) * by) / seg2
-                t = min(1.0, max(0.0, t))
-                closest = min(closest, math.hypot(ax + t * bx - kx, ay + t * by - ky))
-            miss[v, k] = closest
-    return lateness, miss

@@ -47,6 +47,8 @@ TABLE_ROWS = 6
 class IntentBlock:
     """Every vehicle's intent. V vehicles, F frames, K = most keys (+1 virtual)."""
 
+    keys: np.ndarray  # (V, K, KEY_COLUMNS) packed keys, SI units
+    key_input_count: np.ndarray  # (V,) keys given (a lone key counts as two: it holds)
     frames: np.ndarray  # (V, FRAME_ROWS, F)
     table: np.ndarray  # (V, 6, N): distance, x, y, heading, curvature, direction
     table_count: np.ndarray  # (V,)
@@ -202,5 +204,5 @@ def intent_block(keys_list: Sequence[Sequence[DriverKey]], time: np.ndarray,
     intent_kernel(packed, counts, np.asarray(coast_decel, dtype=float),
                   np.asarray(time, dtype=float), frames, table, table_count, key_distance,
                   key_slope, key_count, run_start, run_direction, run_rests)
-    return IntentBlock(frames, table, table_count, key_distance, key_slope, key_count,
-                       run_start, run_direction, run_rests)
+    return IntentBlock(packed, counts, frames, table, table_count, key_distance, key_slope,
+                       key_count, run_start, run_direction, run_rests)
