@@ -82,7 +82,7 @@ def assemble(rotation: np.ndarray, position: np.ndarray, angles: np.ndarray,
             b[3, 0], b[3, 1], b[3, 2], b[3, 3] = 0.0, 0.0, 0.0, 1.0
             for w in range(4):
                 d = wheel_steer[v, f, w]
-                cd, sd = math.cos(d), math.sin(d)
+                cd, sd = (1.0, 0.0) if d == 0.0 else (math.cos(d), math.sin(d))
                 steer_rot[0, 0], steer_rot[0, 1] = cd, -sd
                 steer_rot[1, 0], steer_rot[1, 1] = sd, cd
                 _matmul3(r, steer_rot, steered)

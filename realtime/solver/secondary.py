@@ -17,7 +17,22 @@ from numba import njit
 
 from realtime.model.rig import Rig
 
-SUBSTEPS = 4
+
+@njit(cache=True)
+def _step_matrix(w: float, z: float, dt: float) -> np.ndarray:
+    """exp(A dt) for the spring x' = A x, x = (angle - goal, rate), A = [[0, 1], [-w^2, -2zw]]:
+    exact over a frame for a goal held constant (Taylor series with scaling and squaring)."""
+    squarings = 8
+    h = dt / 2**squarings
+    a = np.array([[0.0, h], [-w * w * h, -2.0 * z * w * h]])
+    m = np.eye(2)
+    term = np.eye(2)
+    for k in range(1, 16):
+        term = term @ a / k
+        m = m + term
+    for _ in range(squarings):
+        m = m @ m
+    return m
 
 
 @njit(cache=True)
@@ -25,19 +40,17 @@ def spring(target: np.ndarray, frequency: np.ndarray, damping: np.ndarray, dt: f
     """Damped spring response to targets (V, F, C); starts settled on the first target."""
     n_v, n_f, n_c = target.shape
     out = np.empty_like(target)
-    h = dt / SUBSTEPS
     for v in range(n_v):
-        w = 2.0 * np.pi * frequency[v]
-        z = damping[v]
+        m = _step_matrix(2.0 * np.pi * frequency[v], damping[v], dt)
         for c in range(n_c):
             pos = target[v, 0, c]
             vel = 0.0
             out[v, 0, c] = pos
             for f in range(1, n_f):
                 goal = target[v, f, c]
-                for _ in range(SUBSTEPS):
-                    vel += h * (w * w * (goal - pos) - 2.0 * z * w * vel)
-                    pos += h * vel
+                off = pos - goal
+                pos = goal + m[0, 0] * off + m[0, 1] * vel
+                vel = m[1, 0] * off + m[1, 1] * vel
                 out[v, f, c] = pos
     return out
 

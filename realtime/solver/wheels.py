@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from realtime.solver.rigarrays import FRONT, SIDE, RigArrays
 
@@ -15,14 +18,31 @@ def ackermann(rigs: RigArrays, steer: np.ndarray) -> np.ndarray:
     ``delta_w = delta + a * (atan(L / (R -+ track/2)) - delta)``, written in curvature so
     it stays finite when driving straight.
     """
-    kappa = np.tan(steer) / rigs.wheelbase[:, None]  # (V, F)
-    half = (SIDE * rigs.track / 2)[:, None, :]  # (V, 1, 4), + on the right
-    wb = rigs.wheelbase[:, None, None]
-    k = kappa[..., None]
-    ideal = np.arctan2(wb * k, 1.0 + k * half)
-    # arctan2 picks the branch past 90 deg when the centre is inside the track; keep it.
-    ideal = np.where(ideal > np.pi / 2, ideal - np.pi, ideal)
-    ideal = np.where(ideal < -np.pi / 2, ideal + np.pi, ideal)
-    delta = steer[..., None]
-    a = rigs.ackermann[:, None, None]
-    return np.where(FRONT, delta + a * (ideal - delta), 0.0)
+    half = SIDE * rigs.track / 2  # (V, 4), + on the right
+    return _ackermann(np.ascontiguousarray(steer, dtype=float), rigs.wheelbase, half,
+                      rigs.ackermann, FRONT)
+
+
+@njit(cache=True)
+def _ackermann(steer: np.ndarray, wheelbase: np.ndarray, half: np.ndarray, blend: np.ndarray,
+               front: np.ndarray) -> np.ndarray:
+    n_v, n_f = steer.shape
+    out = np.zeros((n_v, n_f, 4))
+    for v in range(n_v):
+        wb = wheelbase[v]
+        for f in range(n_f):
+            delta = steer[v, f]
+            if delta == 0.0:
+                continue
+            kappa = math.tan(delta) / wb
+            for w in range(4):
+                if not front[w]:
+                    continue
+                ideal = math.atan2(wb * kappa, 1.0 + kappa * half[v, w])
+                # past 90 deg the centre lies inside the track: keep the wheel's near branch
+                if ideal > math.pi / 2:
+                    ideal -= math.pi
+                elif ideal < -math.pi / 2:
+                    ideal += math.pi
+                out[v, f, w] = delta + blend[v] * (ideal - delta)
+    return out
