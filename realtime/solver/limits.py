@@ -67,19 +67,19 @@ def _wrap(a: float) -> float:
 
 
 @njit(cache=True)
-def _stoppable(speed_cap: float, distance: float, brake: float, dt: float) -> float:
-    """Highest speed from which braking at ``brake`` in steps of dt stops within distance."""
+def _stoppable(distance: float, brake: float, dt: float) -> float:
+    """Highest speed from which braking at ``brake`` in steps of dt stops within distance
+    (one step covers speed * dt, so the discrete stopping distance applies)."""
     if brake >= 1e30:
-        return min(speed_cap, distance / dt)
+        return distance / dt
     bdt = brake * dt
-    discrete = bdt * (math.sqrt(0.25 + 2.0 * max(distance, 0.0) / (bdt * dt)) - 0.5)
-    return min(speed_cap, discrete)
+    return bdt * (math.sqrt(0.25 + 2.0 * max(distance, 0.0) / (bdt * dt)) - 0.5)
 
 
 @njit(cache=True)
 def integrate_zero_rig(
     dt: float,
-    intent: np.ndarray,  # (V, 6, F): x, y, heading, curvature, speed, distance
+    intent: np.ndarray,  # (V, >=6, F): x, y, heading, curvature, speed, distance, ...
     intent_dir: np.ndarray,  # (V, F)
     tables: np.ndarray,  # (V, 6, N): distance, x, y, heading, curvature, direction
     table_n: np.ndarray,  # (V,)
@@ -134,7 +134,6 @@ def integrate_zero_rig(
                     bits |= LIMIT_ACCEL
                 if -min(acc, dec) > bmax + EPS:
                     bits |= LIMIT_BRAKE
-                # Anticipate: can it still stop where its run ends?
                 # Anticipate: can it still stop where its run ends? (The intent moves
                 # continuously, so the continuous stopping distance applies.)
                 r = intent_run[v, j]
@@ -171,13 +170,13 @@ def integrate_zero_rig(
             # Closing speed that brakes gently onto the intent in finite time (a geometric
             # approach would never quite arrive), and no faster than the catch-up gain.
             gentle = min(bmax, CATCH_UP_BRAKE)
-            settle = _stoppable(1e300, abs(lag), gentle, dt)
+            settle = _stoppable(abs(lag), gentle, dt)
             settle = min(settle, max(CATCH_UP_GAIN * abs(lag), gentle * dt))
             target = abs(intent[v, 4, j]) + (settle if lag >= 0 else -settle)
             target = max(0.0, target)
             # Never pass the intent, and be able to stop where the run ends.
             brake_to = bmax if run_rests[v, run] > 0 else 1e300
-            cap = min(max(lag, 0.0) / dt, _stoppable(1e300, hi - prog, brake_to, dt))
+            cap = min(max(lag, 0.0) / dt, _stoppable(hi - prog, brake_to, dt))
             if target > vmax:
                 target = vmax
                 bits |= LIMIT_SPEED
