@@ -41,13 +41,13 @@ def vehicle_mask(depth: np.ndarray, ground_depth: np.ndarray) -> np.ndarray:
 
 
 def ground_only(gl, sv: SceneView, frame: int) -> np.ndarray:
-    for group in sv.renderer.groups:
-        group.mesh.count = 0
+    sv.renderer.draw_vehicles = False
     target = OffscreenTarget(gl, W, H, samples=0)
     try:
         sv.renderer.render(sv.camera("above", frame, W / H), target.fbo, (W, H))
         return target.read_depth()
     finally:
+        sv.renderer.draw_vehicles = True
         target.release()
 
 

@@ -67,8 +67,7 @@ def test_upload_writes_the_solver_transforms(gl, tmp_path):
     pose = sv.frames.pose(40)
     sv.renderer.upload(pose)
     for group in sv.renderer.groups:
-        raw = np.frombuffer(group.mesh.instances.read(), dtype="f4")[: len(group.vehicle) * 20]
-        mats = raw.reshape(-1, 20)[:, :16].reshape(-1, 4, 4).transpose(0, 2, 1)
+        mats = group.data[:, :16].reshape(-1, 4, 4).transpose(0, 2, 1)
         for k, (v, w) in enumerate(zip(group.vehicle, group.wheel, strict=True)):
             want = pose.body[v] if w < 0 else pose.wheels[v, w]
             np.testing.assert_allclose(mats[k], want, atol=1e-5)

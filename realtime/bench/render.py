@@ -4,7 +4,9 @@ Headless EGL (Mesa llvmpipe on a machine without a GPU), the default scene's ter
 the default take's tracks repeated side by side to reach each vehicle count. Per count:
 the median time of one full frame (upload + shadow pass + colour pass + overlays +
 read back), and the solver-plus-upload time per frame (the take solved once, amortised
-over its frames, plus packing and writing the instance buffers for one frame).
+over its frames, plus packing and writing the instance buffers for one frame), and what
+the frame drew after culling and level of detail: triangles of the colour pass
+(vehicles + terrain), of the shadow pass, vehicle parts drawn of all, and draw calls.
 Instancing works when drawing 100 vehicles costs at most twice drawing one.
 """
 
@@ -69,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"render bench: {width}x{height}, MSAA {target.samples}, {ctx.info['GL_RENDERER']}, "
           f"terrain {tri} triangles, median of {args.repeats} frames")
     print(f"{'vehicles':>8} {'frame ms':>9} {'fps':>6} {'solve ms/frame':>15} "
-          f"{'upload ms':>10} {'draw groups':>12}")
+          f"{'upload ms':>10} {'draw groups':>12} {'colour tris':>12} {'shadow tris':>12} "
+          f"{'parts drawn':>12} {'draw calls':>11}")
     rows = {}
     for count in counts:
         scene = replicated(base, count)
@@ -90,8 +93,12 @@ def run(args: argparse.Namespace) -> int:
         one_frame()  # warm up: llvmpipe compiles shader variants on first use
         frame_ms = _median_ms(one_frame, args.repeats)
         rows[count] = frame_ms
+        st = renderer.stats
+        colour = st["vehicle_triangles"] + st["terrain_triangles"]
+        parts = f"{st['instances_drawn']}/{st['instances']}"
         print(f"{count:>8} {frame_ms:>9.1f} {1000 / frame_ms:>6.1f} {solve_ms:>15.2f} "
-              f"{upload_ms:>10.3f} {len(renderer.groups):>12}")
+              f"{upload_ms:>10.3f} {len(renderer.groups):>12} {colour:>12} "
+              f"{st['shadow_triangles']:>12} {parts:>12} {st['draw_calls']:>11}")
     if 1 in rows and 100 in rows:
         ratio = rows[100] / rows[1]
         verdict = "ok" if ratio <= 2.0 else "over the 2x target"

@@ -1,4 +1,4 @@
-"""GPU meshes: trimesh -> vertex buffers, instanced parts, terrain and line batches.
+"""GPU meshes: trimesh -> vertex buffers, instanced parts, chunked terrain, line batches.
 
 Each class follows load / draw / release: it owns its buffers and vertex arrays and
 frees them in ``release()``. Instance data is one row per instance: a mat4 (column
@@ -14,8 +14,15 @@ import moderngl
 import numpy as np
 import trimesh
 
+from realtime.render.culling import boxes_visible, pixels_per_metre, select_levels
+from realtime.render.terrain_chunks import chunk_heightfield, chunk_mesh
+
 CREASE_DEG = 35.0
 INSTANCE_FLOATS = 20  # mat4 + vec4 tint
+# Terrain level of detail: the most a coarser level may move the surface, and how large
+# its grid cells may look, on screen (pixels); the second keeps shading detail near by.
+HEIGHT_TOLERANCE_PX = 0.5
+CELL_MAX_PX = 12.0
 
 
 def mesh_arrays(mesh: trimesh.Trimesh, default_color: tuple[float, float, float],
@@ -85,7 +92,13 @@ def mesh_key(mesh: trimesh.Trimesh) -> str:
 
 
 class InstancedMesh:
-    """One mesh drawn many times: per-instance world matrix and tint."""
+    """One mesh drawn many times: per-instance world matrix and tint.
+
+    It keeps two instance buffers, one per pass, because the camera and the sun cull
+    different instances: ``set_instances(rows)`` feeds the colour pass and
+    ``set_instances(rows, shadow=True)`` the shadow pass. A write that repeats what the
+    buffer already holds (a paused frame) is skipped.
+    """
 
     def __init__(self, ctx: moderngl.Context, rows: np.ndarray, color_program: moderngl.Program,
                  depth_program: moderngl.Program) -> None:
@@ -95,11 +108,15 @@ class InstancedMesh:
         unique, inverse = np.unique(np.ascontiguousarray(rows, dtype="f4"), axis=0,
                                     return_inverse=True)
         self.vertex_count = len(rows)
+        self.triangle_count = len(rows) // 3
         self.vbo = ctx.buffer(unique.tobytes())
         self.ibo = ctx.buffer(inverse.reshape(-1).astype("u4").tobytes())
-        self.capacity = 16
-        self.instances = ctx.buffer(reserve=self.capacity * INSTANCE_FLOATS * 4, dynamic=True)
+        self.capacity = [16, 16]
+        self.instances = ctx.buffer(reserve=16 * INSTANCE_FLOATS * 4, dynamic=True)
+        self.shadow_instances = ctx.buffer(reserve=16 * INSTANCE_FLOATS * 4, dynamic=True)
         self.count = 0
+        self.shadow_count = 0
+        self._written: list[bytes | None] = [None, None]
         self._programs = (color_program, depth_program)
         self._build_vaos()
 
@@ -113,7 +130,7 @@ class InstancedMesh:
         )
         self.depth_vao = self.ctx.vertex_array(
             depth_program,
-            [(self.vbo, "3f 28x", "in_position"), (self.instances, "16f 16x/i", "in_model")],
+            [(self.vbo, "3f 28x", "in_position"), (self.shadow_instances, "16f 16x/i", "in_model")],
             self.ibo, index_element_size=4,
         )
 
@@ -124,25 +141,38 @@ class InstancedMesh:
         self._programs = (color_program, depth_program)
         self._build_vaos()
 
-    def set_instances(self, data: np.ndarray) -> None:
+    def set_instances(self, data: np.ndarray, shadow: bool = False) -> None:
         """``data``: (K, 20) float32 rows (column-major mat4, then paint RGB and highlight)."""
+        slot = int(shadow)
+        buffer = self.shadow_instances if shadow else self.instances
         k = len(data)
-        if k > self.capacity:
-            while self.capacity < k:
-                self.capacity *= 2
-            self.instances.orphan(self.capacity * INSTANCE_FLOATS * 4)
+        if k > self.capacity[slot]:
+            while self.capacity[slot] < k:
+                self.capacity[slot] *= 2
+            buffer.orphan(self.capacity[slot] * INSTANCE_FLOATS * 4)
+            self._written[slot] = None
         if k:
-            self.instances.write(np.ascontiguousarray(data, dtype="f4").tobytes())
-        self.count = k
+            raw = np.ascontiguousarray(data, dtype="f4").tobytes()
+            if raw != self._written[slot]:
+                buffer.write(raw)
+                self._written[slot] = raw
+        if shadow:
+            self.shadow_count = k
+        else:
+            self.count = k
 
-    def draw(self, depth_only: bool = False) -> None:
-        if self.count == 0 or self.vertex_count == 0:
-            return
+    def draw(self, depth_only: bool = False) -> int:
+        """Draw the pass's instances; returns the number of triangles drawn."""
+        count = self.shadow_count if depth_only else self.count
+        if count == 0 or self.vertex_count == 0:
+            return 0
         vao = self.depth_vao if depth_only else self.color_vao
-        vao.render(moderngl.TRIANGLES, vertices=self.vertex_count, instances=self.count)
+        vao.render(moderngl.TRIANGLES, vertices=self.vertex_count, instances=count)
+        return self.triangle_count * count
 
     def release(self) -> None:
-        for obj in (self.color_vao, self.depth_vao, self.vbo, self.ibo, self.instances):
+        for obj in (self.color_vao, self.depth_vao, self.vbo, self.ibo, self.instances,
+                    self.shadow_instances):
             obj.release()
 
 
@@ -170,16 +200,30 @@ def flat_ground(extent: float = 2000.0) -> tuple[np.ndarray, np.ndarray]:
 
 
 class TerrainMesh:
-    """Indexed terrain (or the flat ground square) drawn with the terrain program."""
+    """Chunked terrain (or the flat ground square) drawn with the terrain program.
+
+    ``draw(planes, eye, ...)`` culls chunks against the camera frustum and draws each
+    visible chunk at the coarsest level whose height error stays under
+    ``HEIGHT_TOLERANCE_PX`` and whose grid cells stay under ``CELL_MAX_PX`` on screen;
+    neighbouring chunks at the same level go out in one draw call.
+    """
 
     def __init__(self, ctx: moderngl.Context, vertices: np.ndarray, faces: np.ndarray,
-                 program: moderngl.Program) -> None:
-        rows, idx = terrain_arrays(vertices, faces)
+                 program: moderngl.Program, grid_shape: tuple[int, int] | None = None) -> None:
+        if grid_shape is not None and grid_shape[0] * grid_shape[1] == len(vertices) \
+                and min(grid_shape) >= 2:
+            self.chunks = chunk_heightfield(vertices, grid_shape)
+        else:
+            rows, idx = terrain_arrays(vertices, faces)
+            self.chunks = chunk_mesh(rows, idx)
         self.ctx = ctx
-        self.vbo = ctx.buffer(rows.tobytes())
-        self.ibo = ctx.buffer(idx.tobytes())
-        self.index_count = idx.size
+        self.vbo = ctx.buffer(self.chunks.rows.tobytes())
+        self.ibo = ctx.buffer(self.chunks.indices.tobytes())
+        self.index_count = self.chunks.indices.size
         self.bounds = (np.asarray(vertices).min(axis=0), np.asarray(vertices).max(axis=0))
+        # Level error in units of the on-screen tolerance: height error and cell size.
+        self._level_error = np.maximum(self.chunks.errors / HEIGHT_TOLERANCE_PX,
+                                       self.chunks.spacing[None, :] / CELL_MAX_PX)
         self.vao = self._vao(program)
 
     def _vao(self, program: moderngl.Program) -> moderngl.VertexArray:
@@ -192,8 +236,43 @@ class TerrainMesh:
         self.vao.release()
         self.vao = self._vao(program)
 
-    def draw(self) -> None:
-        self.vao.render(moderngl.TRIANGLES, vertices=self.index_count)
+    def select(self, planes: np.ndarray | None = None, eye: np.ndarray | None = None,
+               fov_deg: float = 50.0, height_px: int = 720) -> tuple[np.ndarray, np.ndarray]:
+        """Visible chunk ids (V,) and their levels (V,) for a camera (all, finest, if None)."""
+        chunks = self.chunks
+        ids = np.arange(chunks.chunk_count)
+        if planes is not None:
+            ids = ids[boxes_visible(planes, chunks.lo[ids], chunks.hi[ids])]
+        if eye is None or chunks.level_count == 1:
+            return ids, np.zeros(len(ids), dtype=np.int64)
+        nearest = np.clip(np.asarray(eye, float), chunks.lo[ids], chunks.hi[ids])
+        distance = np.linalg.norm(nearest - np.asarray(eye, float), axis=1)
+        ppm = pixels_per_metre(distance, fov_deg, height_px)
+        return ids, select_levels(self._level_error[ids], ppm, 1.0)
+
+    def ranges(self, ids: np.ndarray, levels: np.ndarray) -> list[tuple[int, int]]:
+        """Index ranges (first, count) for chunks at levels, touching ranges merged."""
+        first = self.chunks.first[ids, levels]
+        count = self.chunks.count[ids, levels]
+        order = np.argsort(first, kind="stable")
+        merged: list[list[int]] = []
+        for f, n in zip(first[order].tolist(), count[order].tolist(), strict=True):
+            if merged and merged[-1][0] + merged[-1][1] == f:
+                merged[-1][1] += n
+            else:
+                merged.append([f, n])
+        return [(f, n) for f, n in merged]
+
+    def draw(self, planes: np.ndarray | None = None, eye: np.ndarray | None = None,
+             fov_deg: float = 50.0, height_px: int = 720) -> tuple[int, int]:
+        """Draw what the camera sees; returns (triangles drawn, draw calls)."""
+        ids, levels = self.select(planes, eye, fov_deg, height_px)
+        triangles, calls = 0, 0
+        for first, count in self.ranges(ids, levels):
+            self.vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+            triangles += count // 3
+            calls += 1
+        return triangles, calls
 
     def release(self) -> None:
         for obj in (self.vao, self.vbo, self.ibo):

@@ -5,11 +5,16 @@ caller hands it a :class:`realtime.render.frames.FramePose` (solver output) and 
 :class:`realtime.render.camera.View`, and it draws into a framebuffer:
 
 1. shadow pass: vehicles into the sun's depth map, fitted around the camera target;
-2. sky, terrain (shadow receiver, grid), vehicles (tinted, limit highlight);
+2. vehicles (tinted, limit highlight), terrain (shadow receiver, grid), then the sky
+   only where nothing was drawn (opaque front to back: hidden pixels are not shaded);
 3. lines: paths and gizmos, alpha blended, depth tested, not depth written.
 
 Vehicles are grouped by mesh content, so a take with 100 vehicles of five rigs issues
-the same few draw calls as one with five.
+the same few draw calls as one with five. Each frame every instance is culled against
+each pass's frustum (the camera's, the sun's) and drawn at the coarsest level of detail
+whose geometric error stays under ``VEHICLE_TOLERANCE_PX`` on screen; the terrain is
+culled and refined per chunk the same way. Both choices are functions of the frame and
+camera alone, so any chunk of frames renders as it does in the full run.
 """
 
 from __future__ import annotations
@@ -23,12 +28,20 @@ import pyrr
 import trimesh
 
 from realtime.render.camera import View, gl_matrix
+from realtime.render.culling import (
+    frustum_planes,
+    pixels_per_metre,
+    select_levels,
+    spheres_visible,
+)
 from realtime.render.frames import FramePose
+from realtime.render.lod import build_levels
 from realtime.render.meshes import (
     INSTANCE_FLOATS,
     InstancedMesh,
     LineBatch,
     TerrainMesh,
+    _corner_colors,
     flat_ground,
     mesh_arrays,
     mesh_key,
@@ -36,9 +49,13 @@ from realtime.render.meshes import (
 from realtime.render.shaders import ShaderRegistry, set_uniforms
 
 PROGRAMS = ("mesh", "depth", "terrain", "line", "sky")
+STAT_NAMES = ("vehicle_triangles", "shadow_triangles", "terrain_triangles", "draw_calls",
+              "instances", "instances_drawn")
 LINE_LAYERS = {"intent": 2.2, "overlay": 1.0, "live": 1.4}
 BODY_DEFAULT = (0.85, 0.85, 0.85)
 WHEEL_DEFAULT = (0.12, 0.12, 0.13)
+# The most a vehicle level of detail may move a silhouette on screen, in pixels.
+VEHICLE_TOLERANCE_PX = 1.0
 
 
 @dataclass(frozen=True)
@@ -58,9 +75,46 @@ class Look:
 
 @dataclass
 class _Group:
-    mesh: InstancedMesh
+    """Instances of one mesh: its levels of detail and, after ``upload``, their rows."""
+
+    levels: list[InstancedMesh]  # level 0 is the full mesh
+    errors: np.ndarray  # (L,) geometric error of each level, metres, increasing
     vehicle: np.ndarray  # (K,) vehicle index per instance
     wheel: np.ndarray  # (K,) wheel index per instance, -1 for a body
+    centre: np.ndarray  # (3,) bounding sphere centre in the mesh's frame
+    radius: float
+    data: np.ndarray | None = None  # (K, 20) instance rows of the uploaded frame
+    world_centre: np.ndarray | None = None  # (K, 3)
+    world_radius: np.ndarray | None = None  # (K,)
+
+    @property
+    def mesh(self) -> InstancedMesh:
+        return self.levels[0]
+
+    def release(self) -> None:
+        for level in self.levels:
+            level.release()
+
+
+def _group_levels(ctx: moderngl.Context, mesh: trimesh.Trimesh, is_body: bool,
+                  color_prog: moderngl.Program, depth_prog: moderngl.Program
+                  ) -> tuple[list[InstancedMesh], np.ndarray]:
+    """GPU meshes of every level of detail of one part, and their errors."""
+    default = BODY_DEFAULT if is_body else WHEEL_DEFAULT
+    rows0 = mesh_arrays(mesh, default, paint=is_body)
+    faces = np.asarray(mesh.faces)
+    face_colors = _corner_colors(mesh, faces, default)[:, 0] if len(faces) else np.zeros((0, 3))
+    painted = rows0[rows0[:, 9] > 0.5, 6:9]
+    levels = build_levels(mesh, face_colors)
+    meshes = [InstancedMesh(ctx, rows0, color_prog, depth_prog)]
+    for level in levels[1:]:
+        rows = mesh_arrays(level.mesh, default)
+        if is_body and len(painted):
+            # The paint is the level-0 paint colour, face by face.
+            rows[:, 9] = np.all(np.abs(rows[:, 6:9] - painted[0]) < 1 / 510, axis=1)
+        meshes.append(InstancedMesh(ctx, rows, color_prog, depth_prog))
+    errors = np.maximum.accumulate(np.array([level.error for level in levels]))
+    return meshes, errors
 
 
 class SceneRenderer:
@@ -88,6 +142,8 @@ class SceneRenderer:
         self.line_layers = {name: (LineBatch(ctx, self.shaders.get("line")), scale)
                             for name, scale in LINE_LAYERS.items()}
         self.uniforms_set: dict[str, set[str]] = {name: set() for name in PROGRAMS}
+        self.draw_vehicles = True  # False: terrain and overlays only (tests, ground views)
+        self.stats: dict[str, int] = dict.fromkeys(STAT_NAMES, 0)  # of the last render
         self.set_terrain(None)
 
     # -- content ----------------------------------------------------------------------
@@ -96,17 +152,20 @@ class SceneRenderer:
         """A ``realtime.terrain.Terrain`` (``.vertices``, ``.faces``) or ``None`` for flat."""
         if self.terrain is not None:
             self.terrain.release()
+        field = getattr(terrain, "heightfield", None)
         if terrain is None:
             verts, faces = flat_ground()
         else:
             verts, faces = np.asarray(terrain.vertices), np.asarray(terrain.faces)
-        self.terrain = TerrainMesh(self.ctx, verts, faces, self.shaders.get("terrain"))
+        shape = tuple(np.shape(field.heights)) if field is not None else None
+        self.terrain = TerrainMesh(self.ctx, verts, faces, self.shaders.get("terrain"),
+                                   grid_shape=shape)
 
     def set_vehicles(self, parts: Sequence[tuple[trimesh.Trimesh, Sequence[trimesh.Trimesh]]],
                      colors: np.ndarray) -> None:
         """Per vehicle: its body mesh (vehicle frame) and four wheel meshes (hub frames)."""
         for group in self.groups:
-            group.mesh.release()
+            group.release()
         self.colors = np.asarray(colors, float).reshape(-1, 3)
         members: dict[str, tuple[trimesh.Trimesh, list[int], list[int], bool]] = {}
         keys: dict[int, str] = {}
@@ -121,9 +180,12 @@ class SceneRenderer:
         color_prog, depth_prog = self.shaders.get("mesh"), self.shaders.get("depth")
         self.groups = []
         for mesh, vehicles, wheels, is_body in members.values():
-            rows = mesh_arrays(mesh, BODY_DEFAULT if is_body else WHEEL_DEFAULT, paint=is_body)
-            self.groups.append(_Group(InstancedMesh(self.ctx, rows, color_prog, depth_prog),
-                                      np.array(vehicles), np.array(wheels)))
+            levels, errors = _group_levels(self.ctx, mesh, is_body, color_prog, depth_prog)
+            verts = np.asarray(mesh.vertices, float).reshape(-1, 3)
+            centre = (verts.min(axis=0) + verts.max(axis=0)) / 2 if len(verts) else np.zeros(3)
+            radius = float(np.linalg.norm(verts - centre, axis=1).max()) if len(verts) else 0.0
+            self.groups.append(_Group(levels, errors, np.array(vehicles), np.array(wheels),
+                                      centre, radius))
 
     def set_lines(self, layer: str, points: np.ndarray, colors: np.ndarray) -> None:
         """Overlay segments of one layer (``LINE_LAYERS``): (S, 2, 3) and (S, 2, 4) RGBA."""
@@ -135,7 +197,8 @@ class SceneRenderer:
         if swapped:
             color_prog, depth_prog = self.shaders.get("mesh"), self.shaders.get("depth")
             for group in self.groups:
-                group.mesh.rebind(color_prog, depth_prog)
+                for level in group.levels:
+                    level.rebind(color_prog, depth_prog)
             if self.terrain is not None:
                 self.terrain.rebind(self.shaders.get("terrain"))
             for batch, _ in self.line_layers.values():
@@ -147,7 +210,11 @@ class SceneRenderer:
     # -- per frame --------------------------------------------------------------------
 
     def upload(self, pose: FramePose, highlight: np.ndarray | None = None) -> None:
-        """Write every group's instance buffer from one frame of solver output."""
+        """Pack every group's instance rows and bounds from one frame of solver output.
+
+        The rows reach the GPU in ``render``, once culling and level of detail have
+        sorted them by pass and level.
+        """
         if highlight is None:
             highlight = (np.asarray(pose.limit_flags) != 0).astype(float)
         for group in self.groups:
@@ -159,7 +226,32 @@ class SceneRenderer:
             data[:, :16] = np.swapaxes(mats, -1, -2).reshape(k, 16)
             data[:, 16:19] = np.where(body[:, None], self.colors[group.vehicle], 1.0)
             data[:, 19] = np.where(body, highlight[group.vehicle], 0.0)
-            group.mesh.set_instances(data)
+            group.data = data
+            group.world_centre = mats[:, :3, :3] @ group.centre + mats[:, :3, 3]
+            scale = np.linalg.norm(mats[:, :3, :3], axis=1).max(axis=1)
+            group.world_radius = group.radius * scale
+
+    def _sort_instances(self, eye: np.ndarray, fov_deg: float, height_px: int,
+                        camera_planes: np.ndarray, light_planes: np.ndarray) -> None:
+        """Write each level's instance buffers: culled per pass, level by screen error."""
+        stats = self.stats
+        for group in self.groups:
+            if group.data is None or not self.draw_vehicles:
+                for level in group.levels:
+                    level.set_instances(np.zeros((0, INSTANCE_FLOATS), "f4"))
+                    level.set_instances(np.zeros((0, INSTANCE_FLOATS), "f4"), shadow=True)
+                continue
+            distance = np.linalg.norm(group.world_centre - eye, axis=1) - group.world_radius
+            ppm = pixels_per_metre(np.maximum(distance, 1e-3), fov_deg, height_px)
+            level_of = select_levels(group.errors, ppm, VEHICLE_TOLERANCE_PX)
+            seen = spheres_visible(camera_planes, group.world_centre, group.world_radius)
+            casts = spheres_visible(light_planes, group.world_centre, group.world_radius)
+            stats["instances"] += len(level_of)
+            stats["instances_drawn"] += int(seen.sum())
+            for index, level in enumerate(group.levels):
+                here = level_of == index
+                level.set_instances(group.data[here & seen])
+                level.set_instances(group.data[here & casts], shadow=True)
 
     def light_matrix(self, focus: np.ndarray, radius: float) -> np.ndarray:
         """World -> sun clip matrix covering a sphere around ``focus``, snapped to texels."""
@@ -197,6 +289,9 @@ class SceneRenderer:
             u_fog_density=look.fog_density,
         )
         ctx = self.ctx
+        stats = self.stats = dict.fromkeys(STAT_NAMES, 0)
+        camera_planes = frustum_planes(view_proj)
+        self._sort_instances(eye, view.fov_deg, height, camera_planes, frustum_planes(light_vp))
         # 1. shadow pass
         self.shadow_fbo.use()
         ctx.viewport = (0, 0, self.shadow_size, self.shadow_size)
@@ -204,27 +299,38 @@ class SceneRenderer:
         ctx.enable_only(moderngl.DEPTH_TEST)
         self._set("depth", u_light_vp=common["u_light_vp"])
         for group in self.groups:
-            group.mesh.draw(depth_only=True)
-        # 2. colour pass
+            for level in group.levels:
+                drawn = level.draw(depth_only=True)
+                stats["shadow_triangles"] += drawn
+                stats["draw_calls"] += drawn > 0
+        # 2. colour pass, opaque front to back: vehicles, terrain, then the sky behind all
         fbo.use()
         ctx.viewport = (0, 0, width, height)
         fbo.clear(*look.horizon, 1.0, depth=1.0)
-        ctx.enable_only(moderngl.NOTHING)
+        ctx.enable_only(moderngl.DEPTH_TEST)
+        self.shadow_map.use(location=0)
+        self._set("mesh", **common, u_highlight_color=look.highlight)
+        for group in self.groups:
+            for level in group.levels:
+                drawn = level.draw()
+                stats["vehicle_triangles"] += drawn
+                stats["draw_calls"] += drawn > 0
+        self._set("terrain", **common, u_ground_color=look.ground, u_slope_color=look.slope,
+                  u_grid_color=look.grid, u_grid_strength=look.grid_strength)
+        triangles, calls = self.terrain.draw(camera_planes, eye, view.fov_deg, height)
+        stats["terrain_triangles"] += triangles
+        stats["draw_calls"] += calls
+        # The sky lies at depth 0.9999: drawn where the depth is still the cleared 1.0.
+        ctx.depth_func = "<="
+        fbo.depth_mask = False
         self._set("sky", u_inv_view_proj=gl_matrix(np.linalg.inv(view_proj)),
                   u_horizon_color=look.horizon, u_zenith_color=look.zenith, u_light_dir=sun)
         self.sky_vao.render(moderngl.TRIANGLES, vertices=3)
-        ctx.enable_only(moderngl.DEPTH_TEST)
-        self.shadow_map.use(location=0)
-        self._set("terrain", **common, u_ground_color=look.ground, u_slope_color=look.slope,
-                  u_grid_color=look.grid, u_grid_strength=look.grid_strength)
-        self.terrain.draw()
-        self._set("mesh", **common, u_highlight_color=look.highlight)
-        for group in self.groups:
-            group.mesh.draw()
+        ctx.depth_func = "<"
+        stats["draw_calls"] += 1
         # 3. overlays
         ctx.enable_only(moderngl.DEPTH_TEST | moderngl.BLEND)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
-        fbo.depth_mask = False
         base_width = max(1.5, 2.4 * height / 720)
         for batch, scale in self.line_layers.values():
             if batch.count:
@@ -232,6 +338,7 @@ class SceneRenderer:
                           u_viewport=(float(width), float(height)),
                           u_width=base_width * scale, u_depth_bias=2e-4)
                 batch.draw()
+                stats["draw_calls"] += 1
         fbo.depth_mask = True
         ctx.enable_only(moderngl.NOTHING)
 
@@ -242,7 +349,7 @@ class SceneRenderer:
 
     def release(self) -> None:
         for group in self.groups:
-            group.mesh.release()
+            group.release()
         self.groups = []
         if self.terrain is not None:
             self.terrain.release()

@@ -1,0 +1,189 @@
+"""Culling and levels of detail: nothing visible is dropped, levels follow distance, terrain
+chunks cover the terrain, and frames stay deterministic whatever was drawn before."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from realtime.model.scene import load_scene
+from realtime.render.camera import View
+from realtime.render.culling import (
+    boxes_visible,
+    frustum_planes,
+    select_levels,
+    spheres_visible,
+)
+from realtime.render.lod import build_levels
+from realtime.render.offscreen import OffscreenTarget
+from realtime.render.sceneview import SceneView, vehicle_parts
+from realtime.render.terrain_chunks import chunk_heightfield, chunk_mesh
+from realtime.terrain.heightfield import HeightField
+from tests.render_scenes import straight_scene
+
+W, H = 160, 90
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    return load_scene(straight_scene(tmp_path_factory.mktemp("lod")))
+
+
+def test_frustum_tests_keep_what_projects_inside():
+    view = View((3.0, -25.0, 9.0), (0.0, 5.0, 0.0), near=0.5, far=300.0)
+    vp = view.view_proj(16 / 9)
+    planes = frustum_planes(vp)
+    rng = np.random.default_rng(7)
+    pts = rng.uniform([-80, -40, -10], [80, 200, 40], (4000, 3))
+    clip = np.c_[pts, np.ones(len(pts))] @ vp.T
+    inside = np.all(np.abs(clip[:, :3]) <= clip[:, 3:4], axis=1) & (clip[:, 3] > 0)
+    assert inside.sum() > 100 and (~inside).sum() > 100
+    # A point inside is never culled, as a tiny sphere or a tiny box.
+    assert spheres_visible(planes, pts, np.full(len(pts), 1e-6))[inside].all()
+    assert boxes_visible(planes, pts - 1e-6, pts + 1e-6)[inside].all()
+    # Far outside is culled; a big sphere straddling a plane is kept.
+    behind = np.array([[3.0, -60.0, 9.0]])
+    assert not spheres_visible(planes, behind, np.array([1.0]))[0]
+    assert spheres_visible(planes, behind, np.array([40.0]))[0]
+    assert boxes_visible(planes, np.array([[-1e3, -1e3, -1.0]]), np.array([[1e3, 1e3, 1.0]]))[0]
+
+
+def test_levels_get_coarser_with_distance_and_never_skip_a_bad_level():
+    errors = np.array([0.0, 0.02, 0.1, 0.5])
+    ppm = np.array([1000.0, 40.0, 8.0, 1.0, 0.01])
+    levels = select_levels(errors, ppm, 1.0)
+    assert levels.tolist() == [0, 1, 2, 3, 3]
+    assert np.all(np.diff(levels) >= 0)
+    # Per object errors: a level too coarse stops the search even if a later one passes.
+    assert select_levels(np.array([[0.0, 5.0, 0.1]]), np.array([1.0]), 1.0).tolist() == [0]
+
+
+def test_vehicle_levels_simplify_and_keep_the_paint(scene):
+    body, wheels = vehicle_parts(scene.tracks)[0]
+    for mesh in (body, wheels[0]):
+        colors = np.asarray(mesh.visual.face_colors)[:, :3] / 255.0
+        levels = build_levels(mesh, colors)
+        assert len(levels) >= 3, "expected at least two simplified levels"
+        faces = [len(level.mesh.faces) for level in levels]
+        assert all(a > b for a, b in zip(faces, faces[1:], strict=False)), faces
+        assert levels[0].error == 0.0
+        errors = [level.error for level in levels]
+        extent = float(np.max(mesh.extents))
+        assert all(0 < e < extent / 2 for e in errors[1:]), errors
+        # Colours survive: every simplified face colour is one of the original colours.
+        original = {tuple(c) for c in np.asarray(mesh.visual.face_colors)[:, :3]}
+        for level in levels[1:]:
+            assert {tuple(c) for c in np.asarray(level.mesh.visual.face_colors)[:, :3]} \
+                <= original
+
+
+def _render(gl, sv: SceneView, frame: int, view: View, samples: int = 0):
+    target = OffscreenTarget(gl, W, H, samples=samples)
+    try:
+        sv.draw(frame, view, target.fbo, (W, H))
+        return target.read(), target.read_depth()
+    finally:
+        target.release()
+
+
+def test_vehicle_at_the_image_centre_is_drawn_from_near_and_far(gl, scene):
+    sv = SceneView(gl, scene, shadow_size=256)
+    frame = 40
+    renderer = sv.renderer
+    body = sv.frames.pose(frame).body[0]
+    motion = sv.motions[0]
+    centre = body[:3, :3] @ np.array([0.0, motion.wheel_rest[0, 1] / 2, 0.5]) + body[:3, 3]
+    used_levels = set()
+    try:
+        for distance, azimuth in ((6.0, 0.3), (25.0, 2.0), (80.0, 4.0), (200.0, 5.5)):
+            offset = np.array([np.cos(azimuth), np.sin(azimuth), 0.45]) * distance
+            view = View(tuple(centre + offset), tuple(centre), fov_deg=40.0,
+                        near=max(0.1, distance / 50), far=distance * 4 + 100)
+            renderer.draw_vehicles = False
+            _, ground = _render(gl, sv, frame, view)
+            renderer.draw_vehicles = True
+            _, depth = _render(gl, sv, frame, view)
+            assert renderer.stats["instances_drawn"] == 5, f"culled a visible part at {distance}"
+            # The target projects onto the corner of the four centre pixels.
+            near = depth[H // 2 - 1:H // 2 + 1, W // 2 - 1:W // 2 + 1]
+            bare = ground[H // 2 - 1:H // 2 + 1, W // 2 - 1:W // 2 + 1]
+            assert np.any(near < bare - 1e-7), f"no vehicle at the centre from {distance} m"
+            for group in renderer.groups:
+                used_levels |= {i for i, level in enumerate(group.levels) if level.count}
+        assert len(used_levels) >= 3, "levels of detail did not change with distance"
+        # Looking away: the vehicle is culled from the colour pass.
+        away = View(tuple(centre + [0.0, -10.0, 2.0]), tuple(centre + [0.0, -30.0, 2.0]))
+        _render(gl, sv, frame, away)
+        assert renderer.stats["instances_drawn"] == 0
+    finally:
+        sv.release()
+
+
+def test_a_frame_renders_the_same_whatever_was_drawn_before(gl, scene):
+    first = SceneView(gl, scene, shadow_size=256)
+    view = first.camera("overview", 30, W / H)
+    try:
+        for frame in (0, 5, 70, 12):
+            _render(gl, first, frame, first.camera("follow:car", frame, W / H), samples=4)
+        after_others, _ = _render(gl, first, 30, view, samples=4)
+    finally:
+        first.release()
+    fresh = SceneView(gl, scene, shadow_size=256)
+    try:
+        alone, _ = _render(gl, fresh, 30, view, samples=4)
+    finally:
+        fresh.release()
+    assert np.array_equal(after_others, alone)
+
+
+def _field(ny: int = 71, nx: int = 90) -> HeightField:
+    y, x = np.mgrid[0:ny, 0:nx]
+    heights = 2.0 * np.sin(x / 9.0) * np.cos(y / 13.0) + 0.3 * np.sin(x * 1.7 + y)
+    return HeightField(heights, (-30.0, 12.0), (0.5, 0.75))
+
+
+def _xy_area(rows: np.ndarray, indices: np.ndarray) -> float:
+    tri = rows[indices.reshape(-1, 3), :2].astype(float)
+    ab, ac = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    return float(np.abs(ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0]).sum() / 2)
+
+
+def test_terrain_chunks_cover_the_whole_terrain_at_every_level():
+    field = _field()
+    verts, faces = field.mesh_arrays()
+    chunks = chunk_heightfield(verts, field.shape, chunk_cells=16, levels=4)
+    x0, y0, x1, y1 = field.extent
+    area = (x1 - x0) * (y1 - y0)
+    assert chunks.chunk_count == 5 * 6
+    for level in range(chunks.level_count):
+        parts = [chunks.indices[f:f + n] for f, n in
+                 zip(chunks.first[:, level], chunks.count[:, level], strict=True)]
+        # Skirts are vertical: the XY area of a level is exactly the terrain's.
+        assert _xy_area(chunks.rows, np.concatenate(parts)) == pytest.approx(area, rel=1e-9)
+    # Each chunk's box holds its own triangles (skirts included), the basis of culling.
+    for c in range(chunks.chunk_count):
+        for level in range(chunks.level_count):
+            idx = chunks.indices[chunks.first[c, level]:][:chunks.count[c, level]]
+            pts = chunks.rows[idx, :3]
+            assert np.all(pts >= chunks.lo[c] - 1e-4) and np.all(pts <= chunks.hi[c] + 1e-4)
+    # Level 0 draws the original triangles; errors grow with the level.
+    level0 = np.concatenate([chunks.indices[f:f + n] for f, n in
+                             zip(chunks.first[:, 0], chunks.count[:, 0], strict=True)])
+    tri = chunks.rows[level0.reshape(-1, 3), :3]
+    flat = np.abs(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])[:, 2]) > 1e-9
+    assert flat.sum() == len(faces)
+    assert np.all(np.diff(chunks.errors, axis=1) >= 0) and chunks.errors[:, 0].max() == 0.0
+    assert chunks.errors[:, -1].max() > 0.01
+
+
+def test_mesh_terrain_chunks_hold_every_face_once():
+    field = _field(40, 50)
+    verts, faces = field.mesh_arrays()
+    rows = np.c_[verts, np.zeros_like(verts)].astype("f4")
+    chunks = chunk_mesh(rows, faces, chunk_m=6.0)
+    assert chunks.chunk_count > 4 and chunks.level_count == 1
+    got = np.sort(chunks.indices.reshape(-1, 3), axis=1)
+    want = np.sort(np.asarray(faces), axis=1)
+    assert len(got) == len(want)
+    assert {tuple(f) for f in got} == {tuple(f) for f in want}
+    assert chunks.count.sum() == chunks.indices.size
