@@ -205,3 +205,20 @@ def test_driving_off_the_edge_is_flagged_and_finite():
         z = pose.position[..., 2]
         assert np.abs(np.diff(z, axis=1)).max() < arrays.wheel_radius.max()
         assert z[:, -1].min() > 3.0
+
+
+@pytest.mark.parametrize("method", ["grid", "mesh"])
+def test_held_frames_get_the_same_answer_as_solved_alone(course, method):
+    """A hold (a frame posed exactly as the one before) reuses that frame's answer: it must be
+    what solving it on its own gives."""
+    arrays = rigs()
+    x, y, psi = drives(3, 40, 10.0, 30.0, seed=3)
+    for a in (x, y, psi):
+        a[:, 10:25] = a[:, 10:11]  # every vehicle stops for 15 frames
+    pose = ground_stage(arrays, x, y, psi, course, method=method)
+    alone = ground_stage(arrays, x[:, 10:11], y[:, 10:11], psi[:, 10:11], course, method=method)
+    for name in ("position", "rotation", "wheel_center", "suspension", "contact"):
+        held = getattr(pose, name)[:, 10:25]
+        assert np.abs(held - getattr(alone, name)).max() < 1e-12, name
+    moving = ground_stage(arrays, x[:, 30:], y[:, 30:], psi[:, 30:], course, method=method)
+    assert np.abs(pose.wheel_center[:, 30:] - moving.wheel_center).max() < 1e-12

@@ -2,8 +2,11 @@
 
 For 1, 10 and 100 vehicles x 300 frames on the default scene's 250k-triangle terrain,
 each contact method's ground stage is timed (median of ``--repeat`` calls) along with
-its rays; the very same rays are then cast straight through ``embreex`` in the same run,
-which is the limit on this machine, and the ratio is printed. A second table measures,
+its rays. The very same Embree calls (the float32 arrays exactly as the stage handed them
+to ``embreex``, with their ray lengths and the same kind of query) are then replayed
+straight on ``embreex``, interleaved call by call with the timed stage so that both see
+the same machine load: that is the limit on this machine, and ``ratio`` is the stage's
+median over the replay's. The header gives the load average. A second table measures,
 on the rough course, how deep any wheel sinks with each method (terrain sampled densely
 under every wheel) against its cost: the accuracy/speed trade-off.
 """
@@ -11,6 +14,7 @@ under every wheel) against its cost: the accuracy/speed trade-off.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from functools import partial
 from pathlib import Path
@@ -35,16 +39,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 class _Recording(Terrain):
-    """The same terrain, keeping the rays it was asked to cast."""
+    """The same terrain, keeping every Embree call it makes: the float32 arrays exactly as
+    handed to ``embreex`` (origins, directions, ray lengths) and the kind of answer asked."""
 
     def __init__(self, terrain: Terrain) -> None:
         super().__init__(terrain.vertices, terrain.faces, heightfield=terrain.heightfield,
                          source=terrain.source)
-        self.batches: list[tuple[np.ndarray, np.ndarray]] = []
+        self.batches: list[tuple[np.ndarray, np.ndarray, np.ndarray | None, bool]] = []
+        self.recording = False
 
-    def cast(self, origins, directions, tfar=None):
-        self.batches.append((np.asarray(origins), np.asarray(directions)))
-        return super().cast(origins, directions, tfar)
+    def _run(self, origins, directions, dists, output):
+        if self.recording:
+            self.batches.append((origins.copy(), directions.copy(),
+                                 None if dists is None else dists.copy(), output))
+        return super()._run(origins, directions, dists, output)
 
 
 def drives(terrain: Terrain, v: int, f: int, seed: int = 0):
@@ -63,23 +71,33 @@ def drives(terrain: Terrain, v: int, f: int, seed: int = 0):
 
 
 def _median_ms(fn, repeat: int) -> float:
-    times = []
+    return _medians_ms([fn], repeat)[0]
+
+
+def _medians_ms(fns, repeat: int) -> list[float]:
+    """Median wall time of each function, calls interleaved so that they share whatever
+    else the machine is doing."""
+    times = [[] for _ in fns]
     for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return 1000.0 * float(np.median(times))
+        for fn, spent in zip(fns, times, strict=True):
+            start = time.perf_counter()
+            fn()
+            spent.append(time.perf_counter() - start)
+    return [1000.0 * float(np.median(spent)) for spent in times]
 
 
-def _raw_ms(terrain: Terrain, batches, repeat: int) -> float:
+def _raw_cast(terrain: Terrain, batches):
+    """The same Embree calls, replayed straight on ``embreex`` with the arrays ready-made:
+    what casting those rays costs and no more (the limit for this method)."""
     scene = terrain._scene
-    prepared = [(np.ascontiguousarray(o - terrain._offset, dtype=np.float32),
-                 np.ascontiguousarray(d, dtype=np.float32)) for o, d in batches]
 
     def cast():
-        for o, d in prepared:
-            scene.run(o, d, output=1)
-    return _median_ms(cast, repeat)
+        for o, d, dists, output in batches:
+            if output:
+                scene.run(o, d, dists=dists, output=1)
+            else:
+                scene.run(o, d, dists=dists)
+    return cast
 
 
 def run(args: argparse.Namespace) -> int:
@@ -88,7 +106,9 @@ def run(args: argparse.Namespace) -> int:
     terrain = _Recording(base)
     rig_list = scene.rigs
     counts = [int(c) for c in args.vehicles.split(",")]
-    print(f"ground detection on {base} ({args.frames} frames, median of {args.repeat})")
+    load = ", ".join(f"{a:.2f}" for a in os.getloadavg())
+    print(f"ground detection on {base} ({args.frames} frames, median of {args.repeat}; "
+          f"load average {load} on {os.cpu_count()} cores)")
     print(f"{'method':<14}{'V':>5}{'ms/call':>10}{'ms/veh':>9}{'rays':>10}{'Mrays/s':>9}"
           f"{'raw ms':>9}{'raw Mr/s':>10}{'ratio':>7}{'rounds':>7}")
     for v in counts:
@@ -99,14 +119,17 @@ def run(args: argparse.Namespace) -> int:
                 continue
             ground_detect(arrays, x, y, psi, terrain, method=method, samples=samples)  # warm
             terrain.batches.clear()
+            terrain.recording = True
             _, stats = ground_detect(arrays, x, y, psi, terrain, method=method, samples=samples)
-            batches = list(terrain.batches)
+            terrain.recording = False
+            raw_cast = _raw_cast(base, terrain.batches)
+            raw_cast()  # warm
             call = partial(ground_detect, arrays, x, y, psi, terrain, method=method,
                            samples=samples)
-            ms = _median_ms(call, args.repeat)
+            ms, raw = _medians_ms([call, raw_cast], args.repeat)
+            terrain.batches.clear()
             label = method if samples is None else f"{method} {samples[0]}x{samples[1]}"
             if stats.rays:
-                raw = _raw_ms(base, batches, args.repeat)
                 print(f"{label:<14}{v:>5}{ms:>10.2f}{ms / v:>9.2f}{stats.rays:>10}"
                       f"{stats.rays / ms / 1e3:>9.2f}{raw:>9.2f}{stats.rays / raw / 1e3:>10.2f}"
                       f"{ms / raw:>7.2f}{stats.rounds:>7}")

@@ -31,22 +31,35 @@ call per solve casts a few seed rays per wheel and frame, then the kernel walks 
 from the triangles they hit), ``"sampled"`` (brute force, for comparison: the maximum over
 ``samples`` rays per wheel, one Embree call per fixed-point round). ``"auto"`` picks grid
 for heightfields, mesh otherwise.
+
+For grid and mesh the whole fixed point runs compiled, frame by frame (frames are
+independent): contacts, ground net, chassis fit, until the wheels stop moving. The mesh
+walk keeps, per wheel, the triangles it found around the footprint grown by
+``WALK_MARGIN``, and later rounds only re-evaluate that list while the wheel stays within
+the margin (the list then holds every triangle under the moved footprint, so the answer is
+the same as walking again); a wheel that moves further walks again from its seeds.
+A frame posed exactly as the one before it (a hold) takes that frame's answer.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
+from numba.extending import overload
 
 from realtime.solver.rigarrays import RigArrays
 from realtime.solver.transforms import rot_z
 from realtime.terrain import Terrain
-from realtime.terrain.footprint import grid_contacts
+from realtime.terrain.footprint import MISS, grid_wheel, listed_wheel, walk_wheel
 
 GROUND_METHODS = ("auto", "grid", "mesh", "sampled")
 SEED_SAMPLES = (3, 2)  # seed rays per wheel (along, across) for the mesh walk
 BRUTE_SAMPLES = (9, 3)  # rays per wheel for the brute-force method
+WALK_MARGIN = 0.05  # m: the mesh walk lists triangles this far around the footprint
+WALK_LIST = 256  # most triangles listed per wheel (more: that wheel walks every round)
 
 
 @dataclass(frozen=True)
@@ -112,7 +125,78 @@ def ground_detect(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray
     cx, cy = hx[:, None], hy[:, None]
     wx = px[:, None] + rest[..., 0] * cy + rest[..., 1] * cx
     wy = py[:, None] - rest[..., 0] * cx + rest[..., 1] * cy
-    finder = _ContactFinder(terrain, method, samples, wx, wy, fx, fy, radius, half_width)
+    if method == "sampled":
+        return _sampled(terrain, samples, v, f, wx, wy, fx, fy, radius, half_width, rest,
+                        travel, px, py, hx, hy, rounds, tolerance)
+    return _compiled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width, rest,
+                     travel, px, py, hx, hy, rounds, tolerance)
+
+
+def _compiled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width, rest,
+              travel, px, py, hx, hy, rounds, tolerance) -> tuple[GroundPose, GroundStats]:
+    """Grid and mesh: the fixed point per frame in :func:`_ground_frames`."""
+    n = v * f
+    rays = calls = 0
+    fx, fy = np.ascontiguousarray(fx), np.ascontiguousarray(fy)
+    if method == "mesh":
+        along, across = samples or SEED_SAMPLES
+        d, u = _pattern(along, across, radius, half_width, 0.8)
+        sx = wx[..., None] + d * fx[..., None] + u * fy[..., None]
+        sy = wy[..., None] + d * fy[..., None] - u * fx[..., None]
+        seeds = terrain.cast_down_ids(sx, sy).reshape(n, 4, -1)
+        rays, calls = sx.size, 1
+        ptr, idx = terrain.neighbours
+        stamp, stack, mark = terrain.walk_scratch(2 * n * 4 * rounds)  # two passes at most
+        data = (terrain.triangles, ptr, idx, seeds, stamp, stack)
+    else:
+        hf = terrain.heightfield
+        data = (hf.heights, hf.origin[0], hf.origin[1], hf.spacing[0], hf.spacing[1])
+        mark = 0
+    out = dict(position=np.empty((n, 3)), rotation=np.empty((n, 3, 3)),
+               centre=np.empty((n, 4, 3)), suspension=np.empty((n, 4)),
+               contact=np.empty((n, 4, 3)), found=np.empty((n, 4), dtype=np.bool_))
+    used = np.zeros(n, dtype=np.int64)
+    mean0 = np.empty(n)
+    fallback = np.full(n, np.nan)
+    # A frame posed exactly as the one before it (a hold) gets that frame's answer.
+    held = np.zeros(n, dtype=np.bool_)
+    same = (px[1:] == px[:-1]) & (py[1:] == py[:-1]) & np.all(fx[1:] == fx[:-1], axis=1) \
+        & np.all(fy[1:] == fy[:-1], axis=1)
+    held[1:] = same & (np.arange(1, n) % f != 0)
+
+    def solve(frames, mark):
+        return _ground_frames(frames, held, data, mark, wx, wy, fx, fy, radius, half_width,
+                              rest, px, py, hx, hy, travel, fallback, rounds, tolerance,
+                              WALK_MARGIN, WALK_LIST,
+                              out["position"], out["rotation"], out["centre"],
+                              out["suspension"], out["contact"], out["found"], used, mean0)
+
+    mark = solve(np.arange(n), mark)
+    deferred = np.flatnonzero(used == 0)
+    if len(deferred):  # no wheel on terrain in the first round: borrow the nearest frame's
+        fallback[:] = _nearest_mean(mean0, v, f, radius[:, 2])
+        solve(deferred, mark)
+    centre, found, contact = out["centre"], out["found"], out["contact"]
+    missing = ~found
+    below = centre.copy()
+    below[..., 2] -= radius
+    contact[missing] = below[missing]
+    pose = GroundPose(
+        position=out["position"].reshape(v, f, 3),
+        rotation=out["rotation"].reshape(v, f, 3, 3),
+        wheel_center=centre.reshape(v, f, 4, 3),
+        suspension=out["suspension"].reshape(v, f, 4),
+        contact=contact.reshape(v, f, 4, 3),
+        off_terrain=missing.reshape(v, f, 4),
+    )
+    return pose, GroundStats(method, rays, calls, int(used.max()))
+
+
+def _sampled(terrain, samples, v, f, wx, wy, fx, fy, radius, half_width, rest, travel,
+             px, py, hx, hy, rounds, tolerance) -> tuple[GroundPose, GroundStats]:
+    """Brute force: one Embree call per round for the frames still moving."""
+    n = v * f
+    finder = _ContactFinder(terrain, samples, fx, fy, radius, half_width)
 
     centre = np.zeros((n, 4, 3))
     contact = np.zeros((n, 4, 3))
@@ -153,27 +237,19 @@ def ground_detect(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray
         contact=contact.reshape(v, f, 4, 3),
         off_terrain=missing.reshape(v, f, 4),
     )
-    return pose, GroundStats(method, finder.rays, finder.calls, done_rounds)
+    return pose, GroundStats("sampled", finder.rays, finder.calls, done_rounds)
 
 
 class _ContactFinder:
-    """Wheel-centre heights over footprints, for any subset of the (N, 4) wheels."""
+    """Brute-force wheel-centre heights over footprints, for any subset of the (N, 4) wheels."""
 
-    def __init__(self, terrain: Terrain, method: str, samples: tuple[int, int] | None,
-                 wx, wy, fx, fy, radius, half_width) -> None:
-        self.terrain, self.method = terrain, method
+    def __init__(self, terrain: Terrain, samples: tuple[int, int] | None,
+                 fx, fy, radius, half_width) -> None:
+        self.terrain = terrain
         self.fx, self.fy, self.r, self.hw = fx, fy, radius, half_width
+        self.samples = samples or BRUTE_SAMPLES
         self.rays = 0
         self.calls = 0
-        if method == "mesh":
-            along, across = samples or SEED_SAMPLES
-            d, u = _pattern(along, across, radius, half_width, 0.8)
-            hits = self._cast(wx[..., None] + d * fx[..., None] + u * fy[..., None],
-                              wy[..., None] + d * fy[..., None] - u * fx[..., None])
-            self.seeds = hits.prim.reshape(*wx.shape, -1)
-            self.seed_x, self.seed_y = wx.copy(), wy.copy()
-        elif method == "sampled":
-            self.samples = samples or BRUTE_SAMPLES
 
     def _cast(self, sx: np.ndarray, sy: np.ndarray):
         self.rays += sx.size
@@ -183,20 +259,7 @@ class _ContactFinder:
     def evaluate(self, rows: np.ndarray, wx: np.ndarray, wy: np.ndarray):
         """Centre heights (k, 4), found mask and contact points (k, 4, 3) for ``rows``."""
         fx, fy, r, hw = self.fx[rows], self.fy[rows], self.r[rows], self.hw[rows]
-        if self.method == "sampled":
-            best = self._brute(wx, wy, fx, fy, r, hw)
-        else:
-            flat = [np.ascontiguousarray(a.ravel()) for a in (wx, wy, fx, fy, r, hw)]
-            best = np.empty((flat[0].size, 4))
-            if self.method == "grid":
-                hf = self.terrain.heightfield
-                grid_contacts(hf.heights, hf.origin[0], hf.origin[1], hf.spacing[0],
-                              hf.spacing[1], *flat, best)
-            else:
-                reach = np.hypot(wx - self.seed_x[rows], wy - self.seed_y[rows]).ravel() + 1e-3
-                seeds = np.ascontiguousarray(self.seeds[rows].reshape(-1, self.seeds.shape[-1]))
-                self.terrain.walk(seeds, *flat, reach, best)
-            best = best.reshape(*wx.shape, 4)
+        best = self._brute(wx, wy, fx, fy, r, hw)
         ok = np.isfinite(best[..., 0])
         d, u = best[..., 1], best[..., 2]
         cpt = np.stack([wx + d * fx + u * fy, wy + d * fy - u * fx, best[..., 3]], axis=-1)
@@ -229,7 +292,14 @@ def _fallback_height(q: np.ndarray, ok: np.ndarray, v: int, f: int, rear_radius)
     of the nearest frame (same vehicle) that has some; the zero plane when none has."""
     count = ok.sum(axis=1)
     mean = np.where(count > 0, np.where(ok, q, 0.0).sum(axis=1) / np.maximum(count, 1), np.nan)
-    mean, valid = mean.reshape(v, f), (count > 0).reshape(v, f)
+    return _nearest_mean(mean, v, f, rear_radius)
+
+
+def _nearest_mean(mean: np.ndarray, v: int, f: int, rear_radius) -> np.ndarray:
+    """Per frame, ``mean`` (N,) of the nearest frame of the same vehicle where it is not NaN
+    (the frame itself when it has one); the rear wheel radius when no frame has one."""
+    mean = mean.reshape(v, f)
+    valid = ~np.isnan(mean)
     idx = np.broadcast_to(np.arange(f), (v, f))
     before = np.maximum.accumulate(np.where(valid, idx, -1), axis=1)
     after = np.minimum.accumulate(np.where(valid, idx, f)[:, ::-1], axis=1)[:, ::-1]
@@ -280,6 +350,214 @@ def _fit_chassis(want, x, y, hx, hy, rest, travel):
     position = np.stack([x, y, z], axis=1)
     wheel = position[:, None] + placed + suspension[..., None] * normal[:, None]
     return position, rotation, suspension, wheel
+
+
+@njit(cache=True)
+def _ground_frames(frames, held, data, mark, wx0, wy0, fx, fy, radius, half_width, rest, px,
+                   py, hx, hy, travel, fallback, rounds, tolerance, margin, list_size,
+                   position, rotation, centre, suspension, contact, found, used, mean0):
+    """The fixed point for each frame in ``frames``: contacts (see :func:`_contact`; the
+    mesh walk starts from seeds cast at ``wx0, wy0``), ground net, chassis fit, until
+    no wheel moves more than ``tolerance``. Writes the outputs (N, ...) of those frames,
+    ``used`` (rounds taken) and ``mean0`` (first-round mean rear-centre height, NaN when no
+    wheel touched). A frame with no wheel on terrain in its first round needs a
+    ``fallback`` from other frames: where that is NaN the frame is left with ``used == 0``.
+    A ``held`` frame (posed exactly as frame n - 1, which comes first in ``frames``) copies
+    that frame's answer.
+    """
+    buf_a = np.empty((12, 3))
+    buf_b = np.empty((12, 3))
+    tri9 = np.empty((1, 9))
+    best = np.empty(4)
+    keep = np.empty((4, list_size), dtype=np.int64)
+    kept = np.empty(4, dtype=np.int64)
+    spot = np.empty((4, 3))  # where each wheel's list was made and how far it reaches
+    marks = np.array([mark])
+    wx = np.empty(4)
+    wy = np.empty(4)
+    want = np.empty((4, 3))
+    ok = np.empty(4, dtype=np.bool_)
+    pos = np.empty(3)
+    rot = np.empty((3, 3))
+    susp = np.empty(4)
+    wheel = np.empty((4, 3))
+    scratch = np.empty((4, 3))
+    for n in frames:
+        if held[n] and (fallback[n] == fallback[n - 1]
+                        or (math.isnan(fallback[n]) and math.isnan(fallback[n - 1]))):
+            used[n] = used[n - 1]
+            mean0[n] = mean0[n - 1]
+            if used[n] > 0:
+                for i in range(3):
+                    position[n, i] = position[n - 1, i]
+                    for j in range(3):
+                        rotation[n, i, j] = rotation[n - 1, i, j]
+                for w in range(4):
+                    suspension[n, w] = suspension[n - 1, w]
+                    found[n, w] = found[n - 1, w]
+                    for i in range(3):
+                        centre[n, w, i] = centre[n - 1, w, i]
+                        contact[n, w, i] = contact[n - 1, w, i]
+            continue
+        for w in range(4):
+            wx[w] = wx0[n, w]
+            wy[w] = wy0[n, w]
+            kept[w] = -1
+        fb = fallback[n]
+        used[n] = 0
+        for rnd in range(rounds):
+            count = 0
+            qsum = 0.0
+            for w in range(4):
+                best[0] = MISS
+                best[1] = 0.0
+                best[2] = 0.0
+                best[3] = 0.0
+                ax, ay = fx[n, w], fy[n, w]
+                _contact(data, n, w, wx[w], wy[w], ax, ay, radius[n, w], half_width[n, w],
+                         wx0[n, w], wy0[n, w], margin, keep[w], kept, spot, marks, buf_a,
+                         buf_b, tri9, best)
+                hit = math.isfinite(best[0])
+                ok[w] = hit
+                found[n, w] = hit
+                d, u = best[1], best[2]
+                contact[n, w, 0] = wx[w] + d * ax + u * ay
+                contact[n, w, 1] = wy[w] + d * ay - u * ax
+                contact[n, w, 2] = best[3]
+                want[w, 0] = wx[w]
+                want[w, 1] = wy[w]
+                want[w, 2] = best[0] if hit else 0.0
+                if hit:
+                    count += 1
+                    qsum += want[w, 2] - rest[n, w, 2]
+            if rnd == 0:
+                mean0[n] = qsum / count if count > 0 else np.nan
+                if math.isnan(fb):
+                    fb = mean0[n]
+                if math.isnan(fb):
+                    break  # needs the nearest frame's height: solved in a second pass
+            if count < 4:
+                _fill_frame(want, ok, count, qsum, rest[n], fb, scratch[:, 0])
+            _fit_frame(want, px[n], py[n], hx[n], hy[n], rest[n], travel[n], pos, rot, susp,
+                       wheel, scratch)
+            shift = 0.0
+            for w in range(4):
+                shift = max(shift, math.hypot(wheel[w, 0] - wx[w], wheel[w, 1] - wy[w]))
+                wx[w] = wheel[w, 0]
+                wy[w] = wheel[w, 1]
+            used[n] = rnd + 1
+            if shift <= tolerance:
+                break
+        if used[n] > 0:
+            for i in range(3):
+                position[n, i] = pos[i]
+                for j in range(3):
+                    rotation[n, i, j] = rot[i, j]
+            for w in range(4):
+                suspension[n, w] = susp[w]
+                for i in range(3):
+                    centre[n, w, i] = wheel[w, i]
+    return marks[0]
+
+
+def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
+             buf_a, buf_b, tri9, best):
+    """Wheel ``w`` of frame ``n`` at (x, y) into ``best``; compiled per kind of ``data``:
+
+    - heightfield ``(heights, x0, y0, dx, dy)``: the cells under the footprint;
+    - mesh ``(triangles, nbr_ptr, nbr_idx, seeds, stamp, stack)``: the triangles listed
+      for this wheel (``keep[:kept[w]]``) while it stays within the reach of where they
+      were listed (``spot[w]``: x, y, reach), else a walk from its seeds, cast at (x0, y0),
+      that lists them anew (``marks[0]``: the last walk mark used).
+    """
+    raise NotImplementedError("compiled only")
+
+
+@overload(_contact, jit_options={"cache": True})
+def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
+                      buf_a, buf_b, tri9, best):
+    if len(data) == 5:
+        def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
+                 buf_a, buf_b, tri9, best):
+            heights, gx, gy, dx, dy = data
+            grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, buf_a, buf_b, tri9, best)
+        return grid
+
+    def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
+             buf_a, buf_b, tri9, best):
+        tri, nbr_ptr, nbr_idx, seeds, stamp, stack = data
+        if kept[w] >= 0 and math.hypot(x - spot[w, 0], y - spot[w, 1]) <= spot[w, 2]:
+            listed_wheel(tri, keep, kept[w], x, y, fx, fy, r, hw, buf_a, buf_b, best)
+            return
+        # Walk from the seeds, reaching wherever the wheel has moved since they were
+        # cast, and list what lies within the margin of here.
+        reach = max(math.hypot(x - x0, y - y0) + 1e-3, margin)
+        marks[0] += 1
+        kept[w] = walk_wheel(tri, nbr_ptr, nbr_idx, seeds[n, w], x, y, fx, fy, r, hw, reach,
+                             stamp, stack, marks[0], buf_a, buf_b, best, keep)
+        spot[w, 0], spot[w, 1], spot[w, 2] = x, y, reach
+    return mesh
+
+
+@njit(cache=True)
+def _fill_frame(want, ok, count, qsum, rest, fallback, q):
+    """:func:`_fill_missing` for one frame (``count`` wheels found, ``qsum`` their sum;
+    ``q`` (4,) scratch)."""
+    for w in range(4):
+        q[w] = want[w, 2] - rest[w, 2]
+    for w in range(4):
+        if not ok[w]:
+            if count == 3:
+                fill = qsum - 2.0 * q[3 - w]
+            elif count > 0:
+                fill = qsum / count
+            else:
+                fill = fallback
+            want[w, 2] = fill + rest[w, 2]
+
+
+@njit(cache=True)
+def _fit_frame(want, x, y, hx, hy, rest, travel, position, rotation, suspension, wheel, q):
+    """:func:`_fit_chassis` for one frame (``q`` (4, 3) scratch)."""
+    for w in range(4):
+        q[w, 0] = want[w, 0]
+        q[w, 1] = want[w, 1]
+        q[w, 2] = want[w, 2] - rest[w, 2]
+    a0, a1, a2 = q[1, 0] - q[2, 0], q[1, 1] - q[2, 1], q[1, 2] - q[2, 2]
+    b0, b1, b2 = q[0, 0] - q[3, 0], q[0, 1] - q[3, 1], q[0, 2] - q[3, 2]
+    nx, ny, nz = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    length = math.sqrt(nx * nx + ny * ny + nz * nz)
+    nx, ny, nz = nx / length, ny / length, nz / length
+    f0, f1, f2 = hx, hy, -(nx * hx + ny * hy) / nz
+    length = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+    f0, f1, f2 = f0 / length, f1 / length, f2 / length
+    r0, r1, r2 = f1 * nz - f2 * ny, f2 * nx - f0 * nz, f0 * ny - f1 * nx
+    rotation[0, 0], rotation[1, 0], rotation[2, 0] = r0, r1, r2
+    rotation[0, 1], rotation[1, 1], rotation[2, 1] = f0, f1, f2
+    rotation[0, 2], rotation[1, 2], rotation[2, 2] = nx, ny, nz
+    along_sum = 0.0
+    for w in range(4):
+        for i in range(3):
+            wheel[w, i] = rotation[i, 0] * rest[w, 0] + rotation[i, 1] * rest[w, 1] \
+                + rotation[i, 2] * rest[w, 2]  # placed, for now
+        suspension[w] = (want[w, 0] - wheel[w, 0]) * nx + (want[w, 1] - wheel[w, 1]) * ny \
+            + (want[w, 2] - wheel[w, 2]) * nz  # along the normal, for now
+        along_sum += suspension[w]
+    z = (along_sum / 4.0 - x * nx - y * ny) / nz
+    level = x * nx + y * ny + z * nz
+    top = -1e300
+    for w in range(4):
+        suspension[w] -= level
+        top = max(top, suspension[w])
+    excess = max(top - travel, 0.0)
+    z += excess / nz
+    position[0], position[1], position[2] = x, y, z
+    for w in range(4):
+        s = max(suspension[w] - excess, -travel)
+        suspension[w] = s
+        wheel[w, 0] += x + s * nx
+        wheel[w, 1] += y + s * ny
+        wheel[w, 2] += z + s * nz
 
 
 def flat_ground(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray) -> GroundPose:

@@ -99,13 +99,21 @@ class Terrain:
         :func:`realtime.terrain.footprint.mesh_contacts`); all arrays flat (N,) or (N, S)."""
         from realtime.terrain.footprint import mesh_contacts
 
-        if self._walk_mark + len(seeds) + 1 >= 2**62:
-            self._walk_scratch[0][:] = 0
-            self._walk_mark = 0
         ptr, idx = self.neighbours
+        stamp, stack, mark = self.walk_scratch(len(seeds))
+        mesh_contacts(self.triangles, ptr, idx, seeds, wx, wy, fx, fy, r, hw, reach, out,
+                      stamp, stack, mark)
+
+    def walk_scratch(self, walks: int) -> tuple[np.ndarray, np.ndarray, int]:
+        """Scratch for up to ``walks`` mesh walks: ``stamp`` and ``stack`` (M,) int64 and the
+        last used mark (a walk stamps the triangles it visits with a mark above it)."""
         stamp, stack = self._walk_scratch
-        self._walk_mark = mesh_contacts(self.triangles, ptr, idx, seeds, wx, wy, fx, fy, r, hw,
-                                        reach, out, stamp, stack, self._walk_mark)
+        if self._walk_mark + walks + 1 >= 2**62:
+            stamp[:] = 0
+            self._walk_mark = 0
+        mark = self._walk_mark
+        self._walk_mark += walks
+        return stamp, stack, mark
 
     @cached_property
     def _walk_scratch(self) -> tuple[np.ndarray, np.ndarray]:
@@ -137,7 +145,7 @@ class Terrain:
         dists = None
         if tfar is not None:
             dists = np.ascontiguousarray(np.broadcast_to(tfar, (n,)), dtype=np.float32)
-        out = self._scene.run(local, dirs, dists=dists, output=1)
+        out = self._run(local, dirs, dists, True)
         prim = out["primID"].astype(np.int64)
         hit = prim >= 0
         t = np.where(hit, out["tfar"].astype(float), np.inf)
@@ -157,6 +165,32 @@ class Terrain:
         directions = np.zeros_like(origins)
         directions[:, 2] = -1.0
         return self.cast(origins, directions, tfar=top - self.bounds[0, 2] + 1.0)
+
+    def cast_down_ids(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Only the triangle (-1 on a miss) under each world (x, y) (flattened), as int64:
+        :meth:`cast_down` without distances and normals, the cheapest Embree query."""
+        x = np.asarray(x, dtype=float).ravel()
+        y = np.asarray(y, dtype=float).ravel()
+        n = len(x)
+        if n == 0:
+            return np.zeros(0, dtype=np.int64)
+        local = np.empty((n, 3), dtype=np.float32)
+        local[:, 0] = x - self._offset[0]
+        local[:, 1] = y - self._offset[1]
+        local[:, 2] = self.bounds[1, 2] + 1.0 - self._offset[2]
+        dirs = np.zeros((n, 3), dtype=np.float32)
+        dirs[:, 2] = -1.0
+        dists = np.full(n, self.bounds[1, 2] - self.bounds[0, 2] + 2.0, dtype=np.float32)
+        prim = self._run(local, dirs, dists, False)
+        return np.where(prim >= 0, prim, -1).astype(np.int64)
+
+    def _run(self, origins: np.ndarray, directions: np.ndarray, dists: np.ndarray | None,
+             output: bool):
+        """The one place rays reach Embree: float32 (N, 3) arrays in the scene's frame.
+        ``output``: the full hit record (a dict), else only the triangle ids."""
+        if output:
+            return self._scene.run(origins, directions, dists=dists, output=1)
+        return self._scene.run(origins, directions, dists=dists)
 
     def sample(self, x: np.ndarray, y: np.ndarray, method: str = "auto"
                ) -> tuple[np.ndarray, np.ndarray]:
