@@ -130,5 +130,5 @@ def pose_on_segment(control: np.ndarray, direction: float, hold: bool, key_headi
     speed2 = dx * dx + dy * dy
     curvature = 0.0
     if speed2 > 1e-18:
-        curvature = (dx * ddy - dy * ddx) / speed2**1.5 * direction
+        curvature = (dx * ddy - dy * ddx) / (speed2 * math.sqrt(speed2)) * direction
     return x, y, heading, curvature
