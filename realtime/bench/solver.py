@@ -9,6 +9,7 @@ limits, on flat ground. Prints the median ms per call and the ratio to the thesi
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -69,10 +70,13 @@ def run(args: argparse.Namespace) -> int:
     sizes = [int(s) for s in args.sizes.split(",")]
     print(f"solver: {FRAMES} frames at {FPS:g} fps, every vehicle's limits binding; "
           f"median of {args.repeats} calls")
-    print(f"{'vehicles':>8} {'ms/call':>9} {'ms/vehicle':>11} {'vs thesis':>10}")
+    print(f"load average {os.getloadavg()[0]:.2f} (other work on the machine slows every row)")
+    print(f"{'vehicles':>8} {'median ms':>10} {'fastest ms':>11} {'ms/vehicle':>11} "
+          f"{'vs thesis':>10}")
     for n in sizes:
         samples = time_solve(n, args.repeats)
         med = statistics.median(samples)
         thesis = THESIS_SECONDS_PER_VEHICLE * n
-        print(f"{n:>8} {med * 1e3:>9.2f} {med * 1e3 / n:>11.3f} {thesis / med:>9.0f}x")
+        print(f"{n:>8} {med * 1e3:>10.2f} {min(samples) * 1e3:>11.2f} {med * 1e3 / n:>11.3f} "
+              f"{thesis / med:>9.0f}x")
     return 0
