@@ -6,7 +6,9 @@ the median time of one full frame (upload + shadow pass + colour pass + overlays
 read back), and the solver-plus-upload time per frame (the take solved once, amortised
 over its frames, plus packing and writing the instance buffers for one frame), and what
 the frame drew after culling and level of detail: triangles of the colour pass
-(vehicles + terrain), of the shadow pass, vehicle parts drawn of all, and draw calls.
+(vehicles + terrain), of the shadow pass, vehicle parts drawn of all, overlay line
+segments drawn (after culling and level of detail) of the segments the paths and gizmos
+hand in (one per frame of each path), and draw calls.
 Instancing works when drawing 100 vehicles costs at most twice drawing one.
 """
 
@@ -72,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
           f"terrain {tri} triangles, median of {args.repeats} frames")
     print(f"{'vehicles':>8} {'frame ms':>9} {'fps':>6} {'solve ms/frame':>15} "
           f"{'upload ms':>10} {'draw groups':>12} {'colour tris':>12} {'shadow tris':>12} "
-          f"{'parts drawn':>12} {'draw calls':>11}")
+          f"{'parts drawn':>12} {'line segments':>14} {'draw calls':>11}")
     rows = {}
     for count in counts:
         scene = replicated(base, count)
@@ -96,9 +98,11 @@ def run(args: argparse.Namespace) -> int:
         st = renderer.stats
         colour = st["vehicle_triangles"] + st["terrain_triangles"]
         parts = f"{st['instances_drawn']}/{st['instances']}"
+        handed = sum(layer.levels.source_segments for layer, _ in renderer.line_layers.values())
+        lines = f"{st['line_segments']}/{handed}"
         print(f"{count:>8} {frame_ms:>9.1f} {1000 / frame_ms:>6.1f} {solve_ms:>15.2f} "
               f"{upload_ms:>10.3f} {len(renderer.groups):>12} {colour:>12} "
-              f"{st['shadow_triangles']:>12} {parts:>12} {st['draw_calls']:>11}")
+              f"{st['shadow_triangles']:>12} {parts:>12} {lines:>14} {st['draw_calls']:>11}")
     if 1 in rows and 100 in rows:
         ratio = rows[100] / rows[1]
         verdict = "ok" if ratio <= 2.0 else "over the 2x target"

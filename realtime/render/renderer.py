@@ -9,6 +9,13 @@ caller hands it a :class:`realtime.render.frames.FramePose` (solver output) and 
    only where nothing was drawn (opaque front to back: hidden pixels are not shaded);
 3. lines: paths and gizmos, alpha blended, depth tested, not depth written.
 
+Overlay lines (``set_lines``) are welded into polylines, simplified at several levels
+and cut into chunks once, when they are set (``overlays.line_levels``); their vertices
+stay on the GPU. Each frame only a small index list changes: the chunks in the camera's
+frustum, each at the coarsest level whose world error stays under ``LINE_TOLERANCE_PX``
+(and rewritten only when that choice changes). Each polyline is drawn as one continuous
+ribbon (line.geom), so translucent paths blend once along their length.
+
 Vehicles are grouped by mesh content, so a take with 100 vehicles of five rigs issues
 the same few draw calls as one with five. Each frame every instance is culled against
 each pass's frustum (the camera's, the sun's) and drawn at the coarsest level of detail
@@ -39,23 +46,26 @@ from realtime.render.lod import build_levels
 from realtime.render.meshes import (
     INSTANCE_FLOATS,
     InstancedMesh,
-    LineBatch,
     TerrainMesh,
     _corner_colors,
     flat_ground,
     mesh_arrays,
     mesh_key,
 )
+from realtime.render.overlays import VERTEX_FLOATS, LineLevels, line_levels
 from realtime.render.shaders import ShaderRegistry, set_uniforms
 
 PROGRAMS = ("mesh", "depth", "terrain", "line", "sky")
 STAT_NAMES = ("vehicle_triangles", "shadow_triangles", "terrain_triangles", "draw_calls",
-              "instances", "instances_drawn")
+              "instances", "instances_drawn", "line_segments", "line_chunks",
+              "line_chunks_drawn")
 LINE_LAYERS = {"intent": 2.2, "overlay": 1.0, "live": 1.4}
 BODY_DEFAULT = (0.85, 0.85, 0.85)
 WHEEL_DEFAULT = (0.12, 0.12, 0.13)
 # The most a vehicle level of detail may move a silhouette on screen, in pixels.
 VEHICLE_TOLERANCE_PX = 1.0
+# The most an overlay line's level of detail may move it on screen, in pixels.
+LINE_TOLERANCE_PX = 0.75
 
 
 @dataclass(frozen=True)
@@ -117,6 +127,78 @@ def _group_levels(ctx: moderngl.Context, mesh: trimesh.Trimesh, is_body: bool,
     return meshes, errors
 
 
+class LineLayer:
+    """One overlay layer: its polylines' vertices set once, an index list of what to draw.
+
+    ``set`` welds and simplifies the segments (``overlays.line_levels``) and uploads the
+    vertices; ``select`` culls the chunks against the camera and picks each one's level,
+    writing the index buffer only when the selection changed since the last frame.
+    """
+
+    def __init__(self, ctx: moderngl.Context, program: moderngl.Program) -> None:
+        self.ctx = ctx
+        self.vbo = ctx.buffer(reserve=1024 * VERTEX_FLOATS * 4)
+        self.ibo = ctx.buffer(reserve=4096 * 4, dynamic=True)
+        self.levels: LineLevels = line_levels(np.zeros((0, 2, 3)), np.zeros((0, 2, 4)))
+        self.count = 0  # indices to draw (2 per segment)
+        self.drawn: np.ndarray | None = None  # indices in the index buffer
+        self.vao = self._vao(program)
+
+    def _vao(self, program: moderngl.Program) -> moderngl.VertexArray:
+        return self.ctx.vertex_array(
+            program, [(self.vbo, "3f 4f 3f", "in_position", "in_color", "in_tangent")],
+            index_buffer=self.ibo, index_element_size=4)
+
+    def rebind(self, program: moderngl.Program) -> None:
+        self.vao.release()
+        self.vao = self._vao(program)
+
+    def set(self, points: np.ndarray, colors: np.ndarray) -> None:
+        """``points`` (S, 2, 3) segment ends, ``colors`` (S, 2, 4) or (S, 4) RGBA."""
+        self.levels = line_levels(points, colors)
+        data = self.levels.vertices.tobytes()
+        if len(data) > self.vbo.size:
+            self.vbo.orphan(max(len(data), 2 * self.vbo.size))
+        if data:
+            self.vbo.write(data)
+        self.drawn, self.count = None, 0
+
+    def select(self, planes: np.ndarray, eye: np.ndarray, fov_deg: float, height_px: int,
+               width_px: float, stats: dict[str, int]) -> None:
+        """Cull chunks against the frustum ``planes``, pick levels, update the index buffer."""
+        lv = self.levels
+        if lv.chunks == 0:
+            self.count = 0
+            return
+        distance = np.linalg.norm(lv.centre - eye, axis=1) - lv.radius
+        ppm = pixels_per_metre(np.maximum(distance, 1e-2), fov_deg, height_px)
+        # Widen each sphere by the line's half width there, so a line just outside the
+        # frustum whose edge still reaches the screen is kept.
+        seen = spheres_visible(planes, lv.centre, lv.radius + 0.5 * width_px / ppm)
+        level_of = select_levels(lv.errors, ppm, LINE_TOLERANCE_PX)
+        indices = lv.indices(seen, level_of)
+        stats["line_chunks"] += lv.chunks
+        stats["line_chunks_drawn"] += int(seen.sum())
+        stats["line_segments"] += len(indices) // 2
+        if self.drawn is None or not np.array_equal(indices, self.drawn):
+            data = indices.tobytes()
+            if len(data) > self.ibo.size:
+                self.ibo.orphan(max(len(data), 2 * self.ibo.size))
+            if data:
+                self.ibo.write(data)
+            self.drawn = indices
+        self.count = len(indices)
+
+    def draw(self) -> None:
+        if self.count:
+            self.vao.render(moderngl.LINES, vertices=self.count)
+
+    def release(self) -> None:
+        self.vao.release()
+        self.vbo.release()
+        self.ibo.release()
+
+
 class SceneRenderer:
     """GPU side of a scene: call ``set_terrain``, ``set_vehicles``, then ``render`` per frame."""
 
@@ -139,7 +221,7 @@ class SceneRenderer:
         self.colors = np.zeros((0, 3))
         # Line layers drawn in this order, each with its width in multiples of the base width:
         # the intent path wide underneath, the feasible path and gizmos on top of it.
-        self.line_layers = {name: (LineBatch(ctx, self.shaders.get("line")), scale)
+        self.line_layers = {name: (LineLayer(ctx, self.shaders.get("line")), scale)
                             for name, scale in LINE_LAYERS.items()}
         self.uniforms_set: dict[str, set[str]] = {name: set() for name in PROGRAMS}
         self.draw_vehicles = True  # False: terrain and overlays only (tests, ground views)
@@ -188,7 +270,11 @@ class SceneRenderer:
                                       centre, radius))
 
     def set_lines(self, layer: str, points: np.ndarray, colors: np.ndarray) -> None:
-        """Overlay segments of one layer (``LINE_LAYERS``): (S, 2, 3) and (S, 2, 4) RGBA."""
+        """Overlay segments of one layer (``LINE_LAYERS``): (S, 2, 3) and (S, 2, 4) RGBA.
+
+        Segments that continue one another (shared end, same colour) are drawn as one
+        polyline; call again only when the lines change (after a solve), not per frame.
+        """
         self.line_layers[layer][0].set(points, colors)
 
     def reload_shaders(self) -> list[str]:
@@ -333,6 +419,7 @@ class SceneRenderer:
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
         base_width = max(1.5, 2.4 * height / 720)
         for batch, scale in self.line_layers.values():
+            batch.select(camera_planes, eye, view.fov_deg, height, base_width * scale, stats)
             if batch.count:
                 self._set("line", u_view_proj=common["u_view_proj"],
                           u_viewport=(float(width), float(height)),
