@@ -51,7 +51,6 @@ from numba import njit
 from numba.extending import overload
 
 from realtime.solver.rigarrays import RigArrays
-from realtime.solver.transforms import rot_z
 from realtime.terrain import Terrain
 from realtime.terrain.footprint import MISS, grid_wheel, listed_wheel, walk_wheel
 
@@ -562,17 +561,9 @@ def _fit_frame(want, x, y, hx, hy, rest, travel, position, rotation, suspension,
 
 def flat_ground(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray) -> GroundPose:
     v, f = x.shape
-    rotation = rot_z(psi)
-    position = np.stack([x, y, np.broadcast_to(rigs.wheel_radius[:, 2:3], (v, f))], axis=-1)
-    # Rz(psi) applied to the rest offsets, written out (einsum is slow at this shape).
-    c, s = np.cos(psi)[..., None], np.sin(psi)[..., None]
-    rest = rigs.wheel_rest[:, None]  # (V, 1, 4, 3)
-    wheel_center = np.empty((v, f, 4, 3))
-    wheel_center[..., 0] = x[..., None] + c * rest[..., 0] - s * rest[..., 1]
-    wheel_center[..., 1] = y[..., None] + s * rest[..., 0] + c * rest[..., 1]
-    wheel_center[..., 2] = position[..., 2:3] + rest[..., 2]
-    contact = wheel_center.copy()
-    contact[..., 2] = 0.0
+    rotation, position, wheel_center, contact = _flat_kernel(
+        np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(y, dtype=float),
+        np.ascontiguousarray(psi, dtype=float), rigs.wheel_rest, rigs.wheel_radius[:, 2].copy())
     return GroundPose(
         position=position,
         rotation=rotation,
@@ -581,3 +572,27 @@ def flat_ground(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray) 
         contact=contact,
         off_terrain=np.zeros((v, f, 4), dtype=bool),
     )
+
+
+@njit(cache=True)
+def _flat_kernel(x: np.ndarray, y: np.ndarray, psi: np.ndarray, rest: np.ndarray,
+                 height: np.ndarray) -> tuple:
+    """The zero plane: chassis Rz(psi) at wheel height, wheels at rest, contacts below."""
+    n_v, n_f = x.shape
+    rotation = np.zeros((n_v, n_f, 3, 3))
+    position = np.empty((n_v, n_f, 3))
+    wheel = np.empty((n_v, n_f, 4, 3))
+    contact = np.empty((n_v, n_f, 4, 3))
+    for v in range(n_v):
+        for f in range(n_f):
+            c, s = math.cos(psi[v, f]), math.sin(psi[v, f])
+            r = rotation[v, f]
+            r[0, 0], r[0, 1], r[1, 0], r[1, 1], r[2, 2] = c, -s, s, c, 1.0
+            position[v, f, 0], position[v, f, 1], position[v, f, 2] = x[v, f], y[v, f], height[v]
+            for w in range(4):
+                wx = x[v, f] + c * rest[v, w, 0] - s * rest[v, w, 1]
+                wy = y[v, f] + s * rest[v, w, 0] + c * rest[v, w, 1]
+                wheel[v, f, w, 0], wheel[v, f, w, 1] = wx, wy
+                wheel[v, f, w, 2] = height[v] + rest[v, w, 2]
+                contact[v, f, w, 0], contact[v, f, w, 1], contact[v, f, w, 2] = wx, wy, 0.0
+    return rotation, position, wheel, contact
