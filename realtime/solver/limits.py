@@ -27,6 +27,7 @@ from realtime.solver.motion import (
     LIMIT_STEER,
     LIMIT_STEER_RATE,
 )
+from realtime.solver.search import bracket
 
 REJOIN_DISTANCE = 1e-3  # m
 REJOIN_HEADING = 1.5e-4  # rad (0.0086 deg)
@@ -45,14 +46,7 @@ def _lookup(table: np.ndarray, n: int, s: float) -> tuple:
     elif s >= dist[n - 1]:
         i, t = n - 2, 1.0
     else:
-        lo, hi = 0, n - 1
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if dist[mid] <= s:
-                lo = mid
-            else:
-                hi = mid
-        i = lo
+        i = bracket(dist, n, s)
         span = dist[i + 1] - dist[i]
         t = (s - dist[i]) / span if span > 0 else 0.0
     a = table[:, i]

@@ -17,6 +17,8 @@ import math
 import numpy as np
 from numba import njit
 
+from realtime.solver.search import bracket
+
 TABLE_SAMPLES = 65  # per segment, uniform in the Bezier parameter
 
 # Columns of a packed key array (K, KEY_COLUMNS); NaN handle or speed = automatic.
@@ -100,13 +102,7 @@ def param_at(table: np.ndarray, local_s: float) -> float:
         return 0.0
     if local_s >= table[n - 1]:
         return 1.0
-    lo, hi = 0, n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if table[mid] <= local_s:
-            lo = mid
-        else:
-            hi = mid
+    lo = bracket(table, n, local_s)
     span = table[lo + 1] - table[lo]
     frac = (local_s - table[lo]) / span if span > 0 else 0.0
     return (lo + frac) / (n - 1)

@@ -15,6 +15,8 @@ import math
 import numpy as np
 from numba import njit
 
+from realtime.solver.search import bracket
+
 
 @njit(cache=True)
 def build_slopes(times: np.ndarray, dist: np.ndarray, direction: np.ndarray,
@@ -49,15 +51,7 @@ def hermite(t: float, times: np.ndarray, dist: np.ndarray, slope: np.ndarray,
         return dist[0], 0.0, 0.0, 0
     if t > times[count - 1]:
         return dist[count - 1], 0.0, 0.0, count - 2
-    lo, hi = 0, count - 1
-    if t >= times[count - 1]:
-        lo = count - 2
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if times[mid] <= t:
-            lo = mid
-        else:
-            hi = mid
+    lo = bracket(times, count, t)
     h = times[lo + 1] - times[lo]
     x = (t - times[lo]) / h
     s0, s1 = dist[lo], dist[lo + 1]
