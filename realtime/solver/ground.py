@@ -48,11 +48,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from numba.extending import overload
 
+from realtime.solver.ground_kernels import ground_frames
 from realtime.solver.rigarrays import RigArrays
 from realtime.terrain import Terrain
-from realtime.terrain.footprint import MISS, grid_wheel, listed_wheel, walk_wheel
 
 GROUND_METHODS = ("auto", "grid", "mesh", "sampled")
 SEED_SAMPLES = (3, 2)  # seed rays per wheel (along, across) for the mesh walk
@@ -133,7 +132,7 @@ def ground_detect(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray
 
 def _compiled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width, rest,
               travel, px, py, hx, hy, rounds, tolerance) -> tuple[GroundPose, GroundStats]:
-    """Grid and mesh: the fixed point per frame in :func:`_ground_frames`."""
+    """Grid and mesh: the fixed point per frame in :func:`ground_frames`."""
     n = v * f
     rays = calls = 0
     fx, fy = np.ascontiguousarray(fx), np.ascontiguousarray(fy)
@@ -164,7 +163,7 @@ def _compiled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width
     held[1:] = same & (np.arange(1, n) % f != 0)
 
     def solve(frames, mark):
-        return _ground_frames(frames, held, data, mark, wx, wy, fx, fy, radius, half_width,
+        return ground_frames(frames, held, data, mark, wx, wy, fx, fy, radius, half_width,
                               rest, px, py, hx, hy, travel, fallback, rounds, tolerance,
                               WALK_MARGIN, WALK_LIST,
                               out["position"], out["rotation"], out["centre"],
@@ -349,214 +348,6 @@ def _fit_chassis(want, x, y, hx, hy, rest, travel):
     position = np.stack([x, y, z], axis=1)
     wheel = position[:, None] + placed + suspension[..., None] * normal[:, None]
     return position, rotation, suspension, wheel
-
-
-@njit(cache=True)
-def _ground_frames(frames, held, data, mark, wx0, wy0, fx, fy, radius, half_width, rest, px,
-                   py, hx, hy, travel, fallback, rounds, tolerance, margin, list_size,
-                   position, rotation, centre, suspension, contact, found, used, mean0):
-    """The fixed point for each frame in ``frames``: contacts (see :func:`_contact`; the
-    mesh walk starts from seeds cast at ``wx0, wy0``), ground net, chassis fit, until
-    no wheel moves more than ``tolerance``. Writes the outputs (N, ...) of those frames,
-    ``used`` (rounds taken) and ``mean0`` (first-round mean rear-centre height, NaN when no
-    wheel touched). A frame with no wheel on terrain in its first round needs a
-    ``fallback`` from other frames: where that is NaN the frame is left with ``used == 0``.
-    A ``held`` frame (posed exactly as frame n - 1, which comes first in ``frames``) copies
-    that frame's answer.
-    """
-    buf_a = np.empty((12, 3))
-    buf_b = np.empty((12, 3))
-    tri9 = np.empty((1, 9))
-    best = np.empty(4)
-    keep = np.empty((4, list_size), dtype=np.int64)
-    kept = np.empty(4, dtype=np.int64)
-    spot = np.empty((4, 3))  # where each wheel's list was made and how far it reaches
-    marks = np.array([mark])
-    wx = np.empty(4)
-    wy = np.empty(4)
-    want = np.empty((4, 3))
-    ok = np.empty(4, dtype=np.bool_)
-    pos = np.empty(3)
-    rot = np.empty((3, 3))
-    susp = np.empty(4)
-    wheel = np.empty((4, 3))
-    scratch = np.empty((4, 3))
-    for n in frames:
-        if held[n] and (fallback[n] == fallback[n - 1]
-                        or (math.isnan(fallback[n]) and math.isnan(fallback[n - 1]))):
-            used[n] = used[n - 1]
-            mean0[n] = mean0[n - 1]
-            if used[n] > 0:
-                for i in range(3):
-                    position[n, i] = position[n - 1, i]
-                    for j in range(3):
-                        rotation[n, i, j] = rotation[n - 1, i, j]
-                for w in range(4):
-                    suspension[n, w] = suspension[n - 1, w]
-                    found[n, w] = found[n - 1, w]
-                    for i in range(3):
-                        centre[n, w, i] = centre[n - 1, w, i]
-                        contact[n, w, i] = contact[n - 1, w, i]
-            continue
-        for w in range(4):
-            wx[w] = wx0[n, w]
-            wy[w] = wy0[n, w]
-            kept[w] = -1
-        fb = fallback[n]
-        used[n] = 0
-        for rnd in range(rounds):
-            count = 0
-            qsum = 0.0
-            for w in range(4):
-                best[0] = MISS
-                best[1] = 0.0
-                best[2] = 0.0
-                best[3] = 0.0
-                ax, ay = fx[n, w], fy[n, w]
-                _contact(data, n, w, wx[w], wy[w], ax, ay, radius[n, w], half_width[n, w],
-                         wx0[n, w], wy0[n, w], margin, keep[w], kept, spot, marks, buf_a,
-                         buf_b, tri9, best)
-                hit = math.isfinite(best[0])
-                ok[w] = hit
-                found[n, w] = hit
-                d, u = best[1], best[2]
-                contact[n, w, 0] = wx[w] + d * ax + u * ay
-                contact[n, w, 1] = wy[w] + d * ay - u * ax
-                contact[n, w, 2] = best[3]
-                want[w, 0] = wx[w]
-                want[w, 1] = wy[w]
-                want[w, 2] = best[0] if hit else 0.0
-                if hit:
-                    count += 1
-                    qsum += want[w, 2] - rest[n, w, 2]
-            if rnd == 0:
-                mean0[n] = qsum / count if count > 0 else np.nan
-                if math.isnan(fb):
-                    fb = mean0[n]
-                if math.isnan(fb):
-                    break  # needs the nearest frame's height: solved in a second pass
-            if count < 4:
-                _fill_frame(want, ok, count, qsum, rest[n], fb, scratch[:, 0])
-            _fit_frame(want, px[n], py[n], hx[n], hy[n], rest[n], travel[n], pos, rot, susp,
-                       wheel, scratch)
-            shift = 0.0
-            for w in range(4):
-                shift = max(shift, math.hypot(wheel[w, 0] - wx[w], wheel[w, 1] - wy[w]))
-                wx[w] = wheel[w, 0]
-                wy[w] = wheel[w, 1]
-            used[n] = rnd + 1
-            if shift <= tolerance:
-                break
-        if used[n] > 0:
-            for i in range(3):
-                position[n, i] = pos[i]
-                for j in range(3):
-                    rotation[n, i, j] = rot[i, j]
-            for w in range(4):
-                suspension[n, w] = susp[w]
-                for i in range(3):
-                    centre[n, w, i] = wheel[w, i]
-    return marks[0]
-
-
-def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
-             buf_a, buf_b, tri9, best):
-    """Wheel ``w`` of frame ``n`` at (x, y) into ``best``; compiled per kind of ``data``:
-
-    - heightfield ``(heights, x0, y0, dx, dy)``: the cells under the footprint;
-    - mesh ``(triangles, nbr_ptr, nbr_idx, seeds, stamp, stack)``: the triangles listed
-      for this wheel (``keep[:kept[w]]``) while it stays within the reach of where they
-      were listed (``spot[w]``: x, y, reach), else a walk from its seeds, cast at (x0, y0),
-      that lists them anew (``marks[0]``: the last walk mark used).
-    """
-    raise NotImplementedError("compiled only")
-
-
-@overload(_contact, jit_options={"cache": True})
-def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
-                      buf_a, buf_b, tri9, best):
-    if len(data) == 5:
-        def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
-                 buf_a, buf_b, tri9, best):
-            heights, gx, gy, dx, dy = data
-            grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, buf_a, buf_b, tri9, best)
-        return grid
-
-    def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
-             buf_a, buf_b, tri9, best):
-        tri, nbr_ptr, nbr_idx, seeds, stamp, stack = data
-        if kept[w] >= 0 and math.hypot(x - spot[w, 0], y - spot[w, 1]) <= spot[w, 2]:
-            listed_wheel(tri, keep, kept[w], x, y, fx, fy, r, hw, buf_a, buf_b, best)
-            return
-        # Walk from the seeds, reaching wherever the wheel has moved since they were
-        # cast, and list what lies within the margin of here.
-        reach = max(math.hypot(x - x0, y - y0) + 1e-3, margin)
-        marks[0] += 1
-        kept[w] = walk_wheel(tri, nbr_ptr, nbr_idx, seeds[n, w], x, y, fx, fy, r, hw, reach,
-                             stamp, stack, marks[0], buf_a, buf_b, best, keep)
-        spot[w, 0], spot[w, 1], spot[w, 2] = x, y, reach
-    return mesh
-
-
-@njit(cache=True)
-def _fill_frame(want, ok, count, qsum, rest, fallback, q):
-    """:func:`_fill_missing` for one frame (``count`` wheels found, ``qsum`` their sum;
-    ``q`` (4,) scratch)."""
-    for w in range(4):
-        q[w] = want[w, 2] - rest[w, 2]
-    for w in range(4):
-        if not ok[w]:
-            if count == 3:
-                fill = qsum - 2.0 * q[3 - w]
-            elif count > 0:
-                fill = qsum / count
-            else:
-                fill = fallback
-            want[w, 2] = fill + rest[w, 2]
-
-
-@njit(cache=True)
-def _fit_frame(want, x, y, hx, hy, rest, travel, position, rotation, suspension, wheel, q):
-    """:func:`_fit_chassis` for one frame (``q`` (4, 3) scratch)."""
-    for w in range(4):
-        q[w, 0] = want[w, 0]
-        q[w, 1] = want[w, 1]
-        q[w, 2] = want[w, 2] - rest[w, 2]
-    a0, a1, a2 = q[1, 0] - q[2, 0], q[1, 1] - q[2, 1], q[1, 2] - q[2, 2]
-    b0, b1, b2 = q[0, 0] - q[3, 0], q[0, 1] - q[3, 1], q[0, 2] - q[3, 2]
-    nx, ny, nz = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-    length = math.sqrt(nx * nx + ny * ny + nz * nz)
-    nx, ny, nz = nx / length, ny / length, nz / length
-    f0, f1, f2 = hx, hy, -(nx * hx + ny * hy) / nz
-    length = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
-    f0, f1, f2 = f0 / length, f1 / length, f2 / length
-    r0, r1, r2 = f1 * nz - f2 * ny, f2 * nx - f0 * nz, f0 * ny - f1 * nx
-    rotation[0, 0], rotation[1, 0], rotation[2, 0] = r0, r1, r2
-    rotation[0, 1], rotation[1, 1], rotation[2, 1] = f0, f1, f2
-    rotation[0, 2], rotation[1, 2], rotation[2, 2] = nx, ny, nz
-    along_sum = 0.0
-    for w in range(4):
-        for i in range(3):
-            wheel[w, i] = rotation[i, 0] * rest[w, 0] + rotation[i, 1] * rest[w, 1] \
-                + rotation[i, 2] * rest[w, 2]  # placed, for now
-        suspension[w] = (want[w, 0] - wheel[w, 0]) * nx + (want[w, 1] - wheel[w, 1]) * ny \
-            + (want[w, 2] - wheel[w, 2]) * nz  # along the normal, for now
-        along_sum += suspension[w]
-    z = (along_sum / 4.0 - x * nx - y * ny) / nz
-    level = x * nx + y * ny + z * nz
-    top = -1e300
-    for w in range(4):
-        suspension[w] -= level
-        top = max(top, suspension[w])
-    excess = max(top - travel, 0.0)
-    z += excess / nz
-    position[0], position[1], position[2] = x, y, z
-    for w in range(4):
-        s = max(suspension[w] - excess, -travel)
-        suspension[w] = s
-        wheel[w, 0] += x + s * nx
-        wheel[w, 1] += y + s * ny
-        wheel[w, 2] += z + s * nz
 
 
 def flat_ground(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray) -> GroundPose:
