@@ -66,6 +66,9 @@ def run(args: argparse.Namespace) -> int:
         return _headless_preview(scene, args, str(exc))
     from realtime.app.loop import App
 
+    print(f"playing {scene.name}: {len(scene.tracks)} vehicles, {scene.frame_count} frames at "
+          f"{scene.fps:g} fps (Space pauses, Enter drives the selected vehicle, Esc quits)",
+          flush=True)
     try:
         app = App(window, scene, script=script, drive=args.drive, ui=not args.no_ui)
         try:
