@@ -185,8 +185,7 @@ def _orient(geometry: ModelGeometry, axle_axis: int, axles: list[Axle], up: str 
         u_idx = 3 - f_idx - axle_axis
     ordered = sorted(axles, key=lambda a: a.center[f_idx])
     low_axle, high_axle = ordered[0], ordered[-1]
-    lo = geometry.vertices.min(axis=0)
-    hi = geometry.vertices.max(axis=0)
+    lo, hi = geometry.extent
     wheel_u = float(np.mean([low_axle.center[u_idx], high_axle.center[u_idx]]))
     above, below = hi[u_idx] - wheel_u, wheel_u - lo[u_idx]
     if up is not None:

@@ -53,6 +53,11 @@ class ModelGeometry:
     _starts: np.ndarray | None = field(default=None, repr=False)
     _bounds: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
+    @property
+    def extent(self) -> tuple[np.ndarray, np.ndarray]:
+        """Minimum and maximum corner (3,) of all vertices."""
+        return bounds(self.vertices)
+
     def _grouping(self) -> tuple[np.ndarray, np.ndarray]:
         """Vertex indices sorted by component, and each component's start in that order."""
         if self._order is None:
@@ -146,8 +151,8 @@ def weld_components(vertices: np.ndarray, faces: np.ndarray, vertex_part: np.nda
 
     ``tolerance`` is relative to the model's size. Returns (vertex labels (N,), count).
     """
-    lo = vertices.min(axis=0)
-    span = float(np.ptp(vertices, axis=0).max()) or 1.0
+    lo, hi = bounds(vertices)
+    span = float((hi - lo).max()) or 1.0
     cells = np.floor((vertices - lo) / (span * tolerance) + 0.5).astype(np.int64)
     bits = int(np.ceil(np.log2(cells.max() + 2)))
     part_bits = int(np.ceil(np.log2(vertex_part.max() + 2)))
@@ -169,6 +174,22 @@ def weld_components(vertices: np.ndarray, faces: np.ndarray, vertex_part: np.nda
     weld = weld.ravel()
     labels, count = _face_components(int(weld.max()) + 1, weld[faces])
     return labels[weld], int(count)
+
+
+@numba.njit(cache=True)
+def bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum and maximum corner of (N, 3) points in one pass (NumPy's axis-0 reductions
+    over (N, 3) arrays are ten times slower)."""
+    lo = points[0].copy()
+    hi = points[0].copy()
+    for i in range(points.shape[0]):
+        for k in range(3):
+            x = points[i, k]
+            if x < lo[k]:
+                lo[k] = x
+            elif x > hi[k]:
+                hi[k] = x
+    return lo, hi
 
 
 @numba.njit(cache=True)
