@@ -39,12 +39,8 @@ def assemble(rotation: np.ndarray, position: np.ndarray, angles: np.ndarray,
     spin = np.empty((n_v, n_f, 4))
     sec = np.empty((3, 3))
     tmp = np.empty((3, 3))
-    steer_rot = np.zeros((3, 3))
-    roll_rot = np.zeros((3, 3))
     steered = np.empty((3, 3))
     prev_dir = np.empty((4, 3))
-    steer_rot[2, 2] = 1.0
-    roll_rot[0, 0] = 1.0
     for v in range(n_v):
         px, py, pz = pivot[v, 0], pivot[v, 1], pivot[v, 2]
         for f in range(n_f):
@@ -83,9 +79,11 @@ def assemble(rotation: np.ndarray, position: np.ndarray, angles: np.ndarray,
             for w in range(4):
                 d = wheel_steer[v, f, w]
                 cd, sd = (1.0, 0.0) if d == 0.0 else (math.cos(d), math.sin(d))
-                steer_rot[0, 0], steer_rot[0, 1] = cd, -sd
-                steer_rot[1, 0], steer_rot[1, 1] = sd, cd
-                _matmul3(r, steer_rot, steered)
+                # steered = R Rz(d): its columns are the axle, the rolling direction, up
+                for i in range(3):
+                    steered[i, 0] = cd * r[i, 0] + sd * r[i, 1]
+                    steered[i, 1] = cd * r[i, 1] - sd * r[i, 0]
+                    steered[i, 2] = r[i, 2]
                 hx, hy, hz = steered[0, 1], steered[1, 1], steered[2, 1]
                 if f == 0:
                     spin[v, f, w] = 0.0
@@ -97,15 +95,14 @@ def assemble(rotation: np.ndarray, position: np.ndarray, angles: np.ndarray,
                                     + sz * (hz + prev_dir[w, 2]))
                     spin[v, f, w] = spin[v, f - 1, w] + rolled / radius[v, w]
                 prev_dir[w, 0], prev_dir[w, 1], prev_dir[w, 2] = hx, hy, hz
+                # wheel = steered Rx(-spin)
                 a = -spin[v, f, w]
                 ca, sa = math.cos(a), math.sin(a)
-                roll_rot[1, 1], roll_rot[1, 2] = ca, -sa
-                roll_rot[2, 1], roll_rot[2, 2] = sa, ca
                 m = wheels[v, f, w]
-                _matmul3(steered, roll_rot, tmp)
                 for i in range(3):
-                    for j in range(3):
-                        m[i, j] = tmp[i, j]
+                    m[i, 0] = steered[i, 0]
+                    m[i, 1] = ca * steered[i, 1] + sa * steered[i, 2]
+                    m[i, 2] = ca * steered[i, 2] - sa * steered[i, 1]
                     m[i, 3] = wheel_center[v, f, w, i]
                 m[3, 0], m[3, 1], m[3, 2], m[3, 3] = 0.0, 0.0, 0.0, 1.0
     return chassis, body, wheels, spin
