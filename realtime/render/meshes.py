@@ -15,7 +15,7 @@ import numpy as np
 import trimesh
 
 from realtime.render.culling import boxes_visible, pixels_per_metre, select_levels
-from realtime.render.terrain_chunks import chunk_heightfield, chunk_mesh
+from realtime.render.terrain_chunks import chunk_heightfield, chunk_mesh, upward_normals
 
 CREASE_DEG = 35.0
 INSTANCE_FLOATS = 20  # mat4 + vec4 tint
@@ -180,16 +180,9 @@ def terrain_arrays(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray,
     """(N, 6) float32 position + area-weighted smooth normal rows, and (M, 3) uint32 faces."""
     v = np.asarray(vertices, dtype=float)
     f = np.asarray(faces, dtype=np.int64)
-    face_n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    # Faces wound clockwise seen from above would light from below: flip them up.
-    face_n[face_n[:, 2] < 0] *= -1
-    normals = np.zeros_like(v)
-    for corner in range(3):
-        np.add.at(normals, f[:, corner], face_n)
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    normals = np.where(length > 1e-12, normals / np.maximum(length, 1e-12), [0.0, 0.0, 1.0])
-    rows = np.concatenate([v, normals], axis=1).astype("f4")
+    rows = np.concatenate([v, upward_normals(v, f)], axis=1).astype("f4")
     return rows, f.astype("u4")
+
 
 
 def flat_ground(extent: float = 2000.0) -> tuple[np.ndarray, np.ndarray]:

@@ -60,15 +60,7 @@ def grid_normals(points: np.ndarray) -> np.ndarray:
     v00, v10 = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel()
     v01, v11 = idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
     faces = np.concatenate([np.stack([v00, v10, v11], 1), np.stack([v00, v11, v01], 1)])
-    v = points.reshape(-1, 3)
-    face_n = np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
-    face_n[face_n[:, 2] < 0] *= -1
-    normals = np.zeros_like(v)
-    for corner in range(3):
-        np.add.at(normals, faces[:, corner], face_n)
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    normals = np.where(length > 1e-12, normals / np.maximum(length, 1e-12), [0.0, 0.0, 1.0])
-    return normals.reshape(ny, nx, 3)
+    return upward_normals(points.reshape(-1, 3), faces).reshape(ny, nx, 3)
 
 
 def _samples(n: int, stride: int) -> np.ndarray:
@@ -195,3 +187,15 @@ def chunk_mesh(rows: np.ndarray, faces: np.ndarray, chunk_m: float = MESH_CHUNK_
     return ChunkedTerrain(np.asarray(rows, "f4"), f[order].reshape(-1).astype("u4"), lo, hi,
                           (starts * 3)[:, None], (counts * 3)[:, None],
                           np.zeros((len(keys), 1)), np.array([0.0]))
+
+
+def upward_normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(N, 3) area-weighted smooth vertex normals of a terrain, every face turned to face up
+    (faces wound clockwise seen from above would otherwise light from below)."""
+    face_n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    face_n[face_n[:, 2] < 0] *= -1
+    normals = np.zeros_like(v)
+    for corner in range(3):
+        np.add.at(normals, f[:, corner], face_n)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return np.where(length > 1e-12, normals / np.maximum(length, 1e-12), [0.0, 0.0, 1.0])
