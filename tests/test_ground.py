@@ -65,7 +65,7 @@ def test_flat_terrain_changes_nothing():
     x, y, psi = drives(3, 40, -10, 10)
     flat = flat_ground(arrays, x, y, psi)
     terrain = plane(0.0, 0.0)
-    for method in ("grid", "mesh", "sampled"):
+    for method in ("grid", "mesh", "sampled", "adaptive"):
         pose = ground_stage(arrays, x, y, psi - 0.0, terrain, method=method)
         lifted = flat.wheel_center + np.array([0.0, 0.0, 3.0])
         assert np.abs(pose.wheel_center - lifted).max() < 1e-3, method
@@ -192,7 +192,7 @@ def test_driving_off_the_edge_is_flagged_and_finite():
     y = np.broadcast_to(np.linspace(0.0, 30.0, f), (3, f)).copy()
     x = np.array([[-2.0], [0.0], [9.7]]) + 0.0 * y
     psi = np.zeros_like(y)
-    for method in ("grid", "mesh", "sampled"):
+    for method in ("grid", "mesh", "sampled", "adaptive"):
         pose = ground_stage(arrays, x, y, psi, terrain, method=method)
         for a in (pose.position, pose.rotation, pose.wheel_center, pose.suspension, pose.contact):
             assert np.all(np.isfinite(a)), method
@@ -222,3 +222,19 @@ def test_held_frames_get_the_same_answer_as_solved_alone(course, method):
         assert np.abs(held - getattr(alone, name)).max() < 1e-12, name
     moving = ground_stage(arrays, x[:, 30:], y[:, 30:], psi[:, 30:], course, method=method)
     assert np.abs(pose.wheel_center[:, 30:] - moving.wheel_center).max() < 1e-12
+
+
+def test_adaptive_refines_only_where_needed_and_beats_its_coarse_pattern(course):
+    arrays = rigs()
+    x, y, psi = drives(3, 120, 6.0, 52.0, seed=9)
+    coarse, coarse_stats = ground_detect(arrays, x, y, psi, course, method="sampled",
+                                         samples=(9, 3))
+    pose, stats = ground_detect(arrays, x, y, psi, course, method="adaptive")
+    assert stats.method == "adaptive"
+    assert stats.rays < 4 * coarse_stats.rays  # refinement is selective, not dense
+    sink, _, _ = check_contact(course, arrays, pose, psi)
+    coarse_sink, _, _ = check_contact(course, arrays, coarse, psi)
+    assert sink.max() <= coarse_sink.max() + 1e-9
+    x, y, psi = drives(3, 40, -10, 10)
+    pose, stats = ground_detect(arrays, x, y, psi, plane(0.0, 0.0), method="adaptive")
+    assert stats.embree_calls == stats.rounds  # nothing to refine on a plane

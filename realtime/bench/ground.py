@@ -28,7 +28,8 @@ from realtime.terrain import Terrain
 from realtime.terrain.clearance import wheel_clearance
 
 ROOT = Path(__file__).resolve().parents[2]
-METHODS = (("mesh", None), ("grid", None), ("sampled", (9, 3)), ("sampled", (33, 3)))
+METHODS = (("mesh", None), ("grid", None), ("sampled", (9, 3)), ("sampled", (33, 3)),
+           ("adaptive", None))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -29,8 +29,10 @@ nearest frame with ground when none has any, so nothing is ever NaN.
 Finding the contacts: ``method="grid"`` (heightfields; no rays), ``"mesh"`` (one Embree
 call per solve casts a few seed rays per wheel and frame, then the kernel walks the mesh
 from the triangles they hit), ``"sampled"`` (brute force, for comparison: the maximum over
-``samples`` rays per wheel, one Embree call per fixed-point round). ``"auto"`` picks grid
-for heightfields, mesh otherwise.
+``samples`` rays per wheel, one Embree call per fixed-point round), ``"adaptive"`` (per
+round one Embree call for a coarse pattern, then up to two that add rays only inside the
+intervals whose bound could still raise the wheel: experimental, it misses bumps narrower
+than the coarse spacing). ``"auto"`` picks grid for heightfields, mesh otherwise.
 
 For grid and mesh the whole fixed point runs compiled, frame by frame (frames are
 independent): contacts, ground net, chassis fit, until the wheels stop moving. The mesh
@@ -53,9 +55,12 @@ from realtime.solver.ground_kernels import ground_frames
 from realtime.solver.rigarrays import RigArrays
 from realtime.terrain import Terrain
 
-GROUND_METHODS = ("auto", "grid", "mesh", "sampled")
+GROUND_METHODS = ("auto", "grid", "mesh", "sampled", "adaptive")
 SEED_SAMPLES = (3, 2)  # seed rays per wheel (along, across) for the mesh walk
 BRUTE_SAMPLES = (9, 3)  # rays per wheel for the brute-force method
+ADAPTIVE_SAMPLES = (9, 3)  # coarse rays per wheel (along, across) for the adaptive method
+ADAPTIVE_REFINE = ((2, 5), (2, 5))  # per refinement call: intervals per wheel, rays in each
+ADAPTIVE_TOL = 0.001  # m: refine an interval only if it could raise the wheel this much
 WALK_MARGIN = 0.05  # m: the mesh walk lists triangles this far around the footprint
 WALK_LIST = 256  # most triangles listed per wheel (more: that wheel walks every round)
 
@@ -123,8 +128,8 @@ def ground_detect(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray
     cx, cy = hx[:, None], hy[:, None]
     wx = px[:, None] + rest[..., 0] * cy + rest[..., 1] * cx
     wy = py[:, None] - rest[..., 0] * cx + rest[..., 1] * cy
-    if method == "sampled":
-        return _sampled(terrain, samples, v, f, wx, wy, fx, fy, radius, half_width, rest,
+    if method in ("sampled", "adaptive"):
+        return _sampled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width, rest,
                         travel, px, py, hx, hy, rounds, tolerance)
     return _compiled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width, rest,
                      travel, px, py, hx, hy, rounds, tolerance)
@@ -190,11 +195,12 @@ def _compiled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width
     return pose, GroundStats(method, rays, calls, int(used.max()))
 
 
-def _sampled(terrain, samples, v, f, wx, wy, fx, fy, radius, half_width, rest, travel,
+def _sampled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width, rest, travel,
              px, py, hx, hy, rounds, tolerance) -> tuple[GroundPose, GroundStats]:
     """Brute force: one Embree call per round for the frames still moving."""
     n = v * f
-    finder = _ContactFinder(terrain, samples, fx, fy, radius, half_width)
+    kind = _AdaptiveFinder if method == "adaptive" else _ContactFinder
+    finder = kind(terrain, samples, fx, fy, radius, half_width)
 
     centre = np.zeros((n, 4, 3))
     contact = np.zeros((n, 4, 3))
@@ -235,7 +241,7 @@ def _sampled(terrain, samples, v, f, wx, wy, fx, fy, radius, half_width, rest, t
         contact=contact.reshape(v, f, 4, 3),
         off_terrain=missing.reshape(v, f, 4),
     )
-    return pose, GroundStats("sampled", finder.rays, finder.calls, done_rounds)
+    return pose, GroundStats(method, finder.rays, finder.calls, done_rounds)
 
 
 class _ContactFinder:
@@ -275,6 +281,91 @@ class _ContactFinder:
         k = np.argmax(value, axis=-1)[..., None]
         pick = [np.take_along_axis(a, k, -1)[..., 0] for a in (value, d, u, h)]
         return np.stack(pick, axis=-1)
+
+
+class _AdaptiveFinder(_ContactFinder):
+    """Coarse rays per wheel in one Embree call, then refinement calls that add rays only
+    inside the intervals between neighbouring samples (along the rolling direction) whose
+    bound ``max(h_left, h_right) + sqrt(r^2 - d_min^2)`` could still raise the wheel by more
+    than ``ADAPTIVE_TOL``: steps, bends and the neighbourhood of the deciding sample."""
+
+    def __init__(self, terrain, samples, fx, fy, radius, half_width) -> None:
+        super().__init__(terrain, samples or ADAPTIVE_SAMPLES, fx, fy, radius, half_width)
+        self.refine = ADAPTIVE_REFINE
+        self.tol = ADAPTIVE_TOL
+
+    def _heights(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        self.rays += x.size
+        self.calls += 1
+        return self.terrain.cast_down_heights(x, y)
+
+    def evaluate(self, rows: np.ndarray, wx: np.ndarray, wy: np.ndarray):
+        shape = wx.shape
+        fx, fy, r, hw = (a[rows].ravel() for a in (self.fx, self.fy, self.r, self.hw))
+        px, py = wx.ravel(), wy.ravel()
+        m = len(px)
+        along, across = self.samples
+        a = np.linspace(-1.0, 1.0, along) if along > 1 else np.zeros(1)
+        c = np.linspace(-1.0, 1.0, across) if across > 1 else np.zeros(1)
+        d = np.broadcast_to(r[:, None, None] * a, (m, len(c), len(a)))
+        u = np.broadcast_to(hw[:, None, None] * c[:, None], d.shape)
+        r2 = (r * r)[:, None, None]
+        h = self._heights(px[:, None, None] + d * fx[:, None, None] + u * fy[:, None, None],
+                          py[:, None, None] + d * fy[:, None, None] - u * fx[:, None, None]
+                          ).reshape(d.shape)
+        value = h + np.sqrt(np.maximum(r2 - d * d, 0.0))
+        flat = value.reshape(m, -1)
+        k = np.argmax(flat, axis=1)
+        rm = np.arange(m)
+        best = flat[rm, k]
+        bd, bu, bh = (x.reshape(m, -1)[rm, k] for x in (d, u, h))
+        # intervals between along-neighbours, (M, I)
+        dl, dr = d[..., :-1].reshape(m, -1), d[..., 1:].reshape(m, -1)
+        hl, hr = h[..., :-1].reshape(m, -1), h[..., 1:].reshape(m, -1)
+        ul = u[..., :-1].reshape(m, -1)
+        live = np.ones(dl.shape, dtype=bool)
+        r2 = r2[:, :, 0]
+        for count, rays in self.refine:
+            near = np.where(dl * dr <= 0.0, 0.0, np.minimum(np.abs(dl), np.abs(dr)))
+            bound = np.maximum(hl, hr) + np.sqrt(np.maximum(r2 - near * near, 0.0))
+            bound = np.where(live, bound, -np.inf)
+            kk = min(count, bound.shape[1])
+            if kk < bound.shape[1]:
+                sel = np.argpartition(-bound, kk - 1, axis=1)[:, :kk]
+            else:
+                sel = np.broadcast_to(np.arange(kk), (m, kk))
+            dl, dr, hl, hr, ul, bound = (np.take_along_axis(x, sel, 1)
+                                         for x in (dl, dr, hl, hr, ul, bound))
+            need = bound > best[:, None] + self.tol  # (M, kk)
+            if not need.any():
+                break
+            t = np.arange(1, rays + 1) / (rays + 1)
+            nd = dl[..., None] + (dr - dl)[..., None] * t  # (M, kk, rays)
+            nh = np.full(nd.shape, -np.inf)
+            mi, ki = np.nonzero(need)
+            sd, su = nd[mi, ki], ul[mi, ki][:, None]
+            sfx, sfy = fx[mi, None], fy[mi, None]
+            nh[mi, ki] = self._heights(px[mi, None] + sd * sfx + su * sfy,
+                                       py[mi, None] + sd * sfy - su * sfx).reshape(sd.shape)
+            nv = (nh + np.sqrt(np.maximum(r2[:, :, None] - nd * nd, 0.0))).reshape(m, -1)
+            j = np.argmax(nv, axis=1)
+            top = nv[rm, j]
+            up = top > best
+            best = np.where(up, top, best)
+            nu = np.broadcast_to(ul[..., None], nd.shape)
+            for old, new in ((bd, nd), (bu, nu), (bh, nh)):
+                old[up] = new.reshape(m, -1)[rm, j][up]
+            # the next level's intervals: between neighbours within each refined interval
+            pd = np.concatenate([dl[..., None], nd, dr[..., None]], axis=-1)
+            ph = np.concatenate([hl[..., None], nh, hr[..., None]], axis=-1)
+            dl, dr = pd[..., :-1].reshape(m, -1), pd[..., 1:].reshape(m, -1)
+            hl, hr = ph[..., :-1].reshape(m, -1), ph[..., 1:].reshape(m, -1)
+            ul = np.repeat(ul, rays + 1, axis=1)
+            live = np.repeat(need, rays + 1, axis=1)
+        ok = np.isfinite(best)
+        cpt = np.stack([px + bd * fx + bu * fy, py + bd * fy - bu * fx, bh], axis=-1)
+        return (np.where(ok, best, 0.0).reshape(shape), ok.reshape(shape),
+                cpt.reshape(shape + (3,)))
 
 
 def _pattern(along: int, across: int, r: np.ndarray, hw: np.ndarray, span: float):

@@ -184,6 +184,25 @@ class Terrain:
         prim = self._run(local, dirs, dists, False)
         return np.where(prim >= 0, prim, -1).astype(np.int64)
 
+    def cast_down_heights(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Only the terrain height (``-inf`` on a miss) under each world (x, y) (flattened):
+        :meth:`cast_down` without triangle ids and normals."""
+        x = np.asarray(x, dtype=float).ravel()
+        y = np.asarray(y, dtype=float).ravel()
+        n = len(x)
+        if n == 0:
+            return np.zeros(0)
+        top = self.bounds[1, 2] + 1.0
+        local = np.empty((n, 3), dtype=np.float32)
+        local[:, 0] = x - self._offset[0]
+        local[:, 1] = y - self._offset[1]
+        local[:, 2] = top - self._offset[2]
+        dirs = np.zeros((n, 3), dtype=np.float32)
+        dirs[:, 2] = -1.0
+        dists = np.full(n, top - self.bounds[0, 2] + 1.0, dtype=np.float32)
+        out = self._run(local, dirs, dists, True)
+        return np.where(out["primID"] >= 0, top - out["tfar"].astype(float), -np.inf)
+
     def _run(self, origins: np.ndarray, directions: np.ndarray, dists: np.ndarray | None,
              output: bool):
         """The one place rays reach Embree: float32 (N, 3) arrays in the scene's frame.
