@@ -36,40 +36,45 @@ def _step_matrix(w: float, z: float, dt: float) -> np.ndarray:
 
 
 @njit(cache=True)
-def spring(target: np.ndarray, frequency: np.ndarray, damping: np.ndarray, dt: float) -> np.ndarray:
-    """Damped spring response to targets (V, F, C); starts settled on the first target."""
-    n_v, n_f, n_c = target.shape
-    out = np.empty_like(target)
+def _secondary(accel: np.ndarray, lateral: np.ndarray, limit: np.ndarray, ref: np.ndarray,
+               frequency: np.ndarray, damping: np.ndarray, dt: float) -> np.ndarray:
+    """Pitch, roll, yaw (V, F, 3): each channel's target ``limit * clip(drive / ref)`` from
+    its drive (accel, lateral, -lateral), carried by the damped spring and kept within the
+    limit. The spring starts settled on the first frame's target."""
+    n_v, n_f = accel.shape
+    out = np.empty((n_v, n_f, 3))
     for v in range(n_v):
         m = _step_matrix(2.0 * np.pi * frequency[v], damping[v], dt)
-        for c in range(n_c):
-            pos = target[v, 0, c]
+        for c in range(3):
+            lim, r = limit[v, c], ref[v, c]
+            pos = 0.0
             vel = 0.0
-            out[v, 0, c] = pos
-            for f in range(1, n_f):
-                goal = target[v, f, c]
-                off = pos - goal
-                pos = goal + m[0, 0] * off + m[0, 1] * vel
-                vel = m[1, 0] * off + m[1, 1] * vel
-                out[v, f, c] = pos
+            for f in range(n_f):
+                drive = accel[v, f] if c == 0 else (lateral[v, f] if c == 1 else -lateral[v, f])
+                goal = lim * max(-1.0, min(1.0, drive / r))
+                if f == 0:
+                    pos = goal
+                else:
+                    off = pos - goal
+                    pos = goal + m[0, 0] * off + m[0, 1] * vel
+                    vel = m[1, 0] * off + m[1, 1] * vel
+                out[v, f, c] = max(-lim, min(lim, pos))
     return out
 
 
 def secondary_angles(rigs: list[Rig], accel: np.ndarray, lateral: np.ndarray,
                      dt: float) -> np.ndarray:
     """Pitch, roll, yaw (V, F, 3) in radians from longitudinal and lateral accelerations (V, F)."""
-    n_v = len(rigs)
     limit = np.radians([[r.secondary.pitch_limit_deg, r.secondary.roll_limit_deg,
                          r.secondary.yaw_limit_deg] for r in rigs])  # (V, 3)
     ref = np.array([[r.secondary.reference_accel, r.secondary.reference_lateral_accel,
                      r.secondary.reference_lateral_accel] for r in rigs])
     timeline = np.array([r.secondary.mode == "timeline" for r in rigs])
-    drive = np.stack([accel, lateral, -lateral], axis=-1)  # (V, F, 3)
-    if timeline.any():
-        peak = np.max(np.abs(drive), axis=1)  # (V, 3)
-        ref = np.where(timeline[:, None], np.where(peak > 1e-9, peak, 1.0), ref)
-    target = limit[:, None, :] * np.clip(drive / ref[:, None, :], -1.0, 1.0)
+    if timeline.any():  # the thesis's normalisation: the take's largest acceleration
+        peak = np.stack([np.abs(accel).max(axis=1), np.abs(lateral).max(axis=1)], axis=1)
+        peak = np.where(peak > 1e-9, peak, 1.0)[:, [0, 1, 1]]
+        ref = np.where(timeline[:, None], peak, ref)
     freq = np.array([r.secondary.frequency for r in rigs], dtype=float)
     damp = np.array([r.secondary.damping for r in rigs], dtype=float)
-    angles = spring(np.ascontiguousarray(target), freq, damp, dt) if n_v else target
-    return np.clip(angles, -limit[:, None, :], limit[:, None, :])
+    return _secondary(np.ascontiguousarray(accel, dtype=float),
+                      np.ascontiguousarray(lateral, dtype=float), limit, ref, freq, damp, dt)
