@@ -209,8 +209,9 @@ def test_driving_off_the_edge_is_flagged_and_finite():
 
 @pytest.mark.parametrize("method", ["grid", "mesh"])
 def test_held_frames_get_the_same_answer_as_solved_alone(course, method):
-    """A hold (a frame posed exactly as the one before) reuses that frame's answer: it must be
-    what solving it on its own gives."""
+    """A hold (a frame posed exactly as the one before) reuses that frame's answer, and that
+    is what solving it on its own gives: the fixed point lands on the same pose whether it
+    starts from the frames before (warm start) or from the zero rig, within its tolerance."""
     arrays = rigs()
     x, y, psi = drives(3, 40, 10.0, 30.0, seed=3)
     for a in (x, y, psi):
@@ -219,9 +220,10 @@ def test_held_frames_get_the_same_answer_as_solved_alone(course, method):
     alone = ground_stage(arrays, x[:, 10:11], y[:, 10:11], psi[:, 10:11], course, method=method)
     for name in ("position", "rotation", "wheel_center", "suspension", "contact"):
         held = getattr(pose, name)[:, 10:25]
-        assert np.abs(held - getattr(alone, name)).max() < 1e-12, name
+        assert np.array_equal(held, np.repeat(held[:, :1], 15, axis=1)), name
+        assert np.abs(held - getattr(alone, name)).max() < 1e-4, name
     moving = ground_stage(arrays, x[:, 30:], y[:, 30:], psi[:, 30:], course, method=method)
-    assert np.abs(pose.wheel_center[:, 30:] - moving.wheel_center).max() < 1e-12
+    assert np.abs(pose.wheel_center[:, 30:] - moving.wheel_center).max() < 1e-4
 
 
 def test_adaptive_refines_only_where_needed_and_beats_its_coarse_pattern(course):

@@ -36,6 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicles", default="1,10,100", help="vehicle counts (default 1,10,100)")
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--repeat", type=int, default=5, help="calls per case (median)")
+    parser.add_argument("--methods", default=None,
+                        help="some of mesh, grid, sampled, adaptive, comma-separated (default all)")
     parser.add_argument("--no-accuracy", action="store_true", help="skip the rough-course table")
 
 
@@ -54,6 +56,17 @@ class _Recording(Terrain):
             self.batches.append((origins.copy(), directions.copy(),
                                  None if dists is None else dists.copy(), output))
         return super()._run(origins, directions, dists, output)
+
+
+def _methods(args: argparse.Namespace) -> list[tuple[str, tuple[int, int] | None]]:
+    if not args.methods:
+        return list(METHODS)
+    wanted = args.methods.split(",")
+    unknown = sorted(set(wanted) - {m for m, _ in METHODS})
+    if unknown:
+        raise SystemExit(f"bench ground: unknown method {unknown[0]!r} in --methods; "
+                         f"expected some of {', '.join(dict(METHODS))}")
+    return [(m, s) for m, s in METHODS if m in wanted]
 
 
 def drives(terrain: Terrain, v: int, f: int, seed: int = 0):
@@ -115,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     for v in counts:
         arrays = RigArrays.from_rigs([rig_list[i % len(rig_list)] for i in range(v)])
         x, y, psi = drives(base, v, args.frames, seed=v)
-        for method, samples in METHODS:
+        for method, samples in _methods(args):
             if method == "grid" and not base.is_heightfield:
                 continue
             ground_detect(arrays, x, y, psi, terrain, method=method, samples=samples)  # warm
@@ -157,7 +170,7 @@ def _accuracy(args: argparse.Namespace) -> None:
           f"{x.shape[1]} frames): deepest sink into the terrain, worst float of a free wheel")
     print(f"{'method':<14}{'ms/call':>10}{'sink mm':>9}{'float mm':>10}")
     forward = np.stack([-np.sin(psi), np.cos(psi)], axis=-1)[:, :, None, :]
-    for method, samples in METHODS:
+    for method, samples in _methods(args):
         pose, _ = ground_detect(arrays, x, y, psi, terrain, method=method, samples=samples)
         call = partial(ground_detect, arrays, x, y, psi, terrain, method=method, samples=samples)
         ms = _median_ms(call, max(1, args.repeat // 2))

@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from realtime.solver.ground_kernels import ground_frames
+from realtime.solver.ground_kernels import ground_frames, seed_points
 from realtime.solver.rigarrays import RigArrays
 from realtime.terrain import Terrain
 
@@ -143,14 +143,14 @@ def _compiled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width
     fx, fy = np.ascontiguousarray(fx), np.ascontiguousarray(fy)
     if method == "mesh":
         along, across = samples or SEED_SAMPLES
-        d, u = _pattern(along, across, radius, half_width, 0.8)
-        sx = wx[..., None] + d * fx[..., None] + u * fy[..., None]
-        sy = wy[..., None] + d * fy[..., None] - u * fx[..., None]
-        seeds = terrain.cast_down_ids(sx, sy).reshape(n, 4, -1)
-        rays, calls = sx.size, 1
+        local = np.empty((n * 4 * along * across, 3), dtype=np.float32)
+        ox, oy, _ = terrain.scene_offset
+        seed_points(wx, wy, fx, fy, radius, half_width, along, across, 0.8, ox, oy, local)
+        seeds = terrain.cast_down_ids_local(local).reshape(n, 4, -1)
+        rays, calls = len(local), 1
         ptr, idx = terrain.neighbours
-        stamp, stack, mark = terrain.walk_scratch(2 * n * 4 * rounds)  # two passes at most
-        data = (terrain.triangles, ptr, idx, seeds, stamp, stack)
+        stamp, stack, reached, mark = terrain.walk_scratch(2 * n * 4 * rounds)  # 2 passes
+        data = (terrain.triangles, ptr, idx, seeds, stamp, stack, reached)
     else:
         hf = terrain.heightfield
         data = (hf.heights, hf.origin[0], hf.origin[1], hf.spacing[0], hf.spacing[1])
@@ -162,17 +162,17 @@ def _compiled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width
     mean0 = np.empty(n)
     fallback = np.full(n, np.nan)
     # A frame posed exactly as the one before it (a hold) gets that frame's answer.
+    follows = np.arange(n) % f != 0  # frame n - 1 is the same vehicle's
     held = np.zeros(n, dtype=np.bool_)
-    same = (px[1:] == px[:-1]) & (py[1:] == py[:-1]) & np.all(fx[1:] == fx[:-1], axis=1) \
-        & np.all(fy[1:] == fy[:-1], axis=1)
-    held[1:] = same & (np.arange(1, n) % f != 0)
+    held[1:] = (px[1:] == px[:-1]) & (py[1:] == py[:-1]) & np.all(fx[1:] == fx[:-1], axis=1) \
+        & np.all(fy[1:] == fy[:-1], axis=1) & follows[1:]
 
     def solve(frames, mark):
-        return ground_frames(frames, held, data, mark, wx, wy, fx, fy, radius, half_width,
-                              rest, px, py, hx, hy, travel, fallback, rounds, tolerance,
-                              WALK_MARGIN, WALK_LIST,
-                              out["position"], out["rotation"], out["centre"],
-                              out["suspension"], out["contact"], out["found"], used, mean0)
+        return ground_frames(frames, held, follows, data, mark, wx, wy, fx, fy, radius,
+                             half_width, rest, px, py, hx, hy, travel, fallback, rounds,
+                             tolerance, WALK_MARGIN, WALK_LIST,
+                             out["position"], out["rotation"], out["centre"],
+                             out["suspension"], out["contact"], out["found"], used, mean0)
 
     mark = solve(np.arange(n), mark)
     deferred = np.flatnonzero(used == 0)

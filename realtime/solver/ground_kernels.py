@@ -13,13 +13,13 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
-from realtime.terrain.footprint import MISS, grid_wheel, listed_wheel, walk_wheel
+from realtime.terrain.footprint import CANDIDATES, MISS, grid_wheel, listed_wheel, walk_wheel
 
 
 @njit(cache=True)
-def ground_frames(frames, held, data, mark, wx0, wy0, fx, fy, radius, half_width, rest, px,
-                   py, hx, hy, travel, fallback, rounds, tolerance, margin, list_size,
-                   position, rotation, centre, suspension, contact, found, used, mean0):
+def ground_frames(frames, held, follows, data, mark, wx0, wy0, fx, fy, radius, half_width, rest,
+                  px, py, hx, hy, travel, fallback, rounds, tolerance, margin, list_size,
+                  position, rotation, centre, suspension, contact, found, used, mean0):
     """The fixed point for each frame in ``frames``: contacts (see :func:`_contact`; the
     mesh walk starts from seeds cast at ``wx0, wy0``), ground net, chassis fit, until
     no wheel moves more than ``tolerance``. Writes the outputs (N, ...) of those frames,
@@ -27,11 +27,12 @@ def ground_frames(frames, held, data, mark, wx0, wy0, fx, fy, radius, half_width
     wheel touched). A frame with no wheel on terrain in its first round needs a
     ``fallback`` from other frames: where that is NaN the frame is left with ``used == 0``.
     A ``held`` frame (posed exactly as frame n - 1, which comes first in ``frames``) copies
-    that frame's answer.
+    that frame's answer. Where frame n ``follows`` frame n - 1 of the same vehicle and that
+    one is solved, the first round starts from the wheels' offsets off the zero rig
+    predicted from the frames before (see :func:`_predict`), so most frames need one round.
     """
-    buf_a = np.empty((12, 3))
-    buf_b = np.empty((12, 3))
-    tri9 = np.empty((1, 9))
+    work = (np.empty((CANDIDATES, 3, 3)), np.empty((CANDIDATES, 4)), np.empty((12, 3)),
+            np.empty((12, 3)))
     best = np.empty(4)
     keep = np.empty((4, list_size), dtype=np.int64)
     kept = np.empty(4, dtype=np.int64)
@@ -67,6 +68,8 @@ def ground_frames(frames, held, data, mark, wx0, wy0, fx, fy, radius, half_width
             wx[w] = wx0[n, w]
             wy[w] = wy0[n, w]
             kept[w] = -1
+        if follows[n] and used[n - 1] > 0:
+            _predict(n, follows[n - 1] and used[n - 2] > 0, wx0, wy0, hx, hy, centre, wx, wy)
         fb = fallback[n]
         used[n] = 0
         for rnd in range(rounds):
@@ -79,8 +82,7 @@ def ground_frames(frames, held, data, mark, wx0, wy0, fx, fy, radius, half_width
                 best[3] = 0.0
                 ax, ay = fx[n, w], fy[n, w]
                 _contact(data, n, w, wx[w], wy[w], ax, ay, radius[n, w], half_width[n, w],
-                         wx0[n, w], wy0[n, w], margin, keep[w], kept, spot, marks, buf_a,
-                         buf_b, tri9, best)
+                         wx0[n, w], wy0[n, w], margin, keep, kept, spot, marks, work, best)
                 hit = math.isfinite(best[0])
                 ok[w] = hit
                 found[n, w] = hit
@@ -125,42 +127,84 @@ def ground_frames(frames, held, data, mark, wx0, wy0, fx, fy, radius, half_width
 
 
 def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
-             buf_a, buf_b, tri9, best):
+             work, best):
     """Wheel ``w`` of frame ``n`` at (x, y) into ``best``; compiled per kind of ``data``:
 
     - heightfield ``(heights, x0, y0, dx, dy)``: the cells under the footprint;
-    - mesh ``(triangles, nbr_ptr, nbr_idx, seeds, stamp, stack)``: the triangles listed
-      for this wheel (``keep[:kept[w]]``) while it stays within the reach of where they
+    - mesh ``(triangles, nbr_ptr, nbr_idx, seeds, stamp, stack, reached)``: the triangles listed
+      for this wheel (``keep[w, :kept[w]]``) while it stays within the reach of where they
       were listed (``spot[w]``: x, y, reach), else a walk from its seeds, cast at (x0, y0),
-      that lists them anew (``marks[0]``: the last walk mark used).
+      that lists them anew in ``keep[w]`` (``marks[0]``: the last walk mark used).
     """
     raise NotImplementedError("compiled only")
 
 
 @overload(_contact, jit_options={"cache": True})
 def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
-                      buf_a, buf_b, tri9, best):
+                      work, best):
     if len(data) == 5:
         def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
-                 buf_a, buf_b, tri9, best):
+                 work, best):
             heights, gx, gy, dx, dy = data
-            grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, buf_a, buf_b, tri9, best)
+            grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, work, best)
         return grid
 
     def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
-             buf_a, buf_b, tri9, best):
-        tri, nbr_ptr, nbr_idx, seeds, stamp, stack = data
+             work, best):
+        tri, nbr_ptr, nbr_idx, seeds, stamp, stack, reached = data
         if kept[w] >= 0 and math.hypot(x - spot[w, 0], y - spot[w, 1]) <= spot[w, 2]:
-            listed_wheel(tri, keep, kept[w], x, y, fx, fy, r, hw, buf_a, buf_b, best)
+            listed_wheel(tri, keep[w], kept[w], x, y, fx, fy, r, hw, work, best)
             return
         # Walk from the seeds, reaching wherever the wheel has moved since they were
         # cast, and list what lies within the margin of here.
         reach = max(math.hypot(x - x0, y - y0) + 1e-3, margin)
         marks[0] += 1
-        kept[w] = walk_wheel(tri, nbr_ptr, nbr_idx, seeds[n, w], x, y, fx, fy, r, hw, reach,
-                             stamp, stack, marks[0], buf_a, buf_b, best, keep)
+        count = walk_wheel(tri, nbr_ptr, nbr_idx, seeds[n, w], x, y, fx, fy, r, hw, reach,
+                           stamp, stack, reached, marks[0], work, best)
+        if count <= keep.shape[1]:
+            for k in range(count):
+                keep[w, k] = reached[k]
+            kept[w] = count
+        else:
+            kept[w] = -1  # too many to list: walk again next round
         spot[w, 0], spot[w, 1], spot[w, 2] = x, y, reach
     return mesh
+
+
+@njit(cache=True)
+def seed_points(wx, wy, fx, fy, radius, half_width, along, across, span, ox, oy, out):
+    """The mesh walk's seed rays: per wheel (N, 4) an ``along`` x ``across`` grid over its
+    footprint (``span`` of the radius along, the tyre width across), written as (x - ox,
+    y - oy) into ``out[:, :2]`` (N * 4 * along * across, 3) float32, Embree's frame."""
+    k = 0
+    for n in range(wx.shape[0]):
+        for w in range(4):
+            r, hw = radius[n, w], half_width[n, w]
+            ax, ay = fx[n, w], fy[n, w]
+            for i in range(along):
+                d = r * span * (2.0 * i / (along - 1) - 1.0) if along > 1 else 0.0
+                for j in range(across):
+                    u = hw * (2.0 * j / (across - 1) - 1.0) if across > 1 else 0.0
+                    out[k, 0] = wx[n, w] + d * ax + u * ay - ox
+                    out[k, 1] = wy[n, w] + d * ay - u * ax - oy
+                    k += 1
+
+
+@njit(cache=True)
+def _predict(n, linear, wx0, wy0, hx, hy, centre, wx, wy):
+    """First guess of frame n's wheel positions: each wheel's offset off its zero-rig
+    position (in the heading's frame, which turns with the vehicle) as in frame n - 1, or
+    extrapolated from frames n - 2 and n - 1 when ``linear``."""
+    for w in range(4):
+        ox, oy = centre[n - 1, w, 0] - wx0[n - 1, w], centre[n - 1, w, 1] - wy0[n - 1, w]
+        a = ox * hy[n - 1] - oy * hx[n - 1]  # along the right axis
+        b = ox * hx[n - 1] + oy * hy[n - 1]  # along the heading
+        if linear:
+            ox, oy = centre[n - 2, w, 0] - wx0[n - 2, w], centre[n - 2, w, 1] - wy0[n - 2, w]
+            a = 2.0 * a - (ox * hy[n - 2] - oy * hx[n - 2])
+            b = 2.0 * b - (ox * hx[n - 2] + oy * hy[n - 2])
+        wx[w] = wx0[n, w] + a * hy[n] + b * hx[n]
+        wy[w] = wy0[n, w] - a * hx[n] + b * hy[n]
 
 
 @njit(cache=True)

@@ -94,31 +94,23 @@ class Terrain:
         np.cumsum(np.bincount(pairs[:, 0], minlength=len(self.faces)), out=ptr[1:])
         return ptr, np.ascontiguousarray(pairs[:, 1], dtype=np.int64)
 
-    def walk(self, seeds, wx, wy, fx, fy, r, hw, reach, out) -> None:
-        """Exact wheel contacts by walking the mesh from seed triangles (see
-        :func:`realtime.terrain.footprint.mesh_contacts`); all arrays flat (N,) or (N, S)."""
-        from realtime.terrain.footprint import mesh_contacts
-
-        ptr, idx = self.neighbours
-        stamp, stack, mark = self.walk_scratch(len(seeds))
-        mesh_contacts(self.triangles, ptr, idx, seeds, wx, wy, fx, fy, r, hw, reach, out,
-                      stamp, stack, mark)
-
-    def walk_scratch(self, walks: int) -> tuple[np.ndarray, np.ndarray, int]:
-        """Scratch for up to ``walks`` mesh walks: ``stamp`` and ``stack`` (M,) int64 and the
-        last used mark (a walk stamps the triangles it visits with a mark above it)."""
-        stamp, stack = self._walk_scratch
+    def walk_scratch(self, walks: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """Scratch for up to ``walks`` mesh walks: ``stamp``, ``stack`` and ``reached`` (M,)
+        int64 and the last used mark (a walk stamps the triangles it visits with a mark
+        above it)."""
+        stamp, stack, reached = self._walk_scratch
         if self._walk_mark + walks + 1 >= 2**62:
             stamp[:] = 0
             self._walk_mark = 0
         mark = self._walk_mark
         self._walk_mark += walks
-        return stamp, stack, mark
+        return stamp, stack, reached, mark
 
     @cached_property
-    def _walk_scratch(self) -> tuple[np.ndarray, np.ndarray]:
+    def _walk_scratch(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         m = len(self.faces)
-        return np.zeros(m, dtype=np.int64), np.empty(m, dtype=np.int64)
+        return np.zeros(m, dtype=np.int64), np.empty(m, dtype=np.int64), \
+            np.empty(m, dtype=np.int64)
 
     @cached_property
     def _scene(self):
@@ -166,23 +158,35 @@ class Terrain:
         directions[:, 2] = -1.0
         return self.cast(origins, directions, tfar=top - self.bounds[0, 2] + 1.0)
 
+    @property
+    def scene_offset(self) -> np.ndarray:
+        """World position of the origin of Embree's frame (the bounds' centre, so that
+        float32 keeps sub-millimetre precision far from the world origin)."""
+        return self._offset
+
     def cast_down_ids(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Only the triangle (-1 on a miss) under each world (x, y) (flattened), as int64:
         :meth:`cast_down` without distances and normals, the cheapest Embree query."""
         x = np.asarray(x, dtype=float).ravel()
         y = np.asarray(y, dtype=float).ravel()
-        n = len(x)
-        if n == 0:
-            return np.zeros(0, dtype=np.int64)
-        local = np.empty((n, 3), dtype=np.float32)
+        local = np.empty((len(x), 3), dtype=np.float32)
         local[:, 0] = x - self._offset[0]
         local[:, 1] = y - self._offset[1]
+        return self.cast_down_ids_local(local).astype(np.int64)
+
+    def cast_down_ids_local(self, local: np.ndarray) -> np.ndarray:
+        """:meth:`cast_down_ids` for points already in Embree's frame: ``local`` (N, 3)
+        float32 holds x, y relative to :attr:`scene_offset` (its z is overwritten with the
+        rays' start above the terrain). Returns int32 triangle ids, -1 on a miss."""
+        n = len(local)
+        if n == 0:
+            return np.zeros(0, dtype=np.int32)
         local[:, 2] = self.bounds[1, 2] + 1.0 - self._offset[2]
         dirs = np.zeros((n, 3), dtype=np.float32)
         dirs[:, 2] = -1.0
         dists = np.full(n, self.bounds[1, 2] - self.bounds[0, 2] + 2.0, dtype=np.float32)
         prim = self._run(local, dirs, dists, False)
-        return np.where(prim >= 0, prim, -1).astype(np.int64)
+        return np.where(prim >= 0, prim, -1).astype(np.int32, copy=False)
 
     def cast_down_heights(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Only the terrain height (``-inf`` on a miss) under each world (x, y) (flattened):
