@@ -34,13 +34,12 @@ round one Embree call for a coarse pattern, then up to two that add rays only in
 intervals whose bound could still raise the wheel: experimental, it misses bumps narrower
 than the coarse spacing). ``"auto"`` picks grid for heightfields, mesh otherwise.
 
-For grid and mesh the whole fixed point runs compiled, frame by frame (frames are
-independent): contacts, ground net, chassis fit, until the wheels stop moving. The mesh
-walk keeps, per wheel, the triangles it found around the footprint grown by
-``WALK_MARGIN``, and later rounds only re-evaluate that list while the wheel stays within
-the margin (the list then holds every triangle under the moved footprint, so the answer is
-the same as walking again); a wheel that moves further walks again from its seeds.
-A frame posed exactly as the one before it (a hold) takes that frame's answer.
+For grid and mesh the whole fixed point runs compiled, frame by frame: contacts, ground
+net, chassis fit, until the wheels stop moving. Each frame starts from the wheels' offsets
+off the zero rig predicted from the frames before, so most frames take one round (the
+answer is the same from any start, within the tolerance). In later rounds the mesh walk
+starts again from the same seeds, reaching as far as the wheel has moved. A frame posed
+exactly as the one before it (a hold) takes that frame's answer.
 """
 
 from __future__ import annotations
@@ -61,8 +60,6 @@ BRUTE_SAMPLES = (9, 3)  # rays per wheel for the brute-force method
 ADAPTIVE_SAMPLES = (9, 3)  # coarse rays per wheel (along, across) for the adaptive method
 ADAPTIVE_REFINE = ((2, 5), (2, 5))  # per refinement call: intervals per wheel, rays in each
 ADAPTIVE_TOL = 0.001  # m: refine an interval only if it could raise the wheel this much
-WALK_MARGIN = 0.05  # m: the mesh walk lists triangles this far around the footprint
-WALK_LIST = 256  # most triangles listed per wheel (more: that wheel walks every round)
 
 
 @dataclass(frozen=True)
@@ -148,9 +145,9 @@ def _compiled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width
         seed_points(wx, wy, fx, fy, radius, half_width, along, across, 0.8, ox, oy, local)
         seeds = terrain.cast_down_ids_local(local).reshape(n, 4, -1)
         rays, calls = len(local), 1
-        ptr, idx = terrain.neighbours
+        ptr, idx, edge = terrain.adjacency
         stamp, stack, reached, mark = terrain.walk_scratch(2 * n * 4 * rounds)  # 2 passes
-        data = (terrain.triangles, ptr, idx, seeds, stamp, stack, reached)
+        data = (terrain.triangles, ptr, idx, edge, seeds, stamp, stack, reached)
     else:
         hf = terrain.heightfield
         data = (hf.heights, hf.origin[0], hf.origin[1], hf.spacing[0], hf.spacing[1])
@@ -170,7 +167,7 @@ def _compiled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width
     def solve(frames, mark):
         return ground_frames(frames, held, follows, data, mark, wx, wy, fx, fy, radius,
                              half_width, rest, px, py, hx, hy, travel, fallback, rounds,
-                             tolerance, WALK_MARGIN, WALK_LIST,
+                             tolerance,
                              out["position"], out["rotation"], out["centre"],
                              out["suspension"], out["contact"], out["found"], used, mean0)
 

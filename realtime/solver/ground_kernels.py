@@ -13,13 +13,13 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
-from realtime.terrain.footprint import CANDIDATES, MISS, grid_wheel, listed_wheel, walk_wheel
+from realtime.terrain.footprint import MISS, grid_wheel, walk_wheel, workspace
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def ground_frames(frames, held, follows, data, mark, wx0, wy0, fx, fy, radius, half_width, rest,
-                  px, py, hx, hy, travel, fallback, rounds, tolerance, margin, list_size,
-                  position, rotation, centre, suspension, contact, found, used, mean0):
+                  px, py, hx, hy, travel, fallback, rounds, tolerance, position, rotation,
+                  centre, suspension, contact, found, used, mean0):
     """The fixed point for each frame in ``frames``: contacts (see :func:`_contact`; the
     mesh walk starts from seeds cast at ``wx0, wy0``), ground net, chassis fit, until
     no wheel moves more than ``tolerance``. Writes the outputs (N, ...) of those frames,
@@ -31,12 +31,8 @@ def ground_frames(frames, held, follows, data, mark, wx0, wy0, fx, fy, radius, h
     one is solved, the first round starts from the wheels' offsets off the zero rig
     predicted from the frames before (see :func:`_predict`), so most frames need one round.
     """
-    work = (np.empty((CANDIDATES, 3, 3)), np.empty((CANDIDATES, 4)), np.empty((12, 3)),
-            np.empty((12, 3)))
+    work = workspace()
     best = np.empty(4)
-    keep = np.empty((4, list_size), dtype=np.int64)
-    kept = np.empty(4, dtype=np.int64)
-    spot = np.empty((4, 3))  # where each wheel's list was made and how far it reaches
     marks = np.array([mark])
     wx = np.empty(4)
     wy = np.empty(4)
@@ -67,7 +63,6 @@ def ground_frames(frames, held, follows, data, mark, wx0, wy0, fx, fy, radius, h
         for w in range(4):
             wx[w] = wx0[n, w]
             wy[w] = wy0[n, w]
-            kept[w] = -1
         if follows[n] and used[n - 1] > 0:
             _predict(n, follows[n - 1] and used[n - 2] > 0, wx0, wy0, hx, hy, centre, wx, wy)
         fb = fallback[n]
@@ -82,7 +77,7 @@ def ground_frames(frames, held, follows, data, mark, wx0, wy0, fx, fy, radius, h
                 best[3] = 0.0
                 ax, ay = fx[n, w], fy[n, w]
                 _contact(data, n, w, wx[w], wy[w], ax, ay, radius[n, w], half_width[n, w],
-                         wx0[n, w], wy0[n, w], margin, keep, kept, spot, marks, work, best)
+                         wx0[n, w], wy0[n, w], marks, work, best)
                 hit = math.isfinite(best[0])
                 ok[w] = hit
                 found[n, w] = hit
@@ -126,52 +121,35 @@ def ground_frames(frames, held, follows, data, mark, wx0, wy0, fx, fy, radius, h
     return marks[0]
 
 
-def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
-             work, best):
+def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best):
     """Wheel ``w`` of frame ``n`` at (x, y) into ``best``; compiled per kind of ``data``:
 
     - heightfield ``(heights, x0, y0, dx, dy)``: the cells under the footprint;
-    - mesh ``(triangles, nbr_ptr, nbr_idx, seeds, stamp, stack, reached)``: the triangles listed
-      for this wheel (``keep[w, :kept[w]]``) while it stays within the reach of where they
-      were listed (``spot[w]``: x, y, reach), else a walk from its seeds, cast at (x0, y0),
-      that lists them anew in ``keep[w]`` (``marks[0]``: the last walk mark used).
+    - mesh ``(triangles, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached)``: a
+      walk from the wheel's seeds, cast at (x0, y0), reaching as far as the wheel has moved
+      since (``marks[0]``: the last walk mark used).
     """
     raise NotImplementedError("compiled only")
 
 
-@overload(_contact, jit_options={"cache": True})
-def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
-                      work, best):
+@overload(_contact, jit_options={"cache": True, "error_model": "numpy"})
+def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best):
     if len(data) == 5:
-        def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
-                 work, best):
+        def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best):
             heights, gx, gy, dx, dy = data
             grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, work, best)
         return grid
 
-    def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, margin, keep, kept, spot, marks,
-             work, best):
-        tri, nbr_ptr, nbr_idx, seeds, stamp, stack, reached = data
-        if kept[w] >= 0 and math.hypot(x - spot[w, 0], y - spot[w, 1]) <= spot[w, 2]:
-            listed_wheel(tri, keep[w], kept[w], x, y, fx, fy, r, hw, work, best)
-            return
-        # Walk from the seeds, reaching wherever the wheel has moved since they were
-        # cast, and list what lies within the margin of here.
-        reach = max(math.hypot(x - x0, y - y0) + 1e-3, margin)
+    def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best):
+        tri, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached = data
         marks[0] += 1
-        count = walk_wheel(tri, nbr_ptr, nbr_idx, seeds[n, w], x, y, fx, fy, r, hw, reach,
-                           stamp, stack, reached, marks[0], work, best)
-        if count <= keep.shape[1]:
-            for k in range(count):
-                keep[w, k] = reached[k]
-            kept[w] = count
-        else:
-            kept[w] = -1  # too many to list: walk again next round
-        spot[w, 0], spot[w, 1], spot[w, 2] = x, y, reach
+        walk_wheel(tri, nbr_ptr, nbr_idx, nbr_edge, seeds[n, w], x, y, fx, fy, r, hw,
+                   math.hypot(x - x0, y - y0) + 1e-3, stamp, stack, reached, marks[0], work,
+                   best)
     return mesh
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def seed_points(wx, wy, fx, fy, radius, half_width, along, across, span, ox, oy, out):
     """The mesh walk's seed rays: per wheel (N, 4) an ``along`` x ``across`` grid over its
     footprint (``span`` of the radius along, the tyre width across), written as (x - ox,
@@ -190,7 +168,7 @@ def seed_points(wx, wy, fx, fy, radius, half_width, along, across, span, ox, oy,
                     k += 1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _predict(n, linear, wx0, wy0, hx, hy, centre, wx, wy):
     """First guess of frame n's wheel positions: each wheel's offset off its zero-rig
     position (in the heading's frame, which turns with the vehicle) as in frame n - 1, or
@@ -207,7 +185,7 @@ def _predict(n, linear, wx0, wy0, hx, hy, centre, wx, wy):
         wy[w] = wy0[n, w] - a * hx[n] + b * hy[n]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fill_frame(want, ok, count, qsum, rest, fallback, q):
     """:func:`_fill_missing` for one frame (``count`` wheels found, ``qsum`` their sum;
     ``q`` (4,) scratch)."""
@@ -224,7 +202,7 @@ def _fill_frame(want, ok, count, qsum, rest, fallback, q):
             want[w, 2] = fill + rest[w, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fit_frame(want, x, y, hx, hy, rest, travel, position, rotation, suspension, wheel, q):
     """:func:`_fit_chassis` for one frame (``q`` (4, 3) scratch)."""
     for w in range(4):

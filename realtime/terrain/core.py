@@ -67,32 +67,51 @@ class Terrain:
 
     @cached_property
     def triangles(self) -> np.ndarray:
-        """(M, 9) float64: each triangle's three vertices, for the contact kernels."""
-        return np.ascontiguousarray(self.vertices[self.faces].reshape(-1, 9))
+        """(M, 11) float64 for the contact kernels: each triangle's three vertices, then its
+        plane's slopes dz/dx and dz/dy (NaN for a wall, seen edge-on from above)."""
+        corners = self.vertices[self.faces]  # (M, 3, 3)
+        e1 = corners[:, 1] - corners[:, 0]
+        e2 = corners[:, 2] - corners[:, 0]
+        det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+        wall = np.abs(det) < 1e-12
+        safe = np.where(wall, 1.0, det)
+        slope_x = np.where(wall, np.nan, (e1[:, 2] * e2[:, 1] - e2[:, 2] * e1[:, 1]) / safe)
+        slope_y = np.where(wall, np.nan, (e1[:, 0] * e2[:, 2] - e2[:, 0] * e1[:, 2]) / safe)
+        return np.ascontiguousarray(np.column_stack([corners.reshape(-1, 9), slope_x, slope_y]))
 
-    @cached_property
+    @property
     def neighbours(self) -> tuple[np.ndarray, np.ndarray]:
         """Triangles sharing an edge, as CSR arrays ``(ptr (M+1,), index)``."""
+        ptr, index, _ = self.adjacency
+        return ptr, index
+
+    @cached_property
+    def adjacency(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:attr:`neighbours` plus, per entry, which edge of the triangle they share
+        (0: vertices 0-1, 1: 1-2, 2: 2-0), as ``(ptr, index, edge)``."""
         edges = np.sort(self.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
         owner = np.repeat(np.arange(len(self.faces)), 3)
+        slot = np.tile(np.arange(3), len(self.faces))
         key = edges[:, 0] * (len(self.vertices) + 1) + edges[:, 1]
         order = np.argsort(key, kind="stable")
-        key, owner = key[order], owner[order]
+        key, owner, slot = key[order], owner[order], slot[order]
         # Pair every triangle with every other one on the same edge (non-manifold too).
         starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
         counts = np.diff(np.r_[starts, len(key)])
         pairs = []
         for size in np.unique(counts[counts > 1]):
             group = starts[counts == size][:, None] + np.arange(size)
-            tri = owner[group]
+            tri, side = owner[group], slot[group]
             a, b = np.meshgrid(np.arange(size), np.arange(size), indexing="ij")
             keep = a != b
-            pairs.append(np.stack([tri[:, a[keep]].ravel(), tri[:, b[keep]].ravel()], axis=1))
-        pairs = np.concatenate(pairs) if pairs else np.zeros((0, 2), dtype=np.int64)
+            pairs.append(np.stack([tri[:, a[keep]].ravel(), tri[:, b[keep]].ravel(),
+                                   side[:, a[keep]].ravel()], axis=1))
+        pairs = np.concatenate(pairs) if pairs else np.zeros((0, 3), dtype=np.int64)
         pairs = pairs[np.argsort(pairs[:, 0], kind="stable")]
         ptr = np.zeros(len(self.faces) + 1, dtype=np.int64)
         np.cumsum(np.bincount(pairs[:, 0], minlength=len(self.faces)), out=ptr[1:])
-        return ptr, np.ascontiguousarray(pairs[:, 1], dtype=np.int64)
+        return (ptr, np.ascontiguousarray(pairs[:, 1], dtype=np.int64),
+                np.ascontiguousarray(pairs[:, 2], dtype=np.int64))
 
     def walk_scratch(self, walks: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """Scratch for up to ``walks`` mesh walks: ``stamp``, ``stack`` and ``reached`` (M,)

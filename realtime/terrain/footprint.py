@@ -9,9 +9,9 @@ triangle inside the footprint lies on the clipped polygon's edges, where it has 
 form. Evaluating every triangle under the footprint this way is exact: no sample spacing,
 no sinking into kerbs or sharp bumps.
 
-The triangles under a footprint come from a heightfield's cells (:func:`grid_wheel`), a
-walk across shared edges from seed triangles that Embree hit (:func:`walk_wheel`), or a list
-an earlier walk made (:func:`listed_wheel`). Each becomes a *candidate* with an upper bound:
+The triangles under a footprint come from a heightfield's cells (:func:`grid_wheel`) or a
+walk across shared edges from seed triangles that Embree hit (:func:`walk_wheel`; a list of
+triangle ids: :func:`listed_wheel`). Each becomes a *candidate* with an upper bound:
 its plane over its bounding box clipped to the footprint, where the function separates
 into a concave part in ``d`` and a linear one in ``u`` and so has a closed-form maximum.
 Candidates are then settled branch-and-bound, highest bound first: when the point where a
@@ -23,7 +23,8 @@ same as evaluating every one.
 
 Results go into ``best = (f, d, u, h)``: centre height, and the contact point in the wheel's
 frame (``d`` along, ``u`` across, ``h`` world height); ``f = -inf`` where nothing is under it.
-Scratch for one wheel is :func:`workspace`.
+Scratch for one wheel is :func:`workspace`. The kernels use numpy's error model: every
+division here is guarded, and Python's would check each one for zero on the hot path.
 """
 
 from __future__ import annotations
@@ -37,44 +38,25 @@ MISS = -np.inf
 CANDIDATES = 64  # candidates held per wheel before they are settled (then more are taken)
 
 
-def workspace() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Scratch for one wheel: candidate triangles in the wheel frame, their bounds, and two
-    polygon buffers for clipping."""
-    return (np.empty((CANDIDATES, 3, 3)), np.empty((CANDIDATES, 4)), np.empty((12, 3)),
-            np.empty((12, 3)))
+@njit(cache=True, error_model="numpy")
+def workspace() -> tuple[np.ndarray, np.ndarray]:
+    """Scratch for one wheel: candidate triangles in the wheel frame and their bounds."""
+    return np.empty((CANDIDATES, 3, 3)), np.empty((CANDIDATES, 5))
 
 
-@njit(cache=True)
-def _clip(src, n, dst, axis, sign, limit):
-    """Keep the part of polygon ``src[:n]`` with ``sign * p[axis] <= limit``; return count."""
-    m = 0
-    for k in range(n):
-        k2 = k + 1 if k + 1 < n else 0
-        vp = limit - sign * src[k, axis]
-        vq = limit - sign * src[k2, axis]
-        if vp >= 0.0:
-            dst[m, 0] = src[k, 0]
-            dst[m, 1] = src[k, 1]
-            dst[m, 2] = src[k, 2]
-            m += 1
-        if (vp >= 0.0) != (vq >= 0.0):
-            t = vp / (vp - vq)
-            for c in range(3):
-                dst[m, c] = src[k, c] + t * (src[k2, c] - src[k, c])
-            m += 1
-    return m
-
-
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _edge_max(d0, u0, h0, d1, u1, h1, r, best):
-    """Max of ``h + sqrt(r^2 - d^2)`` on the segment; keep it in ``best`` if higher."""
+    """Max of ``h + sqrt(r^2 - d^2)`` on the segment as ``(f, d, u, h)`` if it beats
+    ``best``, else ``f = -inf``. Scalars only, like every helper of :func:`_exact`: numba
+    counts references on every call that passes an array, which costs more than the
+    arithmetic here."""
     # Bound first (no square roots): the segment is no higher than its higher end and
     # comes no nearer d = 0 than ``near``; skip it when that cannot beat the best so far.
-    gap = best[0] - max(h0, h1)
+    gap = best - max(h0, h1)
     if gap >= 0.0:
         near2 = 0.0 if d0 * d1 <= 0.0 else min(d0 * d0, d1 * d1)
         if gap * gap >= r * r - near2:
-            return
+            return MISS, 0.0, 0.0, 0.0
     dd = d1 - d0
     dh = h1 - h0
     if abs(dd) < 1e-12:
@@ -88,14 +70,12 @@ def _edge_max(d0, u0, h0, d1, u1, h1, r, best):
     d = d0 + s * dd
     h = h0 + s * dh
     f = h + math.sqrt(max(r * r - d * d, 0.0))
-    if f > best[0]:
-        best[0] = f
-        best[1] = d
-        best[2] = u0 + s * (u1 - u0)
-        best[3] = h
+    if f > best:
+        return f, d, u0 + s * (u1 - u0), h
+    return MISS, 0.0, 0.0, 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _load(verts, m, x0, y0, z0, x1, y1, z1, x2, y2, z2, wx, wy, fx, fy):
     """A world triangle into ``verts[m]`` (3, 3), rows (d, u, h) in the wheel's frame at
     (wx, wy) rolling along (fx, fy); returns its bounding box (dmin, dmax, umin, umax)."""
@@ -111,20 +91,18 @@ def _load(verts, m, x0, y0, z0, x1, y1, z1, x2, y2, z2, wx, wy, fx, fy):
     return min(d0, min(d1, d2)), max(d0, max(d1, d2)), min(u0, min(u1, u2)), max(u0, max(u1, u2))
 
 
-@njit(cache=True, inline="always")
-def _bound(verts, cand, m, dmin, dmax, umin, umax, r, hw):
-    """``cand[m] = (bound, d, u, h)``: the upper bound of ``h + sqrt(r^2 - d^2)`` over
-    triangle ``verts[m]`` inside the footprint (its plane over its clipped bounding box) and
-    where it is reached. A triangle seen edge-on from above (a wall) has no plane: +inf."""
-    d0, u0, h0 = verts[m, 0, 0], verts[m, 0, 1], verts[m, 0, 2]
-    e1d, e1u, e1h = verts[m, 1, 0] - d0, verts[m, 1, 1] - u0, verts[m, 1, 2] - h0
-    e2d, e2u, e2h = verts[m, 2, 0] - d0, verts[m, 2, 1] - u0, verts[m, 2, 2] - h0
-    det = e1d * e2u - e1u * e2d
-    if abs(det) < 1e-12:
+@njit(cache=True, error_model="numpy", inline="always")
+def _bound(cand, m, b, c, d0, u0, h0, dmin, dmax, umin, umax, r, hw):
+    """``cand[m] = (bound, d, u, h, side)``: the upper bound of ``h + sqrt(r^2 - d^2)`` over
+    a triangle inside the footprint (its plane over its bounding box clipped to the
+    footprint), where it is reached, and the side of the footprint its plane rises towards
+    (+1 or -1). The plane passes through (d0, u0, h0) with slopes ``b`` along and ``c``
+    across; a triangle seen edge-on from above (a wall, NaN slopes) gets bound +inf, side 0.
+    """
+    if math.isnan(b):
         cand[m, 0] = np.inf
+        cand[m, 4] = 0.0
         return
-    b = (e1h * e2u - e2h * e1u) / det
-    c = (e1d * e2h - e2d * e1h) / det
     d = min(max(b * r / math.sqrt(1.0 + b * b), max(dmin, -r)), min(dmax, r))
     u = min(umax, hw) if c > 0.0 else max(umin, -hw)
     h = h0 + b * (d - d0) + c * (u - u0)
@@ -132,9 +110,10 @@ def _bound(verts, cand, m, dmin, dmax, umin, umax, r, hw):
     cand[m, 1] = d
     cand[m, 2] = u
     cand[m, 3] = h
+    cand[m, 4] = 1.0 if c >= 0.0 else -1.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _inside(verts, k, d, u):
     """Whether (d, u) lies in triangle ``verts[k]`` (either winding, edges included)."""
     d0, u0 = verts[k, 0, 0], verts[k, 0, 1]
@@ -146,25 +125,85 @@ def _inside(verts, k, d, u):
     return (s0 >= 0.0 and s1 >= 0.0 and s2 >= 0.0) or (s0 <= 0.0 and s1 <= 0.0 and s2 <= 0.0)
 
 
-@njit(cache=True)
-def _exact(verts, k, r, hw, buf_a, buf_b, best):
-    """The exact maximum over triangle ``verts[k]`` clipped to the footprint, into ``best``."""
-    for i in range(3):
-        buf_a[i, 0] = verts[k, i, 0]
-        buf_a[i, 1] = verts[k, i, 1]
-        buf_a[i, 2] = verts[k, i, 2]
-    n = _clip(buf_a, 3, buf_b, 0, 1.0, r)
-    n = _clip(buf_b, n, buf_a, 0, -1.0, r)
-    n = _clip(buf_a, n, buf_b, 1, 1.0, hw)
-    n = _clip(buf_b, n, buf_a, 1, -1.0, hw)
-    for i in range(n):
-        i2 = i + 1 if i + 1 < n else 0
-        _edge_max(buf_a[i, 0], buf_a[i, 1], buf_a[i, 2], buf_a[i2, 0], buf_a[i2, 1],
-                  buf_a[i2, 2], r, best)
+@njit(cache=True, error_model="numpy")
+def _segment(d0, u0, h0, d1, u1, h1, r, hw, best):
+    """:func:`_edge_max` on the part of a segment inside the footprint (Liang-Barsky)."""
+    if max(h0, h1) + r <= best:
+        return MISS, 0.0, 0.0, 0.0  # cannot beat the best so far wherever it is
+    t0, t1 = 0.0, 1.0
+    for a, b, limit in ((d0, d1, r), (-d0, -d1, r), (u0, u1, hw), (-u0, -u1, hw)):
+        if a > limit:
+            if b > limit:
+                return MISS, 0.0, 0.0, 0.0
+            t0 = max(t0, (a - limit) / (a - b))
+        elif b > limit:
+            t1 = min(t1, (limit - a) / (b - a))
+    if t0 > t1:
+        return MISS, 0.0, 0.0, 0.0
+    dd, du, dh = d1 - d0, u1 - u0, h1 - h0
+    return _edge_max(d0 + t0 * dd, u0 + t0 * du, h0 + t0 * dh, d0 + t1 * dd, u0 + t1 * du,
+                     h0 + t1 * dh, r, best)
 
 
-@njit(cache=True, inline="always")
-def _settle(verts, cand, m, r, hw, buf_a, buf_b, best):
+@njit(cache=True, error_model="numpy")
+def _across(d0, u0, h0, d1, u1, h1, d2, u2, h2, s, r, best):
+    """:func:`_edge_max` on the line ``u = s`` (a side of the footprint) inside the
+    triangle and ``|d| <= r``."""
+    lo_d, lo_h, hi_d, hi_h = np.inf, 0.0, -np.inf, 0.0
+    for da, ua, ha, db, ub, hb in ((d0, u0, h0, d1, u1, h1), (d1, u1, h1, d2, u2, h2),
+                                   (d2, u2, h2, d0, u0, h0)):
+        if ua == ub or (ua - s) * (ub - s) > 0.0:
+            continue
+        t = (s - ua) / (ub - ua)
+        d = da + t * (db - da)
+        h = ha + t * (hb - ha)
+        if d < lo_d:
+            lo_d, lo_h = d, h
+        if d > hi_d:
+            hi_d, hi_h = d, h
+    if lo_d > hi_d or hi_d < -r or lo_d > r:
+        return MISS, 0.0, 0.0, 0.0
+    if lo_d < -r:  # clip to the footprint's length
+        lo_h += (hi_h - lo_h) * (-r - lo_d) / (hi_d - lo_d)
+        lo_d = -r
+    if hi_d > r:
+        hi_h = lo_h + (hi_h - lo_h) * (r - lo_d) / (hi_d - lo_d)
+        hi_d = r
+    return _edge_max(lo_d, s, lo_h, hi_d, s, hi_h, r, best)
+
+
+@njit(cache=True, error_model="numpy")
+def _exact(d0, u0, h0, d1, u1, h1, d2, u2, h2, r, hw, side, best):
+    """The exact maximum over a triangle inside the footprint as ``(f, d, u, h)`` if it
+    beats ``best``, else ``f = -inf``.
+
+    It lies on the boundary of that polygon: on the triangle's edges inside the footprint,
+    or on the footprint's long side ``u = side * hw`` inside the triangle (the function is
+    linear across the width, rising towards ``side``; both sides when ``side`` is 0). The
+    footprint's ends, at ``d = +-r``, are no higher than their corners."""
+    top = (MISS, 0.0, 0.0, 0.0)
+    for piece in range(5):
+        if piece == 0:
+            got = _segment(d0, u0, h0, d1, u1, h1, r, hw, max(best, top[0]))
+        elif piece == 1:
+            got = _segment(d1, u1, h1, d2, u2, h2, r, hw, max(best, top[0]))
+        elif piece == 2:
+            got = _segment(d2, u2, h2, d0, u0, h0, r, hw, max(best, top[0]))
+        elif piece == 3:
+            if side < 0.0:
+                continue
+            got = _across(d0, u0, h0, d1, u1, h1, d2, u2, h2, hw, r, max(best, top[0]))
+        else:
+            if side > 0.0:
+                continue
+            got = _across(d0, u0, h0, d1, u1, h1, d2, u2, h2, -hw, r, max(best, top[0]))
+        if got[0] > top[0]:
+            top = got
+    return top
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _settle(verts, cand, m, r, hw, best):
     """Branch and bound over the first ``m`` candidates, into ``best``."""
     while True:
         k = -1
@@ -179,16 +218,21 @@ def _settle(verts, cand, m, r, hw, buf_a, buf_b, best):
         if top < np.inf and _inside(verts, k, cand[k, 1], cand[k, 2]):
             best[0], best[1], best[2], best[3] = top, cand[k, 1], cand[k, 2], cand[k, 3]
         else:
-            _exact(verts, k, r, hw, buf_a, buf_b, best)
+            got = _exact(verts[k, 0, 0], verts[k, 0, 1], verts[k, 0, 2], verts[k, 1, 0],
+                         verts[k, 1, 1], verts[k, 1, 2], verts[k, 2, 0], verts[k, 2, 1],
+                         verts[k, 2, 2], r, hw, cand[k, 4], best[0])
+            if got[0] > best[0]:
+                best[0], best[1], best[2], best[3] = got
 
 
-@njit(cache=True, inline="always")
-def _gather(verts, cand, m, dmin, dmax, umin, umax, r, hw):
-    """Make the triangle loaded at ``verts[m]`` candidate ``m`` if it reaches into the
-    footprint; returns the candidate count."""
+@njit(cache=True, error_model="numpy", inline="always")
+def _gather(verts, cand, m, sx, sy, fx, fy, dmin, dmax, umin, umax, r, hw):
+    """Make the triangle loaded at ``verts[m]`` (world slopes ``sx, sy``) candidate ``m``
+    if it reaches into the footprint; returns the candidate count."""
     if dmax < -r or dmin > r or umax < -hw or umin > hw:
         return m
-    _bound(verts, cand, m, dmin, dmax, umin, umax, r, hw)
+    _bound(cand, m, sx * fx + sy * fy, sx * fy - sy * fx, verts[m, 0, 0], verts[m, 0, 1],
+           verts[m, 0, 2], dmin, dmax, umin, umax, r, hw)
     return m + 1
 
 
@@ -197,12 +241,16 @@ def _gather(verts, cand, m, dmin, dmax, umin, umax, r, hw):
 # costs numba reference counting on every pass and makes them several times slower.
 
 
-@njit(cache=True)
-def walk_wheel(tri, nbr_ptr, nbr_idx, seeds, wx, wy, fx, fy, r, hw, reach, stamp, stack,
-               reached, mark, work, best):
-    """One wheel: flood-fill from ``seeds`` (triangle ids, -1 = none) across shared edges
-    through every triangle whose outline overlaps the footprint grown by ``reach``, listing
-    them in ``reached`` (returns their count), and settle them into ``best``. A triangle is
+@njit(cache=True, error_model="numpy")
+def walk_wheel(tri, nbr_ptr, nbr_idx, nbr_edge, seeds, wx, wy, fx, fy, r, hw, reach, stamp,
+               stack, reached, mark, work, best):
+    """One wheel: flood-fill from ``seeds`` (triangle ids, -1 = none) through every
+    triangle whose outline overlaps the footprint grown by ``reach``, listing them in
+    ``reached`` (returns their count), and settle them into ``best``.
+
+    The fill crosses only shared edges that reach into the grown footprint (their bounding
+    box does): the triangles overlapping a convex region are connected through such
+    edges, so the ring of triangles just outside is mostly never loaded. A triangle is
     visited when ``stamp == mark`` (a fresh mark per call); ``stack`` and ``reached`` are
     scratch as long as the mesh."""
     top = 0
@@ -215,7 +263,7 @@ def walk_wheel(tri, nbr_ptr, nbr_idx, seeds, wx, wy, fx, fy, r, hw, reach, stamp
             top += 1
     grown_r = r + reach
     grown_w = hw + reach
-    verts, cand, buf_a, buf_b = work
+    verts, cand = work
     room = verts.shape[0]
     m = 0
     while top > 0:
@@ -228,26 +276,36 @@ def walk_wheel(tri, nbr_ptr, nbr_idx, seeds, wx, wy, fx, fy, r, hw, reach, stamp
             continue
         reached[count] = t
         count += 1
+        slot = m
         if m < room - 1:  # the last slot is where the next triangle loads
-            m = _gather(verts, cand, m, dmin, dmax, umin, umax, r, hw)
+            m = _gather(verts, cand, m, tri[t, 9], tri[t, 10], fx, fy, dmin, dmax, umin, umax,
+                        r, hw)
         for q in range(nbr_ptr[t], nbr_ptr[t + 1]):
             nb = nbr_idx[q]
-            if stamp[nb] != mark:
-                stamp[nb] = mark
-                stack[top] = nb
-                top += 1
+            if stamp[nb] == mark:
+                continue
+            e = nbr_edge[q]
+            e2 = e + 1 if e < 2 else 0
+            da, ua = verts[slot, e, 0], verts[slot, e, 1]
+            db, ub = verts[slot, e2, 0], verts[slot, e2, 1]
+            if max(da, db) < -grown_r or min(da, db) > grown_r or max(ua, ub) < -grown_w \
+                    or min(ua, ub) > grown_w:
+                continue
+            stamp[nb] = mark
+            stack[top] = nb
+            top += 1
     if m < room - 1:
-        _settle(verts, cand, m, r, hw, buf_a, buf_b, best)
+        _settle(verts, cand, m, r, hw, best)
     else:  # more candidates than the scratch holds: settle the whole list in parts
         listed_wheel(tri, reached, count, wx, wy, fx, fy, r, hw, work, best)
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def listed_wheel(tri, ids, count, wx, wy, fx, fy, r, hw, work, best):
     """One wheel: settle the triangles ``ids[:count]`` into ``best`` (a list made by
     :func:`walk_wheel` for a footprint within its ``reach`` of this one)."""
-    verts, cand, buf_a, buf_b = work
+    verts, cand = work
     room = verts.shape[0]
     for start in range(0, count, room):
         m = 0
@@ -256,11 +314,12 @@ def listed_wheel(tri, ids, count, wx, wy, fx, fy, r, hw, work, best):
             dmin, dmax, umin, umax = _load(verts, m, tri[t, 0], tri[t, 1], tri[t, 2],
                                            tri[t, 3], tri[t, 4], tri[t, 5], tri[t, 6],
                                            tri[t, 7], tri[t, 8], wx, wy, fx, fy)
-            m = _gather(verts, cand, m, dmin, dmax, umin, umax, r, hw)
-        _settle(verts, cand, m, r, hw, buf_a, buf_b, best)
+            m = _gather(verts, cand, m, tri[t, 9], tri[t, 10], fx, fy, dmin, dmax, umin, umax,
+                        r, hw)
+        _settle(verts, cand, m, r, hw, best)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def grid_wheel(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, work, best):
     """One wheel: every heightfield triangle under the footprint (the mesh's split)."""
     ny, nx = heights.shape
@@ -272,10 +331,11 @@ def grid_wheel(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, work, best):
     i1 = min(int(math.floor((wy + ey - y0) / dy)), ny - 2)
     if i1 < i0 or j1 < j0:
         return
-    verts, cand, buf_a, buf_b = work
+    verts, cand = work
     cols = j1 - j0 + 1
     cells = (i1 - i0 + 1) * cols
     room = verts.shape[0] // 2
+    ix, iy = 1.0 / dx, 1.0 / dy
     for start in range(0, cells, room):
         m = 0
         for c in range(start, min(start + room, cells)):
@@ -290,18 +350,19 @@ def grid_wheel(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, work, best):
             # (00, 10, 11) then (00, 11, 01): the split HeightField.mesh_arrays uses.
             dmin, dmax, umin, umax = _load(verts, m, xa, ya, z00, xb, ya, z10, xb, yb, z11,
                                            wx, wy, fx, fy)
-            m = _gather(verts, cand, m, dmin, dmax, umin, umax, r, hw)
+            m = _gather(verts, cand, m, (z10 - z00) * ix, (z11 - z10) * iy, fx, fy, dmin, dmax,
+                        umin, umax, r, hw)
             dmin, dmax, umin, umax = _load(verts, m, xa, ya, z00, xb, yb, z11, xa, yb, z01,
                                            wx, wy, fx, fy)
-            m = _gather(verts, cand, m, dmin, dmax, umin, umax, r, hw)
-        _settle(verts, cand, m, r, hw, buf_a, buf_b, best)
+            m = _gather(verts, cand, m, (z11 - z01) * ix, (z01 - z00) * iy, fx, fy, dmin, dmax,
+                        umin, umax, r, hw)
+        _settle(verts, cand, m, r, hw, best)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def grid_contacts(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, out):
     """Per wheel n: :func:`grid_wheel` into ``out[n] = (f, d, u, h)``; arrays (N,)."""
-    work = (np.empty((CANDIDATES, 3, 3)), np.empty((CANDIDATES, 4)), np.empty((12, 3)),
-            np.empty((12, 3)))
+    work = workspace()
     best = np.empty(4)
     for n in range(wx.shape[0]):
         best[0] = MISS
