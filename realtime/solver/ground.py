@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from realtime.solver.ground_kernels import ground_frames, seed_points
+from realtime.solver.ground_kernels import ground_frames, seed_points, wheel_frames
 from realtime.solver.rigarrays import RigArrays
 from realtime.terrain import Terrain
 
@@ -111,38 +111,29 @@ def ground_detect(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray
     if method == "grid" and not terrain.is_heightfield:
         raise ValueError("ground method 'grid' needs a heightfield terrain")
     v, f = x.shape
-    n = v * f
-    rest = np.repeat(rigs.wheel_rest, f, axis=0)  # (N, 4, 3)
-    radius = np.repeat(rigs.wheel_radius, f, axis=0)
-    half_width = np.repeat(rigs.wheel_width, f, axis=0) / 2
-    travel = np.repeat(rigs.suspension_travel, f)
-    px, py, heading = x.ravel(), y.ravel(), psi.ravel()
-    hx, hy = -np.sin(heading), np.cos(heading)
-    yaw = np.broadcast_to(heading[:, None], (n, 4))
-    if wheel_yaw is not None:
-        yaw = yaw + np.asarray(wheel_yaw, dtype=float).reshape(n, 4)
-    fx, fy = -np.sin(yaw), np.cos(yaw)  # (N, 4) rolling direction of each footprint
-    cx, cy = hx[:, None], hy[:, None]
-    wx = px[:, None] + rest[..., 0] * cy + rest[..., 1] * cx
-    wy = py[:, None] - rest[..., 0] * cx + rest[..., 1] * cy
+    steered = wheel_yaw is not None
+    yaw = np.asarray(wheel_yaw, dtype=float).reshape(v, f, 4) if steered else np.zeros((1, 1, 4))
+    px, py, hx, hy, wx, wy, fx, fy, follows, held = wheel_frames(
+        np.ascontiguousarray(x), np.ascontiguousarray(y), np.ascontiguousarray(psi), yaw,
+        steered, rigs.wheel_rest)
+    frame = (px, py, hx, hy, wx, wy, fx, fy)
     if method in ("sampled", "adaptive"):
-        return _sampled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width, rest,
-                        travel, px, py, hx, hy, rounds, tolerance)
-    return _compiled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width, rest,
-                     travel, px, py, hx, hy, rounds, tolerance)
+        return _sampled(terrain, method, samples, rigs, v, f, *frame, rounds, tolerance)
+    return _compiled(terrain, method, samples, rigs, v, f, *frame, follows, held, rounds,
+                     tolerance)
 
 
-def _compiled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width, rest,
-              travel, px, py, hx, hy, rounds, tolerance) -> tuple[GroundPose, GroundStats]:
+def _compiled(terrain, method, samples, rigs, v, f, px, py, hx, hy, wx, wy, fx, fy, follows,
+              held, rounds, tolerance) -> tuple[GroundPose, GroundStats]:
     """Grid and mesh: the fixed point per frame in :func:`ground_frames`."""
     n = v * f
     rays = calls = 0
-    fx, fy = np.ascontiguousarray(fx), np.ascontiguousarray(fy)
+    radius, half_width = rigs.wheel_radius, rigs.wheel_width / 2
     if method == "mesh":
         along, across = samples or SEED_SAMPLES
         local = np.empty((n * 4 * along * across, 3), dtype=np.float32)
         ox, oy, _ = terrain.scene_offset
-        seed_points(wx, wy, fx, fy, radius, half_width, along, across, 0.8, ox, oy, local)
+        seed_points(wx, wy, fx, fy, f, radius, half_width, along, across, 0.8, ox, oy, local)
         seeds = terrain.cast_down_ids_local(local).reshape(n, 4, -1)
         rays, calls = len(local), 1
         ptr, idx, edge = terrain.adjacency
@@ -152,50 +143,43 @@ def _compiled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width
         hf = terrain.heightfield
         data = (hf.heights, hf.origin[0], hf.origin[1], hf.spacing[0], hf.spacing[1])
         mark = 0
-    out = dict(position=np.empty((n, 3)), rotation=np.empty((n, 3, 3)),
-               centre=np.empty((n, 4, 3)), suspension=np.empty((n, 4)),
-               contact=np.empty((n, 4, 3)), found=np.empty((n, 4), dtype=np.bool_))
+    position, rotation = np.empty((n, 3)), np.empty((n, 3, 3))
+    centre, suspension = np.empty((n, 4, 3)), np.empty((n, 4))
+    contact, found = np.empty((n, 4, 3)), np.empty((n, 4), dtype=np.bool_)
     used = np.zeros(n, dtype=np.int64)
     mean0 = np.empty(n)
     fallback = np.full(n, np.nan)
-    # A frame posed exactly as the one before it (a hold) gets that frame's answer.
-    follows = np.arange(n) % f != 0  # frame n - 1 is the same vehicle's
-    held = np.zeros(n, dtype=np.bool_)
-    held[1:] = (px[1:] == px[:-1]) & (py[1:] == py[:-1]) & np.all(fx[1:] == fx[:-1], axis=1) \
-        & np.all(fy[1:] == fy[:-1], axis=1) & follows[1:]
 
     def solve(frames, mark):
-        return ground_frames(frames, held, follows, data, mark, wx, wy, fx, fy, radius,
-                             half_width, rest, px, py, hx, hy, travel, fallback, rounds,
-                             tolerance,
-                             out["position"], out["rotation"], out["centre"],
-                             out["suspension"], out["contact"], out["found"], used, mean0)
+        return ground_frames(frames, f, held, follows, data, mark, wx, wy, fx, fy, radius,
+                             half_width, rigs.wheel_rest, px, py, hx, hy,
+                             rigs.suspension_travel, fallback, rounds, tolerance, position,
+                             rotation, centre, suspension, contact, found, used, mean0)
 
     mark = solve(np.arange(n), mark)
     deferred = np.flatnonzero(used == 0)
     if len(deferred):  # no wheel on terrain in the first round: borrow the nearest frame's
-        fallback[:] = _nearest_mean(mean0, v, f, radius[:, 2])
+        fallback[:] = _nearest_mean(mean0, v, f, np.repeat(radius[:, 2], f))
         solve(deferred, mark)
-    centre, found, contact = out["centre"], out["found"], out["contact"]
-    missing = ~found
-    below = centre.copy()
-    below[..., 2] -= radius
-    contact[missing] = below[missing]
     pose = GroundPose(
-        position=out["position"].reshape(v, f, 3),
-        rotation=out["rotation"].reshape(v, f, 3, 3),
+        position=position.reshape(v, f, 3),
+        rotation=rotation.reshape(v, f, 3, 3),
         wheel_center=centre.reshape(v, f, 4, 3),
-        suspension=out["suspension"].reshape(v, f, 4),
+        suspension=suspension.reshape(v, f, 4),
         contact=contact.reshape(v, f, 4, 3),
-        off_terrain=missing.reshape(v, f, 4),
+        off_terrain=~found.reshape(v, f, 4),
     )
     return pose, GroundStats(method, rays, calls, int(used.max()))
 
 
-def _sampled(terrain, method, samples, v, f, wx, wy, fx, fy, radius, half_width, rest, travel,
-             px, py, hx, hy, rounds, tolerance) -> tuple[GroundPose, GroundStats]:
+def _sampled(terrain, method, samples, rigs, v, f, px, py, hx, hy, wx, wy, fx, fy, rounds,
+             tolerance) -> tuple[GroundPose, GroundStats]:
     """Brute force: one Embree call per round for the frames still moving."""
     n = v * f
+    rest = np.repeat(rigs.wheel_rest, f, axis=0)  # (N, 4, 3)
+    radius = np.repeat(rigs.wheel_radius, f, axis=0)
+    half_width = np.repeat(rigs.wheel_width, f, axis=0) / 2
+    travel = np.repeat(rigs.suspension_travel, f)
     kind = _AdaptiveFinder if method == "adaptive" else _ContactFinder
     finder = kind(terrain, samples, fx, fy, radius, half_width)
 

@@ -17,12 +17,15 @@ from realtime.terrain.footprint import MISS, grid_wheel, walk_wheel, workspace
 
 
 @njit(cache=True, error_model="numpy")
-def ground_frames(frames, held, follows, data, mark, wx0, wy0, fx, fy, radius, half_width, rest,
-                  px, py, hx, hy, travel, fallback, rounds, tolerance, position, rotation,
-                  centre, suspension, contact, found, used, mean0):
+def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, fy, radius,
+                  half_width, rest, px, py, hx, hy, travel, fallback, rounds, tolerance,
+                  position, rotation, centre, suspension, contact, found, used, mean0):
     """The fixed point for each frame in ``frames``: contacts (see :func:`_contact`; the
     mesh walk starts from seeds cast at ``wx0, wy0``), ground net, chassis fit, until
-    no wheel moves more than ``tolerance``. Writes the outputs (N, ...) of those frames,
+    no wheel moves more than ``tolerance``. Frame n is vehicle ``n // per_vehicle``'s, whose
+    ``radius``, ``half_width`` (V, 4), ``rest`` (V, 4, 3) and ``travel`` (V,) it uses.
+    Writes the outputs (N, ...) of those frames (a wheel with nothing under it gets the
+    contact point right below its centre),
     ``used`` (rounds taken) and ``mean0`` (first-round mean rear-centre height, NaN when no
     wheel touched). A frame with no wheel on terrain in its first round needs a
     ``fallback`` from other frames: where that is NaN the frame is left with ``used == 0``.
@@ -44,6 +47,7 @@ def ground_frames(frames, held, follows, data, mark, wx0, wy0, fx, fy, radius, h
     wheel = np.empty((4, 3))
     scratch = np.empty((4, 3))
     for n in frames:
+        veh = n // per_vehicle
         if held[n] and (fallback[n] == fallback[n - 1]
                         or (math.isnan(fallback[n]) and math.isnan(fallback[n - 1]))):
             used[n] = used[n - 1]
@@ -76,7 +80,7 @@ def ground_frames(frames, held, follows, data, mark, wx0, wy0, fx, fy, radius, h
                 best[2] = 0.0
                 best[3] = 0.0
                 ax, ay = fx[n, w], fy[n, w]
-                _contact(data, n, w, wx[w], wy[w], ax, ay, radius[n, w], half_width[n, w],
+                _contact(data, n, w, wx[w], wy[w], ax, ay, radius[veh, w], half_width[veh, w],
                          wx0[n, w], wy0[n, w], marks, work, best)
                 hit = math.isfinite(best[0])
                 ok[w] = hit
@@ -90,7 +94,7 @@ def ground_frames(frames, held, follows, data, mark, wx0, wy0, fx, fy, radius, h
                 want[w, 2] = best[0] if hit else 0.0
                 if hit:
                     count += 1
-                    qsum += want[w, 2] - rest[n, w, 2]
+                    qsum += want[w, 2] - rest[veh, w, 2]
             if rnd == 0:
                 mean0[n] = qsum / count if count > 0 else np.nan
                 if math.isnan(fb):
@@ -98,9 +102,9 @@ def ground_frames(frames, held, follows, data, mark, wx0, wy0, fx, fy, radius, h
                 if math.isnan(fb):
                     break  # needs the nearest frame's height: solved in a second pass
             if count < 4:
-                _fill_frame(want, ok, count, qsum, rest[n], fb, scratch[:, 0])
-            _fit_frame(want, px[n], py[n], hx[n], hy[n], rest[n], travel[n], pos, rot, susp,
-                       wheel, scratch)
+                _fill_frame(want, ok, count, qsum, rest[veh], fb, scratch[:, 0])
+            _fit_frame(want, px[n], py[n], hx[n], hy[n], rest[veh], travel[veh], pos, rot,
+                       susp, wheel, scratch)
             shift = 0.0
             for w in range(4):
                 shift = max(shift, math.hypot(wheel[w, 0] - wx[w], wheel[w, 1] - wy[w]))
@@ -118,7 +122,46 @@ def ground_frames(frames, held, follows, data, mark, wx0, wy0, fx, fy, radius, h
                 suspension[n, w] = susp[w]
                 for i in range(3):
                     centre[n, w, i] = wheel[w, i]
+                if not found[n, w]:
+                    contact[n, w, 0] = wheel[w, 0]
+                    contact[n, w, 1] = wheel[w, 1]
+                    contact[n, w, 2] = wheel[w, 2] - radius[veh, w]
     return marks[0]
+
+
+@njit(cache=True, error_model="numpy")
+def wheel_frames(x, y, psi, wheel_yaw, steered, rest):
+    """Every frame n = v * F + k of the (V, F) zero-rig poses, flattened: position
+    ``px, py``, heading ``hx, hy`` (N,), each wheel's position at rest ``wx, wy`` and its
+    rolling direction ``fx, fy`` (N, 4; turned by ``wheel_yaw`` (V, F, 4) when ``steered``),
+    whether frame n ``follows`` frame n - 1 of the same vehicle, and whether it is ``held``
+    (posed exactly as that one)."""
+    n_v, n_f = x.shape
+    n = n_v * n_f
+    px, py, hx, hy = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    wx, wy, fx, fy = np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 4))
+    follows = np.zeros(n, dtype=np.bool_)
+    held = np.zeros(n, dtype=np.bool_)
+    for v in range(n_v):
+        for k in range(n_f):
+            i = v * n_f + k
+            px[i], py[i] = x[v, k], y[v, k]
+            hx[i], hy[i] = -math.sin(psi[v, k]), math.cos(psi[v, k])
+            for w in range(4):
+                wx[i, w] = px[i] + rest[v, w, 0] * hy[i] + rest[v, w, 1] * hx[i]
+                wy[i, w] = py[i] - rest[v, w, 0] * hx[i] + rest[v, w, 1] * hy[i]
+                if steered:
+                    yaw = psi[v, k] + wheel_yaw[v, k, w]
+                    fx[i, w], fy[i, w] = -math.sin(yaw), math.cos(yaw)
+                else:
+                    fx[i, w], fy[i, w] = hx[i], hy[i]
+            if k > 0:
+                follows[i] = True
+                same = px[i] == px[i - 1] and py[i] == py[i - 1]
+                for w in range(4):
+                    same = same and fx[i, w] == fx[i - 1, w] and fy[i, w] == fy[i - 1, w]
+                held[i] = same
+    return px, py, hx, hy, wx, wy, fx, fy, follows, held
 
 
 def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best):
@@ -132,7 +175,7 @@ def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best):
     raise NotImplementedError("compiled only")
 
 
-@overload(_contact, jit_options={"cache": True, "error_model": "numpy"})
+@overload(_contact, jit_options={"cache": True, "error_model": "numpy"}, inline="always")
 def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best):
     if len(data) == 5:
         def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best):
@@ -150,14 +193,16 @@ def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best
 
 
 @njit(cache=True, error_model="numpy")
-def seed_points(wx, wy, fx, fy, radius, half_width, along, across, span, ox, oy, out):
+def seed_points(wx, wy, fx, fy, per_vehicle, radius, half_width, along, across, span, ox, oy,
+                out):
     """The mesh walk's seed rays: per wheel (N, 4) an ``along`` x ``across`` grid over its
-    footprint (``span`` of the radius along, the tyre width across), written as (x - ox,
-    y - oy) into ``out[:, :2]`` (N * 4 * along * across, 3) float32, Embree's frame."""
+    footprint (``span`` of the radius along, the tyre width across; (V, 4) per vehicle),
+    written as (x - ox, y - oy) into ``out[:, :2]`` (N * 4 * along * across, 3) float32,
+    Embree's frame."""
     k = 0
     for n in range(wx.shape[0]):
         for w in range(4):
-            r, hw = radius[n, w], half_width[n, w]
+            r, hw = radius[n // per_vehicle, w], half_width[n // per_vehicle, w]
             ax, ay = fx[n, w], fy[n, w]
             for i in range(along):
                 d = r * span * (2.0 * i / (along - 1) - 1.0) if along > 1 else 0.0

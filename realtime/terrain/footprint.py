@@ -241,7 +241,7 @@ def _gather(verts, cand, m, sx, sy, fx, fy, dmin, dmax, umin, umax, r, hw):
 # costs numba reference counting on every pass and makes them several times slower.
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def walk_wheel(tri, nbr_ptr, nbr_idx, nbr_edge, seeds, wx, wy, fx, fy, r, hw, reach, stamp,
                stack, reached, mark, work, best):
     """One wheel: flood-fill from ``seeds`` (triangle ids, -1 = none) through every
@@ -319,7 +319,7 @@ def listed_wheel(tri, ids, count, wx, wy, fx, fy, r, hw, work, best):
         _settle(verts, cand, m, r, hw, best)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def grid_wheel(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, work, best):
     """One wheel: every heightfield triangle under the footprint (the mesh's split)."""
     ny, nx = heights.shape
