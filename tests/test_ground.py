@@ -240,3 +240,39 @@ def test_adaptive_refines_only_where_needed_and_beats_its_coarse_pattern(course)
     x, y, psi = drives(3, 40, -10, 10)
     pose, stats = ground_detect(arrays, x, y, psi, plane(0.0, 0.0), method="adaptive")
     assert stats.embree_calls == stats.rounds  # nothing to refine on a plane
+
+
+def kerb_mesh(heights: tuple[float, ...], steps: tuple[float, ...]) -> Terrain:
+    """A true mesh (no heightfield): strips along X at rising Y, each flat at its height, and
+    vertical walls between them where the height changes (triangles seen edge-on from
+    above, as a modelled kerb has)."""
+    xs = np.linspace(-14.0, 14.0, 29)
+    rows = [(-10.0, heights[0])]
+    for y, (low, high) in zip(steps, zip(heights[:-1], heights[1:], strict=True), strict=True):
+        rows += [(y, low), (y, high)]
+    rows.append((30.0, heights[-1]))
+    vertices = np.array([(x, y, z) for y, z in rows for x in xs])
+    k = len(xs)
+    faces = []
+    for i in range(len(rows) - 1):
+        for j in range(k - 1):
+            a, b, c, d = i * k + j, i * k + j + 1, (i + 1) * k + j + 1, (i + 1) * k + j
+            faces += [(a, b, c), (a, c, d)]
+    return Terrain(vertices, np.array(faces))
+
+
+def test_mesh_walk_climbs_vertical_kerbs():
+    """The walk crosses the walls of a modelled kerb (edge-on from above) to reach its top,
+    so wheels climbing up and dropping off kerbs never sink into them."""
+    terrain = kerb_mesh((0.0, 0.12, 0.2, 0.05), (0.0, 6.0, 12.0))
+    assert np.isnan(terrain.triangles[:, 9]).sum() > 0  # walls present
+    arrays = rigs()
+    x, y, psi = drives(3, 300, -6.0, 20.0, seed=4)
+    pose = ground_stage(arrays, x, y, psi, terrain, method="mesh")
+    sink, gap, free = check_contact(terrain, arrays, pose, psi, method="mesh")
+    assert not pose.off_terrain.any()
+    assert sink.max() <= SINK, f"a wheel sinks {sink.max() * 1000:.1f} mm"
+    assert gap[free].max() <= FLOAT
+    # Standing on the top of each kerb: wheel centre at kerb height plus radius.
+    top = pose.wheel_center[..., 2] - arrays.wheel_radius[:, None]
+    assert np.isclose(top, 0.12, atol=1e-6).any() and np.isclose(top, 0.2, atol=1e-6).any()

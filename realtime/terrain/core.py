@@ -45,6 +45,8 @@ class Terrain:
         self.heightfield = heightfield
         self.bounds = np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
         self._offset = self.bounds.mean(axis=0)
+        self._down = np.zeros((0, 3), dtype=np.float32)
+        self._down_length = np.zeros(0, dtype=np.float32)
         self._walk_mark = 0
 
     @classmethod
@@ -201,11 +203,19 @@ class Terrain:
         if n == 0:
             return np.zeros(0, dtype=np.int32)
         local[:, 2] = self.bounds[1, 2] + 1.0 - self._offset[2]
-        dirs = np.zeros((n, 3), dtype=np.float32)
-        dirs[:, 2] = -1.0
-        dists = np.full(n, self.bounds[1, 2] - self.bounds[0, 2] + 2.0, dtype=np.float32)
-        prim = self._run(local, dirs, dists, False)
-        return np.where(prim >= 0, prim, -1).astype(np.int32, copy=False)
+        dirs, dists = self._down_rays(n)
+        return self._run(local, dirs, dists, False)  # Embree's miss id is -1 as int32
+
+    def _down_rays(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Directions (straight down) and lengths (through the whole terrain) for ``n``
+        rays: views of buffers kept between calls, grown when a call needs more."""
+        if len(self._down) < n:
+            dirs = np.zeros((max(n, 2 * len(self._down)), 3), dtype=np.float32)
+            dirs[:, 2] = -1.0
+            self._down = dirs
+            self._down_length = np.full(len(dirs), self.bounds[1, 2] - self.bounds[0, 2] + 2.0,
+                                        dtype=np.float32)
+        return self._down[:n], self._down_length[:n]
 
     def cast_down_heights(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Only the terrain height (``-inf`` on a miss) under each world (x, y) (flattened):
