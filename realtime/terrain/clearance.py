@@ -15,11 +15,15 @@ from realtime.terrain.core import Terrain
 
 def wheel_clearance(terrain: Terrain, centre: np.ndarray, forward: np.ndarray,
                     radius: np.ndarray, half_width: np.ndarray, along: int = 161,
-                    across: int = 5, method: str = "auto") -> tuple[np.ndarray, np.ndarray]:
+                    across: int = 11, method: str = "auto") -> tuple[np.ndarray, np.ndarray]:
     """Sink and gap (m) per wheel. Shapes: centre (..., 3), forward (..., 2) unit rolling
     direction, radius and half_width (...). ``sink`` is the most the terrain rises above
     the wheel's rim (> 0: inside the tyre), ``gap`` the least distance from rim down to the
     terrain (0 when touching). Wheels with no terrain under them get ``-inf`` and ``inf``.
+
+    Sampling bounds ``gap`` from above: a wheel touching a sharp edge between samples (a
+    kerb's corner under the tyre, ``hw / 5`` apart across it by default) reads a few
+    millimetres of gap. Finer ``across`` converges on the exact contact.
     """
     centre = np.asarray(centre, dtype=float)
     shape = centre.shape[:-1]
