@@ -118,3 +118,41 @@ def test_camera_projects_target_to_the_centre_and_frames_points():
     top = top_view(pts)
     a, b, c = top.project(np.array([[0, 0, 0], [0, 10, 0], [10, 0, 0.0]]), 1280, 720)[0]
     assert b[1] < a[1] and c[0] > a[0]
+
+
+def test_heightfield_road_cover_is_painted_as_asphalt(gl):
+    """A heightfield's road cover shows as a grey road with light edge lines, exactly where
+    the cover is, and a terrain without one draws no road."""
+    from realtime.render.offscreen import OffscreenTarget
+    from realtime.terrain import HeightField, Terrain
+
+    g = np.linspace(-20.0, 20.0, 81)
+    gx, _ = np.meshgrid(g, g)
+    cover = np.clip(4.5 - np.abs(gx), 0.0, 1.0)  # a 9 m road along Y at x = 0
+    heights = np.zeros_like(gx)
+    view = top_view(np.array([[-20.0, -11.0, 0.0], [20.0, 11.0, 0.0]]), aspect=2.0)
+
+    def draw(road):
+        renderer = SceneRenderer(gl, shadow_size=256)
+        renderer.set_terrain(Terrain.from_heightfield(
+            HeightField(heights, (g[0], g[0]), (0.5, 0.5), road)))
+        renderer.set_vehicles([], np.zeros((0, 3)))
+        target = OffscreenTarget(gl, 200, 100, samples=0)
+        try:
+            renderer.render(view, target.fbo, (200, 100))
+            return target.read().astype(float)
+        finally:
+            target.release()
+            renderer.release()
+
+    image = draw(cover)
+    column = image[40:60].mean(axis=0)  # (200, 3) across the road, x from -20 to 20
+    x = np.linspace(-20.0, 20.0, 200)
+    road, grass = column[np.abs(x) < 3.0], column[np.abs(x) > 7.0]
+    assert road.mean() < 0.6 * grass.mean(), "the road is not darker than the grass"
+    assert np.ptp(road.mean(axis=0)) < 8.0, "asphalt is grey"
+    assert grass[:, 1].mean() > grass[:, 2].mean() + 5.0, "grass stays green"
+    edge = column[(np.abs(x) > 3.6) & (np.abs(x) < 4.4)].mean(axis=1)
+    assert edge.max() > 1.5 * road.mean(), "no edge line inside the road's border"
+    bare = draw(None)[40:60].mean(axis=0)
+    assert bare[np.abs(x) < 3.0].mean() > 1.5 * road.mean(), "a road drawn without cover"

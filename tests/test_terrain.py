@@ -93,6 +93,19 @@ def test_heightfield_files_npz_npy_png(tmp_path):
     assert loaded.heightfield.origin == field.origin
     doubled = load_terrain(tmp_path / "h.npz", scale=2.0)
     assert doubled.height(2 * 3.0, 2 * 4.0) == pytest.approx(2 * loaded.height(3.0, 4.0), abs=1e-5)
+    assert loaded.heightfield.road is None
+    cover = np.linspace(0.0, 1.0, field.heights.size).reshape(field.shape)
+    save_npz(tmp_path / "r.npz", HeightField(field.heights, field.origin, field.spacing, cover))
+    road = load_terrain(tmp_path / "r.npz", scale=2.0).heightfield.road
+    assert np.abs(road - cover).max() <= 0.5 / 255 + 1e-12  # 8 bits
+    np.savez(tmp_path / "bad.npz", heights=field.heights, origin=field.origin,
+             spacing=field.spacing, road=np.full(field.shape, 2.0))
+    with pytest.raises(FileFormatError, match=r"bad\.npz.*road.*between 0 and 1"):
+        load_terrain(tmp_path / "bad.npz")
+    np.savez(tmp_path / "bad2.npz", heights=field.heights, origin=field.origin,
+             spacing=field.spacing, road=np.zeros(3))
+    with pytest.raises(FileFormatError, match=r"road.*heights' shape"):
+        load_terrain(tmp_path / "bad2.npz")
 
     np.save(tmp_path / "h.npy", field.heights)
     npy = load_terrain(tmp_path / "h.npy", spacing=0.5)

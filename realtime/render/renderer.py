@@ -79,6 +79,8 @@ class Look:
     slope: tuple[float, float, float] = (0.56, 0.50, 0.42)
     grid: tuple[float, float, float] = (0.88, 0.90, 0.86)
     grid_strength: float = 0.38
+    road: tuple[float, float, float] = (0.23, 0.23, 0.24)
+    road_edge: tuple[float, float, float] = (0.85, 0.85, 0.80)
     fog_density: float = 0.0022
     highlight: tuple[float, float, float] = (1.0, 0.25, 0.1)
 
@@ -226,6 +228,7 @@ class SceneRenderer:
         self.uniforms_set: dict[str, set[str]] = {name: set() for name in PROGRAMS}
         self.draw_vehicles = True  # False: terrain and overlays only (tests, ground views)
         self.stats: dict[str, int] = dict.fromkeys(STAT_NAMES, 0)  # of the last render
+        self.road_texture: moderngl.Texture | None = None
         self.set_terrain(None)
 
     # -- content ----------------------------------------------------------------------
@@ -242,6 +245,24 @@ class SceneRenderer:
         shape = tuple(np.shape(field.heights)) if field is not None else None
         self.terrain = TerrainMesh(self.ctx, verts, faces, self.shaders.get("terrain"),
                                    grid_shape=shape)
+        self._set_road(getattr(field, "road", None), field)
+
+    def _set_road(self, cover: np.ndarray | None, field: object | None) -> None:
+        """The road cover texture (heightfield vertex grid; a 1 x 1 zero texture for none)."""
+        if self.road_texture is not None:
+            self.road_texture.release()
+        if cover is None:
+            cover, origin, extent = np.zeros((1, 1)), (0.0, 0.0), (1.0, 1.0)
+        else:
+            x0, y0, x1, y1 = field.extent
+            origin, extent = (x0, y0), (x1 - x0, y1 - y0)
+        ny, nx = cover.shape
+        data = np.round(np.clip(cover, 0.0, 1.0) * 255.0).astype(np.uint8)
+        self.road_texture = self.ctx.texture((nx, ny), 1, np.ascontiguousarray(data).tobytes(),
+                                             alignment=1)
+        self.road_texture.repeat_x = self.road_texture.repeat_y = False
+        self.road_texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.road_origin, self.road_extent = origin, extent
 
     def set_vehicles(self, parts: Sequence[tuple[trimesh.Trimesh, Sequence[trimesh.Trimesh]]],
                      colors: np.ndarray) -> None:
@@ -401,8 +422,11 @@ class SceneRenderer:
                 drawn = level.draw()
                 stats["vehicle_triangles"] += drawn
                 stats["draw_calls"] += drawn > 0
+        self.road_texture.use(location=1)
         self._set("terrain", **common, u_ground_color=look.ground, u_slope_color=look.slope,
-                  u_grid_color=look.grid, u_grid_strength=look.grid_strength)
+                  u_grid_color=look.grid, u_grid_strength=look.grid_strength, u_road=1,
+                  u_road_origin=self.road_origin, u_road_extent=self.road_extent,
+                  u_road_color=look.road, u_road_edge_color=look.road_edge)
         triangles, calls = self.terrain.draw(camera_planes, eye, view.fov_deg, height)
         stats["terrain_triangles"] += triangles
         stats["draw_calls"] += calls
@@ -440,6 +464,8 @@ class SceneRenderer:
         self.groups = []
         if self.terrain is not None:
             self.terrain.release()
+        if self.road_texture is not None:
+            self.road_texture.release()
         for batch, _ in self.line_layers.values():
             batch.release()
         self.sky_vao.release()

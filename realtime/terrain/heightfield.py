@@ -6,7 +6,8 @@ triangles along the diagonal from its (x0, y0) corner to its (x1, y1) corner, an
 fast path and the Embree path answer within float rounding of each other.
 
 Files: ``.npz`` with ``heights`` (ny, nx), ``origin`` (x, y of heights[0, 0]) and
-``spacing`` (dx, dy), metres; or a grayscale ``.png`` (8 or 16 bit) with the
+``spacing`` (dx, dy), metres, and optionally ``road`` (ny, nx, 0..1: how much of the
+surface there is road, for the renderer to paint); or a grayscale ``.png`` (8 or 16 bit) with the
 ``spacing`` and ``height_scale`` (metres at full white) options. Row i is y, column j is x.
 """
 
@@ -29,6 +30,7 @@ class HeightField:
     heights: np.ndarray  # (ny, nx) float64
     origin: tuple[float, float]
     spacing: tuple[float, float]
+    road: np.ndarray | None = None  # (ny, nx) 0..1 road cover (paint only; not geometry)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -87,10 +89,11 @@ class HeightField:
 
     def scaled(self, scale: float) -> HeightField:
         return HeightField(self.heights * scale, (self.origin[0] * scale, self.origin[1] * scale),
-                           (self.spacing[0] * scale, self.spacing[1] * scale))
+                           (self.spacing[0] * scale, self.spacing[1] * scale), self.road)
 
 
-def check_heightfield(path: str | Path | None, heights: np.ndarray, origin, spacing) -> HeightField:
+def check_heightfield(path: str | Path | None, heights: np.ndarray, origin, spacing,
+                      road: np.ndarray | None = None) -> HeightField:
     """Validate raw arrays into a :class:`HeightField` (errors name the file and field)."""
     heights = np.asarray(heights)
     if heights.ndim != 2 or min(heights.shape) < 2:
@@ -105,7 +108,15 @@ def check_heightfield(path: str | Path | None, heights: np.ndarray, origin, spac
                               f"column {bad[1]} (every height must be a finite number)")
     origin = _pair(path, "origin", origin, positive=False)
     spacing = _pair(path, "spacing", spacing, positive=True)
-    return HeightField(heights, origin, spacing)
+    if road is not None:
+        road = np.asarray(road)
+        if road.shape != heights.shape or not np.issubdtype(road.dtype, np.number):
+            raise FileFormatError(path, "road", f"expected numbers in the heights' shape "
+                                  f"{heights.shape}, got {road.dtype} {road.shape}")
+        road = road.astype(float) / (255.0 if road.dtype == np.uint8 else 1.0)
+        if not np.all((road >= 0.0) & (road <= 1.0)):
+            raise FileFormatError(path, "road", "expected road cover between 0 and 1")
+    return HeightField(heights, origin, spacing, road)
 
 
 def _pair(path, field: str, value, positive: bool) -> tuple[float, float]:
@@ -133,16 +144,19 @@ def load_npz(path: Path) -> HeightField:
     if "format" in arrays and int(arrays["format"]) != HEIGHTFIELD_FORMAT:
         raise FileFormatError(path, "format", f"unknown format {arrays['format']!r}; this "
                               f"version reads format {HEIGHTFIELD_FORMAT}")
-    return check_heightfield(path, arrays["heights"], arrays["origin"], arrays["spacing"])
+    return check_heightfield(path, arrays["heights"], arrays["origin"], arrays["spacing"],
+                             arrays.get("road"))
 
 
 def save_npz(path: str | Path, field: HeightField) -> None:
-    """Write a heightfield (float32 heights, compressed)."""
+    """Write a heightfield (float32 heights, road cover as 8 bits, compressed)."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp.npz")
+    extra = {} if field.road is None else {
+        "road": np.round(np.clip(field.road, 0.0, 1.0) * 255.0).astype(np.uint8)}
     np.savez_compressed(tmp, heights=field.heights.astype(np.float32),
                         origin=np.array(field.origin), spacing=np.array(field.spacing),
-                        format=np.array(HEIGHTFIELD_FORMAT))
+                        format=np.array(HEIGHTFIELD_FORMAT), **extra)
     tmp.replace(path)
 
 

@@ -49,6 +49,7 @@ def with_roads(field: HeightField, paths: list[np.ndarray], *, half_width: float
 
     The road surface is the hills blurred over ``smoothing`` metres (one surface for all
     roads, so crossings agree); it blends back into the hills over ``shoulder`` metres.
+    The field's ``road`` cover is 1 on the road, falling to 0 over its outer metre.
     """
     points = np.concatenate([_densify(p, 0.5) for p in paths])
     ny, nx = field.shape
@@ -60,7 +61,8 @@ def with_roads(field: HeightField, paths: list[np.ndarray], *, half_width: float
     road = gaussian_filter(field.heights, smoothing / field.spacing[0], mode="nearest")
     t = np.clip((dist - half_width) / shoulder, 0.0, 1.0)
     blend = t * t * (3 - 2 * t)
-    return HeightField(road + blend * (field.heights - road), field.origin, field.spacing)
+    cover = np.clip(half_width + 0.5 - dist, 0.0, 1.0)
+    return HeightField(road + blend * (field.heights - road), field.origin, field.spacing, cover)
 
 
 def _densify(path: np.ndarray, step: float) -> np.ndarray:
