@@ -110,17 +110,21 @@ class Terrain:
                                    side[:, a[keep]].ravel()], axis=1))
         pairs = np.concatenate(pairs) if pairs else np.zeros((0, 3), dtype=np.int64)
         pairs = pairs[np.argsort(pairs[:, 0], kind="stable")]
+        # 32-bit ids and 8-bit edge slots: half the memory the contact walk pulls through.
         ptr = np.zeros(len(self.faces) + 1, dtype=np.int64)
         np.cumsum(np.bincount(pairs[:, 0], minlength=len(self.faces)), out=ptr[1:])
-        return (ptr, np.ascontiguousarray(pairs[:, 1], dtype=np.int64),
-                np.ascontiguousarray(pairs[:, 2], dtype=np.int64))
+        return (ptr.astype(np.int32), np.ascontiguousarray(pairs[:, 1], dtype=np.int32),
+                np.ascontiguousarray(pairs[:, 2], dtype=np.int8))
 
     def walk_scratch(self, walks: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """Scratch for up to ``walks`` mesh walks: ``stamp``, ``stack`` and ``reached`` (M,)
-        int64 and the last used mark (a walk stamps the triangles it visits with a mark
-        above it)."""
+        int32 and the last used mark (a walk stamps the triangles it visits with a mark
+        above it; the stamps start again from zero before the marks would overflow)."""
+        limit = np.iinfo(np.int32).max
+        if walks >= limit:
+            raise ValueError(f"{walks} contact walks in one call; at most {limit - 1}")
         stamp, stack, reached = self._walk_scratch
-        if self._walk_mark + walks + 1 >= 2**62:
+        if self._walk_mark + walks + 1 >= limit:
             stamp[:] = 0
             self._walk_mark = 0
         mark = self._walk_mark
@@ -130,8 +134,8 @@ class Terrain:
     @cached_property
     def _walk_scratch(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         m = len(self.faces)
-        return np.zeros(m, dtype=np.int64), np.empty(m, dtype=np.int64), \
-            np.empty(m, dtype=np.int64)
+        return np.zeros(m, dtype=np.int32), np.empty(m, dtype=np.int32), \
+            np.empty(m, dtype=np.int32)
 
     @cached_property
     def _scene(self):
