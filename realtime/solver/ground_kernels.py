@@ -199,17 +199,24 @@ def seed_points(wx, wy, fx, fy, per_vehicle, radius, half_width, along, across, 
     footprint (``span`` of the radius along, the tyre width across; (V, 4) per vehicle),
     written as (x - ox, y - oy) into ``out[:, :2]`` (N * 4 * along * across, 3) float32,
     Embree's frame."""
+    a = np.zeros(along)
+    c = np.zeros(across)
+    for i in range(along if along > 1 else 0):
+        a[i] = span * (2.0 * i / (along - 1) - 1.0)
+    for j in range(across if across > 1 else 0):
+        c[j] = 2.0 * j / (across - 1) - 1.0
     k = 0
     for n in range(wx.shape[0]):
         for w in range(4):
             r, hw = radius[n // per_vehicle, w], half_width[n // per_vehicle, w]
             ax, ay = fx[n, w], fy[n, w]
+            x0, y0 = wx[n, w] - ox, wy[n, w] - oy
             for i in range(along):
-                d = r * span * (2.0 * i / (along - 1) - 1.0) if along > 1 else 0.0
+                d = r * a[i]
                 for j in range(across):
-                    u = hw * (2.0 * j / (across - 1) - 1.0) if across > 1 else 0.0
-                    out[k, 0] = wx[n, w] + d * ax + u * ay - ox
-                    out[k, 1] = wy[n, w] + d * ay - u * ax - oy
+                    u = hw * c[j]
+                    out[k, 0] = x0 + d * ax + u * ay
+                    out[k, 1] = y0 + d * ay - u * ax
                     k += 1
 
 
