@@ -61,6 +61,11 @@ def test_cast_returns_distance_triangle_and_normal_in_one_call():
     assert hits.normal[0] == pytest.approx([0, 0, 1])
     assert hits.normal[3] == pytest.approx([0, 0, -1])  # faces the ray from below
     assert terrain.cast(origins[:1], directions[:1], tfar=1.0).prim[0] == -1
+    # The id-only query (what the mesh contact walk's seeds use) agrees, misses included.
+    x, y = np.array([0.5, 1.5, 5.0, 1.9]), np.array([0.5, 0.2, 5.0, 1.2])
+    down = terrain.cast_down(x, y)
+    assert terrain.cast_down_ids(x, y).tolist() == down.prim.tolist()
+    assert down.prim[2] == -1 and (down.prim[[0, 1, 3]] >= 0).all()
 
 
 def test_mesh_formats_load_with_scale_and_up_axis(tmp_path):
