@@ -15,8 +15,9 @@ triangle ids: :func:`listed_wheel`). Each becomes a *candidate* with an upper bo
 its plane over its bounding box clipped to the footprint, where the function separates
 into a concave part in ``d`` and a linear one in ``u`` and so has a closed-form maximum.
 Candidates are then settled branch-and-bound, highest bound first: when the point where a
-bound is reached lies inside its triangle the bound is the triangle's exact maximum (no
-clipping); otherwise the triangle is clipped and its edges evaluated. Settling stops at the
+bound is reached lies inside its triangle the bound is the triangle's exact maximum;
+otherwise :func:`_exact` evaluates the polygon's edges: the triangle's edges inside the
+footprint and the footprint's rising side inside the triangle. Settling stops at the
 first bound that cannot beat the best so far, so on smooth ground one or two of the
 triangles under a wheel are evaluated and the rest cost a bound each; the answer is the
 same as evaluating every one.
