@@ -7,7 +7,8 @@ uniform vec3 u_ground_color;
 uniform vec3 u_slope_color;
 uniform vec3 u_grid_color;
 uniform float u_grid_strength;
-uniform sampler2D u_road;      // road cover 0..1 per heightfield vertex (1 x 1 zero: none)
+uniform sampler2D u_road;      // road cover per heightfield vertex: 0.5 on the road's edge,
+                               // ramping from 1 to 0 over 3 m (1 x 1 zero: no road)
 uniform vec2 u_road_origin;    // world xy of the first vertex
 uniform vec2 u_road_extent;    // world size from the first vertex to the last
 uniform vec3 u_road_color;
@@ -35,11 +36,10 @@ void main() {
     vec3 n = normalize(v_normal);
     float slope = 1.0 - clamp(n.z, 0.0, 1.0);
     vec3 albedo = mix(u_ground_color, u_slope_color, smoothstep(0.05, 0.35, slope));
-    // Road: asphalt where the cover is over a half, a painted line just inside its edge
-    // (the cover falls from 1 to 0 over the road's outer metre).
+    // Road: asphalt where the cover is over a half, a 12 cm line 30 cm inside its edge.
     float road = road_cover(v_world.xy);
     float fw = max(fwidth(road), 1e-4);
-    float edge = 1.0 - smoothstep(0.06 - fw, 0.06 + fw, abs(road - 0.82));
+    float edge = 1.0 - smoothstep(0.02 - fw, 0.02 + fw, abs(road - 0.6));
     albedo = mix(albedo, u_road_color, smoothstep(0.45 - fw, 0.55 + fw, road));
     albedo = mix(albedo, u_road_edge_color, edge * step(0.5, road));
     albedo = pow(albedo, vec3(2.2));

@@ -128,7 +128,7 @@ def test_heightfield_road_cover_is_painted_as_asphalt(gl):
 
     g = np.linspace(-20.0, 20.0, 81)
     gx, _ = np.meshgrid(g, g)
-    cover = np.clip(4.5 - np.abs(gx), 0.0, 1.0)  # a 9 m road along Y at x = 0
+    cover = np.clip(0.5 + (4.5 - np.abs(gx)) / 3.0, 0.0, 1.0)  # a 9 m road along Y at x = 0
     heights = np.zeros_like(gx)
     view = top_view(np.array([[-20.0, -11.0, 0.0], [20.0, 11.0, 0.0]]), aspect=2.0)
 
@@ -152,7 +152,7 @@ def test_heightfield_road_cover_is_painted_as_asphalt(gl):
     assert road.mean() < 0.6 * grass.mean(), "the road is not darker than the grass"
     assert np.ptp(road.mean(axis=0)) < 8.0, "asphalt is grey"
     assert grass[:, 1].mean() > grass[:, 2].mean() + 5.0, "grass stays green"
-    edge = column[(np.abs(x) > 3.6) & (np.abs(x) < 4.4)].mean(axis=1)
+    edge = column[(np.abs(x) > 3.9) & (np.abs(x) < 4.5)].mean(axis=1)
     assert edge.max() > 1.5 * road.mean(), "no edge line inside the road's border"
     bare = draw(None)[40:60].mean(axis=0)
     assert bare[np.abs(x) < 3.0].mean() > 1.5 * road.mean(), "a road drawn without cover"

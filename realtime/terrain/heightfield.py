@@ -6,8 +6,8 @@ triangles along the diagonal from its (x0, y0) corner to its (x1, y1) corner, an
 fast path and the Embree path answer within float rounding of each other.
 
 Files: ``.npz`` with ``heights`` (ny, nx), ``origin`` (x, y of heights[0, 0]) and
-``spacing`` (dx, dy), metres, and optionally ``road`` (ny, nx, 0..1: how much of the
-surface there is road, for the renderer to paint); or a grayscale ``.png`` (8 or 16 bit) with the
+``spacing`` (dx, dy), metres, and optionally ``road`` (ny, nx, 0..1: road cover for the
+renderer to paint, 0.5 on the road's edge); or a grayscale ``.png`` (8 or 16 bit) with the
 ``spacing`` and ``height_scale`` (metres at full white) options. Row i is y, column j is x.
 """
 

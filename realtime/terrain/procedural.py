@@ -49,7 +49,8 @@ def with_roads(field: HeightField, paths: list[np.ndarray], *, half_width: float
 
     The road surface is the hills blurred over ``smoothing`` metres (one surface for all
     roads, so crossings agree); it blends back into the hills over ``shoulder`` metres.
-    The field's ``road`` cover is 1 on the road, falling to 0 over its outer metre.
+    The field's ``road`` cover is 0.5 on the road's edge, ramping from 1 to 0 over the 3 m
+    across it (a ramp several grid steps wide keeps the painted edge smooth between them).
     """
     points = np.concatenate([_densify(p, 0.5) for p in paths])
     ny, nx = field.shape
@@ -61,7 +62,7 @@ def with_roads(field: HeightField, paths: list[np.ndarray], *, half_width: float
     road = gaussian_filter(field.heights, smoothing / field.spacing[0], mode="nearest")
     t = np.clip((dist - half_width) / shoulder, 0.0, 1.0)
     blend = t * t * (3 - 2 * t)
-    cover = np.clip(half_width + 0.5 - dist, 0.0, 1.0)
+    cover = np.clip(0.5 + (half_width - dist) / 3.0, 0.0, 1.0)
     return HeightField(road + blend * (field.heights - road), field.origin, field.spacing, cover)
 
 
