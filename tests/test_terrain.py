@@ -180,6 +180,40 @@ def test_neighbours_cross_every_shared_edge():
     pairs = {(a, b) for a in range(terrain.triangle_count) for b in idx[ptr[a]:ptr[a + 1]]}
     assert all((b, a) in pairs for a, b in pairs)
     assert len(pairs) == 2 * (3 * terrain.triangle_count - (2 * (3 + 4))) // 2
+    # Per edge: the triangle across shares exactly that edge's two vertices.
+    across = terrain.edge_neighbours
+    faces = terrain.faces
+    for t in range(terrain.triangle_count):
+        for e in range(3):
+            if across[t, e] >= 0:
+                shared = {faces[t, e], faces[t, (e + 1) % 3]}
+                assert shared <= set(faces[across[t, e]])
+    assert (across >= 0).sum() == len(pairs)
+
+
+def test_an_edge_shared_by_three_triangles_is_marked_for_the_lists():
+    # A fin standing on the shared diagonal of two ground triangles.
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 0.5, 1.0]], float)
+    faces = np.array([[0, 1, 2], [0, 2, 3], [0, 2, 4]])
+    terrain = Terrain(vertices, faces)
+    across = terrain.edge_neighbours
+    assert across[0, 2] == -2 and across[1, 0] == -2 and across[2, 0] == -2
+    ptr, idx, edge = terrain.adjacency
+    assert sorted(idx[ptr[0]:ptr[1]][edge[ptr[0]:ptr[1]] == 2]) == [1, 2]
+    # The contact walk crosses it: a wheel rolling along the fin, seeded on the ground
+    # beside it, climbs onto the fin's peak (1 m up) exactly.
+    from realtime.terrain.footprint import MISS, walk_wheel, workspace
+
+    terrain = Terrain(vertices * [10.0, 10.0, 1.0], faces)
+    ptr, idx, edge = terrain.adjacency
+    seeds = terrain.cast_down_ids(np.array([5.5]), np.array([5.0]))
+    assert seeds[0] in (0, 1)
+    stamp, stack, reached, mark = terrain.walk_scratch(1)
+    best = np.array([MISS, 0.0, 0.0, 0.0])
+    f = np.sqrt(0.5)
+    walk_wheel(terrain.triangles, terrain.edge_neighbours, ptr, idx, edge, seeds, 5.0, 5.0, f,
+               f, 0.3, 0.1, 1e-3, stamp, stack, reached, mark + 1, workspace(), best)
+    assert best[0] == pytest.approx(1.3, abs=1e-9)
 
 
 def test_shipped_terrains_load_and_are_big_enough():

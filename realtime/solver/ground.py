@@ -138,7 +138,8 @@ def _compiled(terrain, method, samples, rigs, v, f, px, py, hx, hy, wx, wy, fx, 
         rays, calls = len(local), 1
         ptr, idx, edge = terrain.adjacency
         stamp, stack, reached, mark = terrain.walk_scratch(2 * n * 4 * rounds)  # 2 passes
-        data = (terrain.triangles, ptr, idx, edge, seeds, stamp, stack, reached)
+        data = (terrain.triangles, terrain.edge_neighbours, ptr, idx, edge, seeds, stamp, stack,
+                reached)
     else:
         hf = terrain.heightfield
         data = (hf.heights, hf.origin[0], hf.origin[1], hf.spacing[0], hf.spacing[1])

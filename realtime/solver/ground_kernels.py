@@ -168,7 +168,7 @@ def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best):
     """Wheel ``w`` of frame ``n`` at (x, y) into ``best``; compiled per kind of ``data``:
 
     - heightfield ``(heights, x0, y0, dx, dy)``: the cells under the footprint;
-    - mesh ``(triangles, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached)``: a
+    - mesh ``(triangles, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached)``: a
       walk from the wheel's seeds, cast at (x0, y0), reaching as far as the wheel has moved
       since (``marks[0]``: the last walk mark used).
     """
@@ -184,9 +184,9 @@ def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best
         return grid
 
     def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best):
-        tri, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached = data
+        tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached = data
         marks[0] += 1
-        walk_wheel(tri, nbr_ptr, nbr_idx, nbr_edge, seeds[n, w], x, y, fx, fy, r, hw,
+        walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds[n, w], x, y, fx, fy, r, hw,
                    math.hypot(x - x0, y - y0) + 1e-3, stamp, stack, reached, marks[0], work,
                    best)
     return mesh

@@ -116,6 +116,20 @@ class Terrain:
         return (ptr.astype(np.int32), np.ascontiguousarray(pairs[:, 1], dtype=np.int32),
                 np.ascontiguousarray(pairs[:, 2], dtype=np.int8))
 
+    @cached_property
+    def edge_neighbours(self) -> np.ndarray:
+        """(M, 3) int32: the triangle across each edge (0: vertices 0-1, 1: 1-2, 2: 2-0), -1
+        where there is none and -2 where more than two triangles share the edge (those are
+        in :attr:`adjacency`)."""
+        ptr, index, edge = self.adjacency
+        out = np.full((len(self.faces), 3), -1, dtype=np.int32)
+        owner = np.repeat(np.arange(len(self.faces)), np.diff(ptr))
+        slot = owner * 3 + edge
+        count = np.bincount(slot, minlength=3 * len(self.faces)).reshape(-1, 3)
+        out.reshape(-1)[slot] = index
+        out[count > 1] = -2
+        return out
+
     def walk_scratch(self, walks: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """Scratch for up to ``walks`` mesh walks: ``stamp``, ``stack`` and ``reached`` (M,)
         int32 and the last used mark (a walk stamps the triangles it visits with a mark

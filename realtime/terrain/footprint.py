@@ -243,15 +243,17 @@ def _gather(verts, cand, m, sx, sy, fx, fy, dmin, dmax, umin, umax, r, hw):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def walk_wheel(tri, nbr_ptr, nbr_idx, nbr_edge, seeds, wx, wy, fx, fy, r, hw, reach, stamp,
-               stack, reached, mark, work, best):
+def walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, wx, wy, fx, fy, r, hw, reach,
+               stamp, stack, reached, mark, work, best):
     """One wheel: flood-fill from ``seeds`` (triangle ids, -1 = none) through every
     triangle whose outline overlaps the footprint grown by ``reach``, listing them in
     ``reached`` (returns their count), and settle them into ``best``.
 
     The fill crosses only shared edges that reach into the grown footprint (their bounding
     box does): the triangles overlapping a convex region are connected through such
-    edges, so the ring of triangles just outside is mostly never loaded. A triangle is
+    edges, so the ring of triangles just outside is mostly never loaded. ``nbr3`` (M, 3)
+    names the triangle across each edge (-1: none; -2: several, listed in the CSR arrays
+    ``nbr_ptr, nbr_idx, nbr_edge``). A triangle is
     visited when ``stamp == mark`` (a fresh mark per call); ``stack`` and ``reached`` are
     scratch as long as the mesh."""
     top = 0
@@ -281,20 +283,28 @@ def walk_wheel(tri, nbr_ptr, nbr_idx, nbr_edge, seeds, wx, wy, fx, fy, r, hw, re
         if m < room - 1:  # the last slot is where the next triangle loads
             m = _gather(verts, cand, m, tri[t, 9], tri[t, 10], fx, fy, dmin, dmax, umin, umax,
                         r, hw)
-        for q in range(nbr_ptr[t], nbr_ptr[t + 1]):
-            nb = nbr_idx[q]
-            if stamp[nb] == mark:
+        for e in range(3):
+            nb = nbr3[t, e]
+            if nb == -1:
                 continue
-            e = nbr_edge[q]
             e2 = e + 1 if e < 2 else 0
             da, ua = verts[slot, e, 0], verts[slot, e, 1]
             db, ub = verts[slot, e2, 0], verts[slot, e2, 1]
             if max(da, db) < -grown_r or min(da, db) > grown_r or max(ua, ub) < -grown_w \
                     or min(ua, ub) > grown_w:
                 continue
-            stamp[nb] = mark
-            stack[top] = nb
-            top += 1
+            if nb >= 0:
+                if stamp[nb] != mark:
+                    stamp[nb] = mark
+                    stack[top] = nb
+                    top += 1
+                continue
+            for q in range(nbr_ptr[t], nbr_ptr[t + 1]):  # an edge of three or more
+                nb = nbr_idx[q]
+                if nbr_edge[q] == e and stamp[nb] != mark:
+                    stamp[nb] = mark
+                    stack[top] = nb
+                    top += 1
     if m < room - 1:
         _settle(verts, cand, m, r, hw, best)
     else:  # more candidates than the scratch holds: settle the whole list in parts
