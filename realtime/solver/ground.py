@@ -73,6 +73,19 @@ class GroundPose:
     contact: np.ndarray  # (V, F, 4, 3) ground contact points in world
     off_terrain: np.ndarray  # (V, F, 4) bool: no terrain under this wheel
 
+    @staticmethod
+    def from_frames(v: int, f: int, position, rotation, centre, suspension, contact,
+                    found) -> GroundPose:
+        """From flat per-frame arrays (V * F, ...); ``found``: a wheel has terrain under it."""
+        return GroundPose(
+            position=position.reshape(v, f, 3),
+            rotation=rotation.reshape(v, f, 3, 3),
+            wheel_center=centre.reshape(v, f, 4, 3),
+            suspension=suspension.reshape(v, f, 4),
+            contact=contact.reshape(v, f, 4, 3),
+            off_terrain=~found.reshape(v, f, 4),
+        )
+
 
 @dataclass(frozen=True)
 class GroundStats:
@@ -162,14 +175,7 @@ def _compiled(terrain, method, samples, rigs, v, f, px, py, hx, hy, wx, wy, fx, 
     if len(deferred):  # no wheel on terrain in the first round: borrow the nearest frame's
         fallback[:] = _nearest_mean(mean0, v, f, np.repeat(radius[:, 2], f))
         solve(deferred, mark)
-    pose = GroundPose(
-        position=position.reshape(v, f, 3),
-        rotation=rotation.reshape(v, f, 3, 3),
-        wheel_center=centre.reshape(v, f, 4, 3),
-        suspension=suspension.reshape(v, f, 4),
-        contact=contact.reshape(v, f, 4, 3),
-        off_terrain=~found.reshape(v, f, 4),
-    )
+    pose = GroundPose.from_frames(v, f, position, rotation, centre, suspension, contact, found)
     return pose, GroundStats(method, rays, calls, int(used.max()))
 
 
@@ -215,14 +221,7 @@ def _sampled(terrain, method, samples, rigs, v, f, px, py, hx, hy, wx, wy, fx, f
     below = centre.copy()
     below[..., 2] -= radius
     contact[missing] = below[missing]
-    pose = GroundPose(
-        position=position.reshape(v, f, 3),
-        rotation=rotation.reshape(v, f, 3, 3),
-        wheel_center=centre.reshape(v, f, 4, 3),
-        suspension=suspension.reshape(v, f, 4),
-        contact=contact.reshape(v, f, 4, 3),
-        off_terrain=missing.reshape(v, f, 4),
-    )
+    pose = GroundPose.from_frames(v, f, position, rotation, centre, suspension, contact, found)
     return pose, GroundStats(method, finder.rays, finder.calls, done_rounds)
 
 
