@@ -36,7 +36,7 @@ import numpy as np
 from numba import njit
 
 MISS = -np.inf
-CANDIDATES = 64  # candidates held per wheel before they are settled (then more are taken)
+CANDIDATES = 64  # candidates one wheel's scratch holds (more: settled in parts)
 
 
 @njit(cache=True, error_model="numpy")
@@ -314,8 +314,8 @@ def walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, wx, wy, fx, fy, r, 
 
 @njit(cache=True, error_model="numpy")
 def listed_wheel(tri, ids, count, wx, wy, fx, fy, r, hw, work, best):
-    """One wheel: settle the triangles ``ids[:count]`` into ``best`` (a list made by
-    :func:`walk_wheel` for a footprint within its ``reach`` of this one)."""
+    """One wheel: settle the triangles ``ids[:count]`` into ``best``, as many at a time as
+    the scratch holds (how :func:`walk_wheel` finishes when more reached the footprint)."""
     verts, cand = work
     room = verts.shape[0]
     for start in range(0, count, room):
