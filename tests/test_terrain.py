@@ -233,3 +233,34 @@ def test_shipped_terrains_load_and_are_big_enough():
     step = rough.height(0.0, 28.05) - rough.height(0.0, 27.85)
     assert step == pytest.approx(0.12, abs=0.01)
     assert np.allclose(rough_course().heights, field.heights, atol=1e-5)
+
+
+def test_contact_walk_gives_the_same_answer_when_its_scratch_overflows():
+    """More triangles under a wheel than the scratch holds are settled in parts: a 4-slot
+    scratch gives the answer of the normal one on a fine, bumpy mesh (walk and grid)."""
+    from realtime.terrain.footprint import MISS, grid_wheel, walk_wheel, workspace
+
+    field = rough_course()
+    terrain = Terrain.from_heightfield(field)
+    ptr, idx, edge = terrain.adjacency
+    rng = np.random.default_rng(7)
+    small = (np.empty((4, 3, 3)), np.empty((4, 5)))
+    for _ in range(40):
+        x, y = rng.uniform(-5.0, 5.0), rng.uniform(8.0, 50.0)
+        a = rng.uniform(-np.pi, np.pi)
+        fx, fy = -np.sin(a), np.cos(a)
+        seeds = terrain.cast_down_ids(np.array([x]), np.array([y]))
+        answers = []
+        for work in (workspace(), small):
+            stamp, stack, reached, mark = terrain.walk_scratch(1)
+            best = np.array([MISS, 0.0, 0.0, 0.0])
+            count = walk_wheel(terrain.triangles, terrain.edge_neighbours, ptr, idx, edge, seeds,
+                               x, y, fx, fy, 0.5, 0.15, 1e-3, stamp, stack, reached, mark + 1,
+                               work, best)
+            answers.append(best.copy())
+            grid = np.array([MISS, 0.0, 0.0, 0.0])
+            grid_wheel(field.heights, *field.origin, *field.spacing, x, y, fx, fy, 0.5, 0.15,
+                       work, grid)
+            answers.append(grid)
+        assert count > 4  # the small scratch did overflow
+        assert np.ptp([a[0] for a in answers]) < 1e-12
