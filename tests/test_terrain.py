@@ -211,8 +211,9 @@ def test_an_edge_shared_by_three_triangles_is_marked_for_the_lists():
     stamp, stack, reached, mark = terrain.walk_scratch(1)
     best = np.array([MISS, 0.0, 0.0, 0.0])
     f = np.sqrt(0.5)
-    walk_wheel(terrain.triangles, terrain.edge_neighbours, ptr, idx, edge, seeds, 5.0, 5.0, f,
-               f, 0.3, 0.1, 1e-3, stamp, stack, reached, mark + 1, workspace(), best)
+    walk_wheel(terrain.triangles, terrain.edge_neighbours, ptr, idx, edge, seeds.reshape(1, -1),
+               0, 5.0, 5.0, f, f, 0.3, 0.1, 1e-3, stamp, stack, reached, mark + 1, *workspace(),
+               best)
     assert best[0] == pytest.approx(1.3, abs=1e-9)
 
 
@@ -254,13 +255,13 @@ def test_contact_walk_gives_the_same_answer_when_its_scratch_overflows():
         for work in (workspace(), small):
             stamp, stack, reached, mark = terrain.walk_scratch(1)
             best = np.array([MISS, 0.0, 0.0, 0.0])
-            count = walk_wheel(terrain.triangles, terrain.edge_neighbours, ptr, idx, edge, seeds,
-                               x, y, fx, fy, 0.5, 0.15, 1e-3, stamp, stack, reached, mark + 1,
-                               work, best)
+            count = walk_wheel(terrain.triangles, terrain.edge_neighbours, ptr, idx, edge,
+                               seeds.reshape(1, -1), 0, x, y, fx, fy, 0.5, 0.15, 1e-3, stamp,
+                               stack, reached, mark + 1, *work, best)
             answers.append(best.copy())
             grid = np.array([MISS, 0.0, 0.0, 0.0])
             grid_wheel(field.heights, *field.origin, *field.spacing, x, y, fx, fy, 0.5, 0.15,
-                       work, grid)
+                       *work, grid)
             answers.append(grid)
         assert count > 4  # the small scratch did overflow
         assert np.ptp([a[0] for a in answers]) < 1e-12

@@ -147,7 +147,7 @@ def _compiled(terrain, method, samples, rigs, v, f, px, py, hx, hy, wx, wy, fx, 
         local = np.empty((n * 4 * along * across, 3), dtype=np.float32)
         ox, oy, _ = terrain.scene_offset
         seed_points(wx, wy, fx, fy, f, radius, half_width, along, across, 0.8, ox, oy, local)
-        seeds = terrain.cast_down_ids_local(local).reshape(n, 4, -1)
+        seeds = terrain.cast_down_ids_local(local).reshape(n * 4, -1)
         rays, calls = len(local), 1
         ptr, idx, edge = terrain.adjacency
         stamp, stack, reached, mark = terrain.walk_scratch(2 * n * 4 * rounds)  # 2 passes

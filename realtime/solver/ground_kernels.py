@@ -34,7 +34,7 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
     one is solved, the first round starts from the wheels' offsets off the zero rig
     predicted from the frames before (see :func:`_predict`), so most frames need one round.
     """
-    work = workspace()
+    verts, cand = workspace()
     best = np.empty(4)
     marks = np.array([mark])
     wx = np.empty(4)
@@ -81,7 +81,7 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
                 best[3] = 0.0
                 ax, ay = fx[n, w], fy[n, w]
                 _contact(data, n, w, wx[w], wy[w], ax, ay, radius[veh, w], half_width[veh, w],
-                         wx0[n, w], wy0[n, w], marks, work, best)
+                         wx0[n, w], wy0[n, w], marks, verts, cand, best)
                 hit = math.isfinite(best[0])
                 ok[w] = hit
                 found[n, w] = hit
@@ -105,13 +105,14 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
                 _fill_frame(want, ok, count, qsum, rest[veh], fb, scratch[:, 0])
             _fit_frame(want, px[n], py[n], hx[n], hy[n], rest[veh], travel[veh], pos, rot,
                        susp, wheel, scratch)
-            shift = 0.0
+            shift2 = 0.0  # squared: libm's hypot is slow
             for w in range(4):
-                shift = max(shift, math.hypot(wheel[w, 0] - wx[w], wheel[w, 1] - wy[w]))
+                ex, ey = wheel[w, 0] - wx[w], wheel[w, 1] - wy[w]
+                shift2 = max(shift2, ex * ex + ey * ey)
                 wx[w] = wheel[w, 0]
                 wy[w] = wheel[w, 1]
             used[n] = rnd + 1
-            if shift <= tolerance:
+            if shift2 <= tolerance * tolerance:
                 break
         if used[n] > 0:
             for i in range(3):
@@ -164,31 +165,31 @@ def wheel_frames(x, y, psi, wheel_yaw, steered, rest):
     return px, py, hx, hy, wx, wy, fx, fy, follows, held
 
 
-def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best):
+def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, verts, cand, best):
     """Wheel ``w`` of frame ``n`` at (x, y) into ``best``; compiled per kind of ``data``:
 
     - heightfield ``(heights, x0, y0, dx, dy)``: the cells under the footprint;
     - mesh ``(triangles, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached)``: a
-      walk from the wheel's seeds, cast at (x0, y0), reaching as far as the wheel has moved
-      since (``marks[0]``: the last walk mark used).
+      walk from the wheel's seeds (``seeds[4 * n + w]``), cast at (x0, y0), reaching as far
+      as the wheel has moved since (``marks[0]``: the last walk mark used).
     """
     raise NotImplementedError("compiled only")
 
 
 @overload(_contact, jit_options={"cache": True, "error_model": "numpy"}, inline="always")
-def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best):
+def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, verts, cand, best):
     if len(data) == 5:
-        def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best):
+        def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, verts, cand, best):
             heights, gx, gy, dx, dy = data
-            grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, work, best)
+            grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, best)
         return grid
 
-    def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, work, best):
+    def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, verts, cand, best):
         tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached = data
         marks[0] += 1
-        walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds[n, w], x, y, fx, fy, r, hw,
-                   math.hypot(x - x0, y - y0) + 1e-3, stamp, stack, reached, marks[0], work,
-                   best)
+        reach = math.sqrt((x - x0) * (x - x0) + (y - y0) * (y - y0)) + 1e-3
+        walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, 4 * n + w, x, y, fx, fy, r,
+                   hw, reach, stamp, stack, reached, marks[0], verts, cand, best)
     return mesh
 
 

@@ -24,8 +24,10 @@ same as evaluating every one.
 
 Results go into ``best = (f, d, u, h)``: centre height, and the contact point in the wheel's
 frame (``d`` along, ``u`` across, ``h`` world height); ``f = -inf`` where nothing is under it.
-Scratch for one wheel is :func:`workspace`. The kernels use numpy's error model: every
-division here is guarded, and Python's would check each one for zero on the hot path.
+Scratch for one wheel is :func:`workspace`'s ``verts, cand``, passed as two arrays: numba
+counts a reference for every array taken out of a tuple or sliced out of another, and per
+wheel that cost a third of the kernel. The kernels use numpy's error model: every division
+here is guarded, and Python's would check each one for zero on the hot path.
 """
 
 from __future__ import annotations
@@ -243,9 +245,9 @@ def _gather(verts, cand, m, sx, sy, fx, fy, dmin, dmax, umin, umax, r, hw):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, wx, wy, fx, fy, r, hw, reach,
-               stamp, stack, reached, mark, work, best):
-    """One wheel: flood-fill from ``seeds`` (triangle ids, -1 = none) through every
+def walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, row, wx, wy, fx, fy, r, hw,
+               reach, stamp, stack, reached, mark, verts, cand, best):
+    """One wheel: flood-fill from ``seeds[row]`` (triangle ids, -1 = none) through every
     triangle whose outline overlaps the footprint grown by ``reach``, listing them in
     ``reached`` (returns their count), and settle them into ``best``.
 
@@ -258,15 +260,14 @@ def walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, wx, wy, fx, fy, r, 
     scratch as long as the mesh."""
     top = 0
     count = 0
-    for k in range(seeds.shape[0]):
-        t = seeds[k]
+    for k in range(seeds.shape[1]):
+        t = seeds[row, k]
         if t >= 0 and stamp[t] != mark:
             stamp[t] = mark
             stack[top] = t
             top += 1
     grown_r = r + reach
     grown_w = hw + reach
-    verts, cand = work
     room = verts.shape[0]
     m = 0
     while top > 0:
@@ -308,15 +309,14 @@ def walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, wx, wy, fx, fy, r, 
     if m < room - 1:
         _settle(verts, cand, m, r, hw, best)
     else:  # more candidates than the scratch holds: settle the whole list in parts
-        listed_wheel(tri, reached, count, wx, wy, fx, fy, r, hw, work, best)
+        listed_wheel(tri, reached, count, wx, wy, fx, fy, r, hw, verts, cand, best)
     return count
 
 
 @njit(cache=True, error_model="numpy")
-def listed_wheel(tri, ids, count, wx, wy, fx, fy, r, hw, work, best):
+def listed_wheel(tri, ids, count, wx, wy, fx, fy, r, hw, verts, cand, best):
     """One wheel: settle the triangles ``ids[:count]`` into ``best``, as many at a time as
     the scratch holds (how :func:`walk_wheel` finishes when more reached the footprint)."""
-    verts, cand = work
     room = verts.shape[0]
     for start in range(0, count, room):
         m = 0
@@ -331,7 +331,7 @@ def listed_wheel(tri, ids, count, wx, wy, fx, fy, r, hw, work, best):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def grid_wheel(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, work, best):
+def grid_wheel(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, verts, cand, best):
     """One wheel: every heightfield triangle under the footprint (the mesh's split)."""
     ny, nx = heights.shape
     ex = abs(r * fx) + abs(hw * fy)
@@ -342,7 +342,6 @@ def grid_wheel(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, work, best):
     i1 = min(int(math.floor((wy + ey - y0) / dy)), ny - 2)
     if i1 < i0 or j1 < j0:
         return
-    verts, cand = work
     cols = j1 - j0 + 1
     cells = (i1 - i0 + 1) * cols
     room = verts.shape[0] // 2
@@ -373,14 +372,14 @@ def grid_wheel(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, work, best):
 @njit(cache=True, error_model="numpy")
 def grid_contacts(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, out):
     """Per wheel n: :func:`grid_wheel` into ``out[n] = (f, d, u, h)``; arrays (N,)."""
-    work = workspace()
+    verts, cand = workspace()
     best = np.empty(4)
     for n in range(wx.shape[0]):
         best[0] = MISS
         best[1] = 0.0
         best[2] = 0.0
         best[3] = 0.0
-        grid_wheel(heights, x0, y0, dx, dy, wx[n], wy[n], fx[n], fy[n], r[n], hw[n], work,
-                   best)
+        grid_wheel(heights, x0, y0, dx, dy, wx[n], wy[n], fx[n], fy[n], r[n], hw[n], verts,
+                   cand, best)
         for c in range(4):
             out[n, c] = best[c]
