@@ -46,6 +46,8 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
     susp = np.empty(4)
     wheel = np.empty((4, 3))
     scratch = np.empty((4, 3))
+    q = np.empty(4)
+    rest_v = np.empty((4, 3))  # this vehicle's rest, copied (a view would count references)
     for n in frames:
         veh = n // per_vehicle
         if held[n] and (fallback[n] == fallback[n - 1]
@@ -67,6 +69,8 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
         for w in range(4):
             wx[w] = wx0[n, w]
             wy[w] = wy0[n, w]
+            for i in range(3):
+                rest_v[w, i] = rest[veh, w, i]
         if follows[n] and used[n - 1] > 0:
             _predict(n, follows[n - 1] and used[n - 2] > 0, wx0, wy0, hx, hy, centre, wx, wy)
         fb = fallback[n]
@@ -102,8 +106,8 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
                 if math.isnan(fb):
                     break  # needs the nearest frame's height: solved in a second pass
             if count < 4:
-                _fill_frame(want, ok, count, qsum, rest[veh], fb, scratch[:, 0])
-            _fit_frame(want, px[n], py[n], hx[n], hy[n], rest[veh], travel[veh], pos, rot,
+                _fill_frame(want, ok, count, qsum, rest_v, fb, q)
+            _fit_frame(want, px[n], py[n], hx[n], hy[n], rest_v, travel[veh], pos, rot,
                        susp, wheel, scratch)
             shift2 = 0.0  # squared: libm's hypot is slow
             for w in range(4):
