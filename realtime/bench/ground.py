@@ -36,6 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicles", default="1,10,100", help="vehicle counts (default 1,10,100)")
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--repeat", type=int, default=5, help="calls per case (median)")
+    parser.add_argument("--warmup", type=int, default=3,
+                        help="untimed calls per case before timing, stopping early once "
+                             "they have taken a second (default 3)")
     parser.add_argument("--methods", default=None,
                         help="some of mesh, grid, sampled, adaptive, comma-separated (default all)")
     parser.add_argument("--no-accuracy", action="store_true", help="skip the rough-course table")
@@ -82,6 +85,17 @@ def drives(terrain: Terrain, v: int, f: int, seed: int = 0):
     x = start[:, :1] + np.cumsum(-np.sin(psi) * step, axis=1)
     y = start[:, 1:] + np.cumsum(np.cos(psi) * step, axis=1)
     return np.clip(x, lo[0], hi[0]), np.clip(y, lo[1], hi[1]), psi
+
+
+def _warm(fn, calls: int, budget_s: float = 1.0) -> None:
+    """Untimed calls first (caches, lazy set-up): at least one, up to ``calls`` while
+    they take less than ``budget_s`` in all."""
+    start = time.perf_counter()
+    fn()
+    for _ in range(calls - 1):
+        if time.perf_counter() - start > budget_s:
+            return
+        fn()
 
 
 def _median_ms(fn, repeat: int) -> float:
@@ -131,15 +145,15 @@ def run(args: argparse.Namespace) -> int:
         for method, samples in _methods(args):
             if method == "grid" and not base.is_heightfield:
                 continue
-            ground_detect(arrays, x, y, psi, terrain, method=method, samples=samples)  # warm
+            call = partial(ground_detect, arrays, x, y, psi, terrain, method=method,
+                           samples=samples)
+            _warm(call, args.warmup)
             terrain.batches.clear()
             terrain.recording = True
             _, stats = ground_detect(arrays, x, y, psi, terrain, method=method, samples=samples)
             terrain.recording = False
             raw_cast = _raw_cast(base, terrain.batches)
-            raw_cast()  # warm
-            call = partial(ground_detect, arrays, x, y, psi, terrain, method=method,
-                           samples=samples)
+            _warm(raw_cast, args.warmup)
             ms, raw = _medians_ms([call, raw_cast], args.repeat)
             terrain.batches.clear()
             label = method if samples is None else f"{method} {samples[0]}x{samples[1]}"

@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
-from realtime.terrain.footprint import MISS, grid_wheel, walk_wheel, workspace
+from realtime.terrain.footprint import CANDIDATES, MISS, grid_wheel, walk_wheel
 
 
 @njit(cache=True, error_model="numpy")
@@ -34,20 +34,28 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
     one is solved, the first round starts from the wheels' offsets off the zero rig
     predicted from the frames before (see :func:`_predict`), so most frames need one round.
     """
-    verts, cand = workspace()
-    best = np.empty(4)
+    # All scratch in one block, the small arrays first and the candidates' triangles last.
+    # Allocated one by one they landed at heap offsets that differ from run to run, and
+    # where two hot arrays shared an offset modulo 4 KiB (4K aliasing of loads and stores)
+    # the kernel ran 1.6 times slower.
+    room = CANDIDATES
+    block = np.empty(84 + 14 * room)
+    best = block[0:4]
+    wx = block[4:8]
+    wy = block[8:12]
+    susp = block[12:16]
+    q = block[16:20]
+    pos = block[20:23]
+    rot = block[24:33].reshape(3, 3)
+    want = block[36:48].reshape(4, 3)
+    wheel = block[48:60].reshape(4, 3)
+    scratch = block[60:72].reshape(4, 3)
+    rest_v = block[72:84].reshape(4, 3)  # the vehicle's rest, copied (a view of rest counts
+    # references on every use)
+    cand = block[84:84 + 5 * room].reshape(room, 5)
+    verts = block[84 + 5 * room:84 + 14 * room].reshape(room, 3, 3)
     marks = np.array([mark])
-    wx = np.empty(4)
-    wy = np.empty(4)
-    want = np.empty((4, 3))
     ok = np.empty(4, dtype=np.bool_)
-    pos = np.empty(3)
-    rot = np.empty((3, 3))
-    susp = np.empty(4)
-    wheel = np.empty((4, 3))
-    scratch = np.empty((4, 3))
-    q = np.empty(4)
-    rest_v = np.empty((4, 3))  # this vehicle's rest, copied (a view would count references)
     for n in frames:
         veh = n // per_vehicle
         if held[n] and (fallback[n] == fallback[n - 1]
