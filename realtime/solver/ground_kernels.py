@@ -35,9 +35,10 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
     predicted from the frames before (see :func:`_predict`), so most frames need one round.
     """
     # All scratch in one block, the small arrays first and the candidates' triangles last.
-    # Allocated one by one they landed at heap offsets that differ from run to run, and
-    # where two hot arrays shared an offset modulo 4 KiB (4K aliasing of loads and stores)
-    # the kernel ran 1.6 times slower.
+    # Allocated one by one they landed at heap offsets that differ from run to run, and in
+    # some layouts (two hot arrays at the same offset modulo 4 KiB, where the CPU mistakes
+    # loads for dependent on stores) the kernel ran 1.6 times slower. ``rest_v`` is the
+    # vehicle's rest, copied per frame: a view of ``rest`` would count references.
     room = CANDIDATES
     block = np.empty(84 + 14 * room)
     best = block[0:4]
@@ -50,8 +51,7 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
     want = block[36:48].reshape(4, 3)
     wheel = block[48:60].reshape(4, 3)
     scratch = block[60:72].reshape(4, 3)
-    rest_v = block[72:84].reshape(4, 3)  # the vehicle's rest, copied (a view of rest counts
-    # references on every use)
+    rest_v = block[72:84].reshape(4, 3)
     cand = block[84:84 + 5 * room].reshape(room, 5)
     verts = block[84 + 5 * room:84 + 14 * room].reshape(room, 3, 3)
     marks = np.array([mark])

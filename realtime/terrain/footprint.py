@@ -25,9 +25,9 @@ same as evaluating every one.
 Results go into ``best = (f, d, u, h)``: centre height, and the contact point in the wheel's
 frame (``d`` along, ``u`` across, ``h`` world height); ``f = -inf`` where nothing is under it.
 Scratch for one wheel is :func:`workspace`'s ``verts, cand``, passed as two arrays: numba
-counts a reference for every array taken out of a tuple or sliced out of another, and per
-wheel that cost a third of the kernel. The kernels use numpy's error model: every division
-here is guarded, and Python's would check each one for zero on the hot path.
+counts a reference for every array taken out of a tuple or sliced out of another, and doing
+that per wheel made the whole kernel a third slower. The kernels use numpy's error model:
+every division here is guarded, and Python's would check each one for zero on the hot path.
 """
 
 from __future__ import annotations
