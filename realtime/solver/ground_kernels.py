@@ -36,8 +36,8 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
     """
     # All scratch in one block, the small arrays first and the candidates' triangles last.
     # Allocated one by one they landed at heap offsets that differ from run to run, and in
-    # some layouts (two hot arrays at the same offset modulo 4 KiB, where the CPU mistakes
-    # loads for dependent on stores) the kernel ran 1.6 times slower. ``rest_v`` is the
+    # some layouts (most likely two hot arrays at one offset modulo 4 KiB, where the CPU takes
+    # loads as dependent on stores) the kernel ran 1.6 times slower. ``rest_v`` is the
     # vehicle's rest, copied per frame: a view of ``rest`` would count references.
     room = CANDIDATES
     block = np.empty(84 + 14 * room)
