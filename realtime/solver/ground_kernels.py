@@ -54,8 +54,6 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
     rest_v = block[72:84].reshape(4, 3)
     cand = block[84:84 + 5 * room].reshape(room, 5)
     verts = block[84 + 5 * room:84 + 14 * room].reshape(room, 3, 3)
-    marks = np.array([mark])
-    ok = np.empty(4, dtype=np.bool_)
     for n in frames:
         veh = n // per_vehicle
         if held[n] and (fallback[n] == fallback[n - 1]
@@ -92,10 +90,10 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
                 best[2] = 0.0
                 best[3] = 0.0
                 ax, ay = fx[n, w], fy[n, w]
-                _contact(data, n, w, wx[w], wy[w], ax, ay, radius[veh, w], half_width[veh, w],
-                         wx0[n, w], wy0[n, w], marks, verts, cand, best)
+                mark = _contact(data, n, w, wx[w], wy[w], ax, ay, radius[veh, w],
+                                half_width[veh, w], wx0[n, w], wy0[n, w], mark, verts, cand,
+                                best)
                 hit = math.isfinite(best[0])
-                ok[w] = hit
                 found[n, w] = hit
                 d, u = best[1], best[2]
                 contact[n, w, 0] = wx[w] + d * ax + u * ay
@@ -114,7 +112,7 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
                 if math.isnan(fb):
                     break  # needs the nearest frame's height: solved in a second pass
             if count < 4:
-                _fill_frame(want, ok, count, qsum, rest_v, fb, q)
+                _fill_frame(want, found, n, count, qsum, rest_v, fb, q)
             _fit_frame(want, px[n], py[n], hx[n], hy[n], rest_v, travel[veh], pos, rot,
                        susp, wheel, scratch)
             shift2 = 0.0  # squared: libm's hypot is slow
@@ -139,7 +137,7 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
                     contact[n, w, 0] = wheel[w, 0]
                     contact[n, w, 1] = wheel[w, 1]
                     contact[n, w, 2] = wheel[w, 2] - radius[veh, w]
-    return marks[0]
+    return mark
 
 
 @njit(cache=True, error_model="numpy")
@@ -177,31 +175,33 @@ def wheel_frames(x, y, psi, wheel_yaw, steered, rest):
     return px, py, hx, hy, wx, wy, fx, fy, follows, held
 
 
-def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, verts, cand, best):
-    """Wheel ``w`` of frame ``n`` at (x, y) into ``best``; compiled per kind of ``data``:
+def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand, best):
+    """Wheel ``w`` of frame ``n`` at (x, y) into ``best``, returning the last walk mark
+    used (``mark`` is the one before); compiled per kind of ``data``:
 
     - heightfield ``(heights, x0, y0, dx, dy)``: the cells under the footprint;
     - mesh ``(triangles, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached)``: a
       walk from the wheel's seeds (``seeds[4 * n + w]``), cast at (x0, y0), reaching as far
-      as the wheel has moved since (``marks[0]``: the last walk mark used).
+      as the wheel has moved since.
     """
     raise NotImplementedError("compiled only")
 
 
 @overload(_contact, jit_options={"cache": True, "error_model": "numpy"}, inline="always")
-def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, verts, cand, best):
+def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand, best):
     if len(data) == 5:
-        def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, verts, cand, best):
+        def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand, best):
             heights, gx, gy, dx, dy = data
             grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, best)
+            return mark
         return grid
 
-    def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, marks, verts, cand, best):
+    def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand, best):
         tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached = data
-        marks[0] += 1
         reach = math.sqrt((x - x0) * (x - x0) + (y - y0) * (y - y0)) + 1e-3
         walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, 4 * n + w, x, y, fx, fy, r,
-                   hw, reach, stamp, stack, reached, marks[0], verts, cand, best)
+                   hw, reach, stamp, stack, reached, mark + 1, verts, cand, best)
+        return mark + 1
     return mesh
 
 
@@ -251,13 +251,13 @@ def _predict(n, linear, wx0, wy0, hx, hy, centre, wx, wy):
 
 
 @njit(cache=True, error_model="numpy")
-def _fill_frame(want, ok, count, qsum, rest, fallback, q):
-    """:func:`_fill_missing` for one frame (``count`` wheels found, ``qsum`` their sum;
-    ``q`` (4,) scratch)."""
+def _fill_frame(want, found, n, count, qsum, rest, fallback, q):
+    """:func:`_fill_missing` for frame ``n`` (``found[n]``: the wheels with terrain under
+    them, ``count`` of them, ``qsum`` their sum; ``q`` (4,) scratch)."""
     for w in range(4):
         q[w] = want[w, 2] - rest[w, 2]
     for w in range(4):
-        if not ok[w]:
+        if not found[n, w]:
             if count == 3:
                 fill = qsum - 2.0 * q[3 - w]
             elif count > 0:
