@@ -34,11 +34,9 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
     one is solved, the first round starts from the wheels' offsets off the zero rig
     predicted from the frames before (see :func:`_predict`), so most frames need one round.
     """
-    # All scratch in one block, the small arrays first and the candidates' triangles last.
-    # Allocated one by one they landed at heap offsets that differ from run to run, and in
-    # some layouts (most likely two hot arrays at one offset modulo 4 KiB, where the CPU takes
-    # loads as dependent on stores) the kernel ran 1.6 times slower. ``rest_v`` is the
-    # vehicle's rest, copied per frame: a view of ``rest`` would count references.
+    # All scratch in one allocation, the small arrays first and the candidates' triangles
+    # last. ``rest_v`` is the vehicle's rest, copied per frame: a view of ``rest`` would
+    # count references on every use.
     room = CANDIDATES
     block = np.empty(84 + 14 * room)
     best = block[0:4]
