@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
-from realtime.terrain.footprint import CANDIDATES, MISS, grid_wheel, walk_wheel
+from realtime.terrain.footprint import MISS, grid_wheel, walk_wheel, workspace
 
 
 @njit(cache=True, error_model="numpy")
@@ -34,11 +34,10 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
     one is solved, the first round starts from the wheels' offsets off the zero rig
     predicted from the frames before (see :func:`_predict`), so most frames need one round.
     """
-    # All scratch in one allocation, the small arrays first and the candidates' triangles
-    # last. ``rest_v`` is the vehicle's rest, copied per frame: a view of ``rest`` would
-    # count references on every use.
-    room = CANDIDATES
-    block = np.empty(84 + 14 * room)
+    # The frame's small scratch in one allocation. ``rest_v`` is the vehicle's rest, copied
+    # per frame: a view of ``rest`` would count references on every use.
+    verts, cand = workspace()
+    block = np.empty(84)
     best = block[0:4]
     wx = block[4:8]
     wy = block[8:12]
@@ -50,8 +49,6 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
     wheel = block[48:60].reshape(4, 3)
     scratch = block[60:72].reshape(4, 3)
     rest_v = block[72:84].reshape(4, 3)
-    cand = block[84:84 + 5 * room].reshape(room, 5)
-    verts = block[84 + 5 * room:84 + 14 * room].reshape(room, 3, 3)
     for n in frames:
         veh = n // per_vehicle
         if held[n] and (fallback[n] == fallback[n - 1]
