@@ -202,7 +202,7 @@ def test_an_edge_shared_by_three_triangles_is_marked_for_the_lists():
     assert sorted(idx[ptr[0]:ptr[1]][edge[ptr[0]:ptr[1]] == 2]) == [1, 2]
     # The contact walk crosses it: a wheel rolling along the fin, seeded on the ground
     # beside it, climbs onto the fin's peak (1 m up) exactly.
-    from realtime.terrain.footprint import MISS, walk_wheel, workspace
+    from realtime.terrain.footprint import MISS, settle, walk_wheel, workspace
 
     terrain = Terrain(vertices * [10.0, 10.0, 1.0], faces)
     ptr, idx, edge = terrain.adjacency
@@ -211,9 +211,12 @@ def test_an_edge_shared_by_three_triangles_is_marked_for_the_lists():
     stamp, stack, reached, mark = terrain.walk_scratch(1)
     best = np.array([MISS, 0.0, 0.0, 0.0])
     f = np.sqrt(0.5)
-    walk_wheel(terrain.triangles, terrain.edge_neighbours, ptr, idx, edge, seeds.reshape(1, -1),
-               0, 5.0, 5.0, f, f, 0.3, 0.1, 1e-3, stamp, stack, reached, mark + 1, *workspace(),
-               best)
+    verts, cand = workspace()
+    count, ready = walk_wheel(terrain.triangles, terrain.edge_neighbours, ptr, idx, edge,
+                              seeds.reshape(1, -1), 0, 5.0, 5.0, f, f, 0.3, 0.1, 1e-3, stamp,
+                              stack, reached, mark + 1, verts, cand)
+    assert count == 3 and ready == 3
+    settle(verts, cand, ready, 0.3, 0.1, best)
     assert best[0] == pytest.approx(1.3, abs=1e-9)
 
 
@@ -239,13 +242,20 @@ def test_shipped_terrains_load_and_are_big_enough():
 def test_contact_walk_gives_the_same_answer_when_its_scratch_overflows():
     """More triangles under a wheel than the scratch holds are settled in parts: a 4-slot
     scratch gives the answer of the normal one on a fine, bumpy mesh (walk and grid)."""
-    from realtime.terrain.footprint import MISS, grid_wheel, walk_wheel, workspace
+    from realtime.terrain.footprint import (
+        MISS,
+        grid_wheel,
+        listed_wheel,
+        settle,
+        walk_wheel,
+        workspace,
+    )
 
     field = rough_course()
     terrain = Terrain.from_heightfield(field)
     ptr, idx, edge = terrain.adjacency
     rng = np.random.default_rng(7)
-    small = (np.empty((4, 3, 3)), np.empty((4, 5)))
+    small = workspace(4)
     for _ in range(40):
         x, y = rng.uniform(-5.0, 5.0), rng.uniform(8.0, 50.0)
         a = rng.uniform(-np.pi, np.pi)
@@ -255,13 +265,19 @@ def test_contact_walk_gives_the_same_answer_when_its_scratch_overflows():
         for work in (workspace(), small):
             stamp, stack, reached, mark = terrain.walk_scratch(1)
             best = np.array([MISS, 0.0, 0.0, 0.0])
-            count = walk_wheel(terrain.triangles, terrain.edge_neighbours, ptr, idx, edge,
-                               seeds.reshape(1, -1), 0, x, y, fx, fy, 0.5, 0.15, 1e-3, stamp,
-                               stack, reached, mark + 1, *work, best)
+            count, ready = walk_wheel(terrain.triangles, terrain.edge_neighbours, ptr, idx,
+                                      edge, seeds.reshape(1, -1), 0, x, y, fx, fy, 0.5, 0.15,
+                                      1e-3, stamp, stack, reached, mark + 1, *work)
+            overflowed = ready < 0
+            if overflowed:
+                listed_wheel(terrain.triangles, reached, count, x, y, fx, fy, 0.5, 0.15, *work,
+                             best)
+            else:
+                settle(*work, ready, 0.5, 0.15, best)
             answers.append(best.copy())
             grid = np.array([MISS, 0.0, 0.0, 0.0])
             grid_wheel(field.heights, *field.origin, *field.spacing, x, y, fx, fy, 0.5, 0.15,
                        *work, grid)
             answers.append(grid)
-        assert count > 4  # the small scratch did overflow
+        assert overflowed  # the small scratch did
         assert np.ptp([a[0] for a in answers]) < 1e-12

@@ -13,7 +13,15 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
-from realtime.terrain.footprint import MISS, grid_wheel, walk_wheel, workspace
+from realtime.terrain.footprint import (
+    MISS,
+    grid_gather,
+    grid_wheel,
+    listed_wheel,
+    settle,
+    walk_wheel,
+    workspace,
+)
 
 
 @njit(cache=True, error_model="numpy")
@@ -85,9 +93,13 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
                 best[2] = 0.0
                 best[3] = 0.0
                 ax, ay = fx[n, w], fy[n, w]
-                mark = _contact(data, n, w, wx[w], wy[w], ax, ay, radius[veh, w],
-                                half_width[veh, w], wx0[n, w], wy0[n, w], mark, verts, cand,
-                                best)
+                r, hw = radius[veh, w], half_width[veh, w]
+                mark, m, left = _contact(data, n, w, wx[w], wy[w], ax, ay, r, hw, wx0[n, w],
+                                         wy0[n, w], mark, verts, cand)
+                if m >= 0:
+                    settle(verts, cand, m, r, hw, best)
+                if left >= 0:
+                    _finish(data, left, wx[w], wy[w], ax, ay, r, hw, verts, cand, best)
                 hit = math.isfinite(best[0])
                 found[n, w] = hit
                 d, u = best[1], best[2]
@@ -170,33 +182,61 @@ def wheel_frames(x, y, psi, wheel_yaw, steered, rest):
     return px, py, hx, hy, wx, wy, fx, fy, follows, held
 
 
-def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand, best):
-    """Wheel ``w`` of frame ``n`` at (x, y) into ``best``, returning the last walk mark
-    used (``mark`` is the one before); compiled per kind of ``data``:
+def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
+    """Gather the candidates under wheel ``w`` of frame ``n`` at (x, y) for
+    :func:`~realtime.terrain.footprint.settle`. Returns the last walk mark used (``mark`` is
+    the one before), how many candidates are ready (-1: none, all is left to
+    :func:`_finish`) and what :func:`_finish` must settle after them (-1: nothing; more
+    only when the scratch overflows). Compiled per kind of ``data``:
 
-    - heightfield ``(heights, x0, y0, dx, dy)``: the cells under the footprint;
+    - heightfield ``(heights, x0, y0, dx, dy)``: the cells under the footprint (``rest``:
+      the first cell that did not fit);
     - mesh ``(triangles, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached)``: a
       walk from the wheel's seeds (``seeds[4 * n + w]``), cast at (x0, y0), reaching as far
-      as the wheel has moved since.
+      as the wheel has moved since (``rest``: how many it listed in ``reached``).
+
+    Inlined, and it calls nothing: the settling is left to the caller, as a call from
+    inlined code that takes arrays makes numba count references to them on every wheel.
     """
     raise NotImplementedError("compiled only")
 
 
 @overload(_contact, jit_options={"cache": True, "error_model": "numpy"}, inline="always")
-def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand, best):
+def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
     if len(data) == 5:
-        def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand, best):
+        def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
             heights, gx, gy, dx, dy = data
-            grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, best)
-            return mark
+            m, rest = grid_gather(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, 0)
+            return mark, m, rest
         return grid
 
-    def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand, best):
+    def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
         tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached = data
         reach = math.sqrt((x - x0) * (x - x0) + (y - y0) * (y - y0)) + 1e-3
-        walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, 4 * n + w, x, y, fx, fy, r,
-                   hw, reach, stamp, stack, reached, mark + 1, verts, cand, best)
-        return mark + 1
+        count, m = walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, 4 * n + w, x, y,
+                              fx, fy, r, hw, reach, stamp, stack, reached, mark + 1, verts,
+                              cand)
+        return mark + 1, m, (count if m < 0 else -1)
+    return mesh
+
+
+def _finish(data, rest, x, y, fx, fy, r, hw, verts, cand, best):
+    """Settle what :func:`_contact` left over into ``best`` (its scratch overflowed):
+    heightfield cells from the ``rest``-th on, or the first ``rest`` triangles the mesh
+    walk listed in ``reached``."""
+    raise NotImplementedError("compiled only")
+
+
+@overload(_finish, jit_options={"cache": True, "error_model": "numpy"})
+def _finish_compiled(data, rest, x, y, fx, fy, r, hw, verts, cand, best):
+    if len(data) == 5:
+        def grid(data, rest, x, y, fx, fy, r, hw, verts, cand, best):
+            heights, gx, gy, dx, dy = data
+            grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, best, rest)
+        return grid
+
+    def mesh(data, rest, x, y, fx, fy, r, hw, verts, cand, best):
+        listed_wheel(data[0], data[8], rest, x, y, fx, fy, r, hw, verts, cand, best)
     return mesh
 
 

@@ -42,40 +42,11 @@ CANDIDATES = 64  # candidates one wheel's scratch holds (more: settled in parts)
 
 
 @njit(cache=True, error_model="numpy")
-def workspace() -> tuple[np.ndarray, np.ndarray]:
-    """Scratch for one wheel: candidate triangles in the wheel frame and their bounds."""
-    return np.empty((CANDIDATES, 3, 3)), np.empty((CANDIDATES, 5))
-
-
-@njit(cache=True, error_model="numpy")
-def _edge_max(d0, u0, h0, d1, u1, h1, r, best):
-    """Max of ``h + sqrt(r^2 - d^2)`` on the segment as ``(f, d, u, h)`` if it beats
-    ``best``, else ``f = -inf``. Scalars only, like every helper of :func:`_exact`: numba
-    counts references on every call that passes an array, which costs more than the
-    arithmetic here."""
-    # Bound first (no square roots): the segment is no higher than its higher end and
-    # comes no nearer d = 0 than ``near``; skip it when that cannot beat the best so far.
-    gap = best - max(h0, h1)
-    if gap >= 0.0:
-        near2 = 0.0 if d0 * d1 <= 0.0 else min(d0 * d0, d1 * d1)
-        if gap * gap >= r * r - near2:
-            return MISS, 0.0, 0.0, 0.0
-    dd = d1 - d0
-    dh = h1 - h0
-    if abs(dd) < 1e-12:
-        s = 1.0 if h1 > h0 else 0.0
-    else:
-        # Where the slope dh/dd of the segment meets the circle's: d* = r sin(atan(dh/dd)).
-        d_star = r * dh / math.sqrt(dd * dd + dh * dh)
-        if dd < 0.0:
-            d_star = -d_star
-        s = min(max((d_star - d0) / dd, 0.0), 1.0)
-    d = d0 + s * dd
-    h = h0 + s * dh
-    f = h + math.sqrt(max(r * r - d * d, 0.0))
-    if f > best:
-        return f, d, u0 + s * (u1 - u0), h
-    return MISS, 0.0, 0.0, 0.0
+def workspace(room: int = CANDIDATES) -> tuple[np.ndarray, np.ndarray]:
+    """Scratch for one wheel: ``room`` candidate triangles in the wheel frame (``verts``)
+    and their bounds (``cand``: bound, d, u, h, side, then the plane's slopes along and
+    across, see :func:`_bound`)."""
+    return np.empty((room, 3, 3)), np.empty((room, 7))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -95,13 +66,19 @@ def _load(verts, m, x0, y0, z0, x1, y1, z1, x2, y2, z2, wx, wy, fx, fy):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _bound(cand, m, b, c, d0, u0, h0, dmin, dmax, umin, umax, r, hw):
-    """``cand[m] = (bound, d, u, h, side)``: the upper bound of ``h + sqrt(r^2 - d^2)`` over
-    a triangle inside the footprint (its plane over its bounding box clipped to the
-    footprint), where it is reached, and the side of the footprint its plane rises towards
-    (+1 or -1). The plane passes through (d0, u0, h0) with slopes ``b`` along and ``c``
-    across; a triangle seen edge-on from above (a wall, NaN slopes) gets bound +inf, side 0.
+def _bound(verts, cand, m, r, hw):
+    """``cand[m, :5] = (bound, d, u, h, side)``: the upper bound of ``h + sqrt(r^2 - d^2)``
+    over triangle ``verts[m]`` inside the footprint (its plane over its bounding box
+    clipped to the footprint), where it is reached, and the side of the footprint its
+    plane rises towards (+1 or -1). The plane's slopes along and across are ``cand[m, 5:7]``;
+    a triangle seen edge-on from above (a wall, NaN slopes) gets bound +inf, side 0.
     """
+    b, c = cand[m, 5], cand[m, 6]
+    d0, u0, h0 = verts[m, 0, 0], verts[m, 0, 1], verts[m, 0, 2]
+    d1, u1 = verts[m, 1, 0], verts[m, 1, 1]
+    d2, u2 = verts[m, 2, 0], verts[m, 2, 1]
+    dmin, dmax = min(d0, min(d1, d2)), max(d0, max(d1, d2))
+    umin, umax = min(u0, min(u1, u2)), max(u0, max(u1, u2))
     if math.isnan(b):
         cand[m, 0] = np.inf
         cand[m, 4] = 0.0
@@ -128,54 +105,7 @@ def _inside(verts, k, d, u):
     return (s0 >= 0.0 and s1 >= 0.0 and s2 >= 0.0) or (s0 <= 0.0 and s1 <= 0.0 and s2 <= 0.0)
 
 
-@njit(cache=True, error_model="numpy")
-def _segment(d0, u0, h0, d1, u1, h1, r, hw, best):
-    """:func:`_edge_max` on the part of a segment inside the footprint (Liang-Barsky)."""
-    if max(h0, h1) + r <= best:
-        return MISS, 0.0, 0.0, 0.0  # cannot beat the best so far wherever it is
-    t0, t1 = 0.0, 1.0
-    for a, b, limit in ((d0, d1, r), (-d0, -d1, r), (u0, u1, hw), (-u0, -u1, hw)):
-        if a > limit:
-            if b > limit:
-                return MISS, 0.0, 0.0, 0.0
-            t0 = max(t0, (a - limit) / (a - b))
-        elif b > limit:
-            t1 = min(t1, (limit - a) / (b - a))
-    if t0 > t1:
-        return MISS, 0.0, 0.0, 0.0
-    dd, du, dh = d1 - d0, u1 - u0, h1 - h0
-    return _edge_max(d0 + t0 * dd, u0 + t0 * du, h0 + t0 * dh, d0 + t1 * dd, u0 + t1 * du,
-                     h0 + t1 * dh, r, best)
-
-
-@njit(cache=True, error_model="numpy")
-def _across(d0, u0, h0, d1, u1, h1, d2, u2, h2, s, r, best):
-    """:func:`_edge_max` on the line ``u = s`` (a side of the footprint) inside the
-    triangle and ``|d| <= r``."""
-    lo_d, lo_h, hi_d, hi_h = np.inf, 0.0, -np.inf, 0.0
-    for da, ua, ha, db, ub, hb in ((d0, u0, h0, d1, u1, h1), (d1, u1, h1, d2, u2, h2),
-                                   (d2, u2, h2, d0, u0, h0)):
-        if ua == ub or (ua - s) * (ub - s) > 0.0:
-            continue
-        t = (s - ua) / (ub - ua)
-        d = da + t * (db - da)
-        h = ha + t * (hb - ha)
-        if d < lo_d:
-            lo_d, lo_h = d, h
-        if d > hi_d:
-            hi_d, hi_h = d, h
-    if lo_d > hi_d or hi_d < -r or lo_d > r:
-        return MISS, 0.0, 0.0, 0.0
-    if lo_d < -r:  # clip to the footprint's length
-        lo_h += (hi_h - lo_h) * (-r - lo_d) / (hi_d - lo_d)
-        lo_d = -r
-    if hi_d > r:
-        hi_h = lo_h + (hi_h - lo_h) * (r - lo_d) / (hi_d - lo_d)
-        hi_d = r
-    return _edge_max(lo_d, s, lo_h, hi_d, s, hi_h, r, best)
-
-
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _exact(d0, u0, h0, d1, u1, h1, d2, u2, h2, r, hw, side, best):
     """The exact maximum over a triangle inside the footprint as ``(f, d, u, h)`` if it
     beats ``best``, else ``f = -inf``.
@@ -183,31 +113,92 @@ def _exact(d0, u0, h0, d1, u1, h1, d2, u2, h2, r, hw, side, best):
     It lies on the boundary of that polygon: on the triangle's edges inside the footprint,
     or on the footprint's long side ``u = side * hw`` inside the triangle (the function is
     linear across the width, rising towards ``side``; both sides when ``side`` is 0). The
-    footprint's ends, at ``d = +-r``, are no higher than their corners."""
-    top = (MISS, 0.0, 0.0, 0.0)
+    footprint's ends, at ``d = +-r``, are no higher than their corners. Each piece is a
+    segment, and on a segment the maximum has a closed form. Scalars only and no calls,
+    so that :func:`settle` inlines it: numba counts references to the arrays of a function
+    that makes a call, on every call of that function."""
+    top_f, top_d, top_u, top_h = MISS, 0.0, 0.0, 0.0
     for piece in range(5):
-        if piece == 0:
-            got = _segment(d0, u0, h0, d1, u1, h1, r, hw, max(best, top[0]))
-        elif piece == 1:
-            got = _segment(d1, u1, h1, d2, u2, h2, r, hw, max(best, top[0]))
-        elif piece == 2:
-            got = _segment(d2, u2, h2, d0, u0, h0, r, hw, max(best, top[0]))
-        elif piece == 3:
-            if side < 0.0:
+        floor = max(best, top_f)
+        if piece < 3:  # a triangle edge, clipped to the footprint (Liang-Barsky)
+            if piece == 0:
+                ad, au, ah, bd, bu, bh = d0, u0, h0, d1, u1, h1
+            elif piece == 1:
+                ad, au, ah, bd, bu, bh = d1, u1, h1, d2, u2, h2
+            else:
+                ad, au, ah, bd, bu, bh = d2, u2, h2, d0, u0, h0
+            if max(ah, bh) + r <= floor:
+                continue  # cannot beat the best so far wherever it is
+            t0, t1 = 0.0, 1.0
+            for a, b, limit in ((ad, bd, r), (-ad, -bd, r), (au, bu, hw), (-au, -bu, hw)):
+                if a > limit:
+                    t0 = 2.0 if b > limit else max(t0, (a - limit) / (a - b))
+                elif b > limit:
+                    t1 = min(t1, (limit - a) / (b - a))
+            if t0 > t1:
                 continue
-            got = _across(d0, u0, h0, d1, u1, h1, d2, u2, h2, hw, r, max(best, top[0]))
+            ed, eu, eh = bd - ad, bu - au, bh - ah
+            sd0, su0, sh0 = ad + t0 * ed, au + t0 * eu, ah + t0 * eh
+            sd1, su1, sh1 = ad + t1 * ed, au + t1 * eu, ah + t1 * eh
+        else:  # the footprint's side u = s inside the triangle and |d| <= r
+            if (piece == 3 and side < 0.0) or (piece == 4 and side > 0.0):
+                continue
+            s = hw if piece == 3 else -hw
+            lo_d, lo_h, hi_d, hi_h = np.inf, 0.0, -np.inf, 0.0
+            for da, ua, ha, db, ub, hb in ((d0, u0, h0, d1, u1, h1), (d1, u1, h1, d2, u2, h2),
+                                           (d2, u2, h2, d0, u0, h0)):
+                if ua == ub or (ua - s) * (ub - s) > 0.0:
+                    continue
+                t = (s - ua) / (ub - ua)
+                d = da + t * (db - da)
+                h = ha + t * (hb - ha)
+                if d < lo_d:
+                    lo_d, lo_h = d, h
+                if d > hi_d:
+                    hi_d, hi_h = d, h
+            if lo_d > hi_d or hi_d < -r or lo_d > r:
+                continue
+            if lo_d < -r:  # clip to the footprint's length
+                lo_h += (hi_h - lo_h) * (-r - lo_d) / (hi_d - lo_d)
+                lo_d = -r
+            if hi_d > r:
+                hi_h = lo_h + (hi_h - lo_h) * (r - lo_d) / (hi_d - lo_d)
+                hi_d = r
+            sd0, su0, sh0, sd1, su1, sh1 = lo_d, s, lo_h, hi_d, s, hi_h
+        # The segment's maximum. A bound first (no square roots): it is no higher than its
+        # higher end and comes no nearer d = 0 than ``near``.
+        gap = floor - max(sh0, sh1)
+        if gap >= 0.0:
+            near2 = 0.0 if sd0 * sd1 <= 0.0 else min(sd0 * sd0, sd1 * sd1)
+            if gap * gap >= r * r - near2:
+                continue
+        dd = sd1 - sd0
+        dh = sh1 - sh0
+        if abs(dd) < 1e-12:
+            t = 1.0 if sh1 > sh0 else 0.0
         else:
-            if side > 0.0:
-                continue
-            got = _across(d0, u0, h0, d1, u1, h1, d2, u2, h2, -hw, r, max(best, top[0]))
-        if got[0] > top[0]:
-            top = got
-    return top
+            # Where the segment's slope dh/dd meets the circle's: d* = r sin(atan(dh/dd)).
+            d_star = r * dh / math.sqrt(dd * dd + dh * dh)
+            if dd < 0.0:
+                d_star = -d_star
+            t = min(max((d_star - sd0) / dd, 0.0), 1.0)
+        d = sd0 + t * dd
+        h = sh0 + t * dh
+        f = h + math.sqrt(max(r * r - d * d, 0.0))
+        if f > floor:
+            top_f, top_d, top_u, top_h = f, d, su0 + t * (su1 - su0), h
+    return top_f, top_d, top_u, top_h
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _settle(verts, cand, m, r, hw, best):
-    """Branch and bound over the first ``m`` candidates, into ``best``."""
+@njit(cache=True, error_model="numpy")
+def settle(verts, cand, m, r, hw, best):
+    """Branch and bound over the first ``m`` candidates, into ``best``.
+
+    Their bounds (:func:`_bound`) are computed first, here: gathering only records each
+    triangle's slopes. Never inlined, and it calls nothing (:func:`_exact` is inlined):
+    numba then counts no references to the arrays on each call."""
+    for k in range(m):
+        _bound(verts, cand, k, r, hw)
     while True:
         k = -1
         top = best[0]
@@ -234,22 +225,24 @@ def _gather(verts, cand, m, sx, sy, fx, fy, dmin, dmax, umin, umax, r, hw):
     if it reaches into the footprint; returns the candidate count."""
     if dmax < -r or dmin > r or umax < -hw or umin > hw:
         return m
-    _bound(cand, m, sx * fx + sy * fy, sx * fy - sy * fx, verts[m, 0, 0], verts[m, 0, 1],
-           verts[m, 0, 2], dmin, dmax, umin, umax, r, hw)
+    cand[m, 5] = sx * fx + sy * fy
+    cand[m, 6] = sx * fy - sy * fx
     return m + 1
 
 
-# The loops below that load and gather candidates call nothing that takes the scratch
-# arrays except leaf functions: a call to ``_settle`` inside them, even one never taken,
-# costs numba reference counting on every pass and makes them several times slower.
+# The inlined loops below that load and gather candidates call nothing: a call inside
+# them, even one never taken, costs numba reference counting on every pass and makes
+# them several times slower. Their callers settle the candidates afterwards.
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, row, wx, wy, fx, fy, r, hw,
-               reach, stamp, stack, reached, mark, verts, cand, best):
+               reach, stamp, stack, reached, mark, verts, cand):
     """One wheel: flood-fill from ``seeds[row]`` (triangle ids, -1 = none) through every
     triangle whose outline overlaps the footprint grown by ``reach``, listing them in
-    ``reached`` (returns their count), and settle them into ``best``.
+    ``reached`` and gathering the candidates among them. Returns how many it reached and
+    how many candidates are ready for :func:`settle`; -1 when they did not all fit in the
+    scratch: settle the ``reached`` list with :func:`listed_wheel` then.
 
     The fill crosses only shared edges that reach into the grown footprint (their bounding
     box does): the triangles overlapping a convex region are connected through such
@@ -306,17 +299,13 @@ def walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, row, wx, wy, fx, fy
                     stamp[nb] = mark
                     stack[top] = nb
                     top += 1
-    if m < room - 1:
-        _settle(verts, cand, m, r, hw, best)
-    else:  # more candidates than the scratch holds: settle the whole list in parts
-        listed_wheel(tri, reached, count, wx, wy, fx, fy, r, hw, verts, cand, best)
-    return count
+    return count, (m if m < room - 1 else -1)
 
 
 @njit(cache=True, error_model="numpy")
 def listed_wheel(tri, ids, count, wx, wy, fx, fy, r, hw, verts, cand, best):
     """One wheel: settle the triangles ``ids[:count]`` into ``best``, as many at a time as
-    the scratch holds (how :func:`walk_wheel` finishes when more reached the footprint)."""
+    the scratch holds (how a wheel finishes when :func:`walk_wheel` overflowed)."""
     room = verts.shape[0]
     for start in range(0, count, room):
         m = 0
@@ -327,12 +316,14 @@ def listed_wheel(tri, ids, count, wx, wy, fx, fy, r, hw, verts, cand, best):
                                            tri[t, 7], tri[t, 8], wx, wy, fx, fy)
             m = _gather(verts, cand, m, tri[t, 9], tri[t, 10], fx, fy, dmin, dmax, umin, umax,
                         r, hw)
-        _settle(verts, cand, m, r, hw, best)
+        settle(verts, cand, m, r, hw, best)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def grid_wheel(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, verts, cand, best):
-    """One wheel: every heightfield triangle under the footprint (the mesh's split)."""
+def grid_gather(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, verts, cand, start):
+    """One wheel: gather the heightfield triangles under the footprint (the mesh's split)
+    from its ``start``-th cell on, as many as the scratch holds. Returns the candidate
+    count for :func:`settle` and the next cell to start from (-1: none left)."""
     ny, nx = heights.shape
     ex = abs(r * fx) + abs(hw * fy)
     ey = abs(r * fy) + abs(hw * fx)
@@ -341,32 +332,41 @@ def grid_wheel(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, verts, cand, best
     i0 = max(int(math.floor((wy - ey - y0) / dy)), 0)
     i1 = min(int(math.floor((wy + ey - y0) / dy)), ny - 2)
     if i1 < i0 or j1 < j0:
-        return
+        return 0, -1
     cols = j1 - j0 + 1
     cells = (i1 - i0 + 1) * cols
-    room = verts.shape[0] // 2
+    stop = min(start + verts.shape[0] // 2, cells)
     ix, iy = 1.0 / dx, 1.0 / dy
-    for start in range(0, cells, room):
-        m = 0
-        for c in range(start, min(start + room, cells)):
-            i = i0 + c // cols
-            j = j0 + c % cols
-            xa = x0 + j * dx
-            xb = xa + dx
-            ya = y0 + i * dy
-            yb = ya + dy
-            z00, z10 = heights[i, j], heights[i, j + 1]
-            z11, z01 = heights[i + 1, j + 1], heights[i + 1, j]
-            # (00, 10, 11) then (00, 11, 01): the split HeightField.mesh_arrays uses.
-            dmin, dmax, umin, umax = _load(verts, m, xa, ya, z00, xb, ya, z10, xb, yb, z11,
-                                           wx, wy, fx, fy)
-            m = _gather(verts, cand, m, (z10 - z00) * ix, (z11 - z10) * iy, fx, fy, dmin, dmax,
-                        umin, umax, r, hw)
-            dmin, dmax, umin, umax = _load(verts, m, xa, ya, z00, xb, yb, z11, xa, yb, z01,
-                                           wx, wy, fx, fy)
-            m = _gather(verts, cand, m, (z11 - z01) * ix, (z01 - z00) * iy, fx, fy, dmin, dmax,
-                        umin, umax, r, hw)
-        _settle(verts, cand, m, r, hw, best)
+    m = 0
+    for c in range(start, stop):
+        i = i0 + c // cols
+        j = j0 + c % cols
+        xa = x0 + j * dx
+        xb = xa + dx
+        ya = y0 + i * dy
+        yb = ya + dy
+        z00, z10 = heights[i, j], heights[i, j + 1]
+        z11, z01 = heights[i + 1, j + 1], heights[i + 1, j]
+        # (00, 10, 11) then (00, 11, 01): the split HeightField.mesh_arrays uses.
+        dmin, dmax, umin, umax = _load(verts, m, xa, ya, z00, xb, ya, z10, xb, yb, z11,
+                                       wx, wy, fx, fy)
+        m = _gather(verts, cand, m, (z10 - z00) * ix, (z11 - z10) * iy, fx, fy, dmin, dmax,
+                    umin, umax, r, hw)
+        dmin, dmax, umin, umax = _load(verts, m, xa, ya, z00, xb, yb, z11, xa, yb, z01,
+                                       wx, wy, fx, fy)
+        m = _gather(verts, cand, m, (z11 - z01) * ix, (z01 - z00) * iy, fx, fy, dmin, dmax,
+                    umin, umax, r, hw)
+    return m, (stop if stop < cells else -1)
+
+
+@njit(cache=True, error_model="numpy")
+def grid_wheel(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, verts, cand, best, start=0):
+    """One wheel: every heightfield triangle under the footprint from its ``start``-th
+    cell on, settled into ``best`` in as many parts as the scratch needs."""
+    while start >= 0:
+        m, start = grid_gather(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, verts, cand,
+                               start)
+        settle(verts, cand, m, r, hw, best)
 
 
 @njit(cache=True, error_model="numpy")
