@@ -171,10 +171,9 @@ def _compiled(terrain, method, samples, rigs, v, f, px, py, hx, hy, wx, wy, fx, 
                              rotation, centre, suspension, contact, found, used, mean0)
 
     mark = solve(np.arange(n), mark)
-    deferred = np.flatnonzero(used == 0)
-    if len(deferred):  # no wheel on terrain in the first round: borrow the nearest frame's
+    if not used.all():  # no wheel on terrain in the first round: borrow the nearest frame's
         fallback[:] = _nearest_mean(mean0, v, f, np.repeat(radius[:, 2], f))
-        solve(deferred, mark)
+        solve(np.flatnonzero(used == 0), mark)
     pose = GroundPose.from_frames(v, f, position, rotation, centre, suspension, contact, found)
     return pose, GroundStats(method, rays, calls, int(used.max()))
 

@@ -255,8 +255,9 @@ def seed_points(wx, wy, fx, fy, per_vehicle, radius, half_width, along, across, 
         c[j] = 2.0 * j / (across - 1) - 1.0
     k = 0
     for n in range(wx.shape[0]):
+        veh = n // per_vehicle  # once per frame: an integer division is slow
         for w in range(4):
-            r, hw = radius[n // per_vehicle, w], half_width[n // per_vehicle, w]
+            r, hw = radius[veh, w], half_width[veh, w]
             ax, ay = fx[n, w], fy[n, w]
             x0, y0 = wx[n, w] - ox, wy[n, w] - oy
             for i in range(along):
@@ -268,7 +269,7 @@ def seed_points(wx, wy, fx, fy, per_vehicle, radius, half_width, along, across, 
                     k += 1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _predict(n, linear, wx0, wy0, hx, hy, centre, wx, wy):
     """First guess of frame n's wheel positions: each wheel's offset off its zero-rig
     position (in the heading's frame, which turns with the vehicle) as in frame n - 1, or
@@ -302,7 +303,7 @@ def _fill_frame(want, found, n, count, qsum, rest, fallback, q):
             want[w, 2] = fill + rest[w, 2]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _fit_frame(want, x, y, hx, hy, rest, travel, position, rotation, suspension, wheel, q):
     """:func:`_fit_chassis` for one frame (``q`` (4, 3) scratch)."""
     for w in range(4):

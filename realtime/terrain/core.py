@@ -19,6 +19,7 @@ from realtime.errors import FileFormatError
 from realtime.terrain.heightfield import HeightField
 
 METHODS = ("auto", "mesh", "grid")
+_MARK_LIMIT = int(np.iinfo(np.int32).max)  # walk marks are int32 stamps
 
 
 @dataclass(frozen=True)
@@ -134,11 +135,10 @@ class Terrain:
         """Scratch for up to ``walks`` mesh walks: ``stamp``, ``stack`` and ``reached`` (M,)
         int32 and the last used mark (a walk stamps the triangles it visits with a mark
         above it; the stamps start again from zero before the marks would overflow)."""
-        limit = np.iinfo(np.int32).max
-        if walks >= limit:
-            raise ValueError(f"{walks} contact walks in one call; at most {limit - 1}")
+        if walks >= _MARK_LIMIT:
+            raise ValueError(f"{walks} contact walks in one call; at most {_MARK_LIMIT - 1}")
         stamp, stack, reached = self._walk_scratch
-        if self._walk_mark + walks + 1 >= limit:
+        if self._walk_mark + walks + 1 >= _MARK_LIMIT:
             stamp[:] = 0
             self._walk_mark = 0
         mark = self._walk_mark
