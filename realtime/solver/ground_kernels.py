@@ -184,16 +184,17 @@ def wheel_frames(x, y, psi, wheel_yaw, steered, rest):
 
 def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
     """Gather the candidates under wheel ``w`` of frame ``n`` at (x, y) for
-    :func:`~realtime.terrain.footprint.settle`. Returns the last walk mark used (``mark`` is
-    the one before), how many candidates are ready (-1: none, all is left to
-    :func:`_finish`) and what :func:`_finish` must settle after them (-1: nothing; more
-    only when the scratch overflows). Compiled per kind of ``data``:
+    :func:`~realtime.terrain.footprint.settle`. Returns ``(mark, ready, left)``: the last
+    walk mark used (``mark`` is the one before), how many candidates are ready (-1: none,
+    all is left to :func:`_finish`) and what :func:`_finish` must settle after them (-1:
+    nothing, which is all but always the case). Compiled per kind of ``data``:
 
-    - heightfield ``(heights, x0, y0, dx, dy)``: the cells under the footprint (``rest``:
-      the first cell that did not fit);
+    - heightfield ``(heights, x0, y0, dx, dy)``: the cells under the footprint (``left``:
+      the first cell that did not fit in the scratch);
     - mesh ``(triangles, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached)``: a
       walk from the wheel's seeds (``seeds[4 * n + w]``), cast at (x0, y0), reaching as far
-      as the wheel has moved since (``rest``: how many it listed in ``reached``).
+      as the wheel has moved since (``left``: how many triangles it listed in ``reached``
+      when they did not fit).
 
     Inlined, and it calls nothing: the settling is left to the caller, as a call from
     inlined code that takes arrays makes numba count references to them on every wheel.
@@ -206,8 +207,8 @@ def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand
     if len(data) == 5:
         def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
             heights, gx, gy, dx, dy = data
-            m, rest = grid_gather(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, 0)
-            return mark, m, rest
+            m, left = grid_gather(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, 0)
+            return mark, m, left
         return grid
 
     def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
@@ -220,23 +221,23 @@ def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand
     return mesh
 
 
-def _finish(data, rest, x, y, fx, fy, r, hw, verts, cand, best):
+def _finish(data, left, x, y, fx, fy, r, hw, verts, cand, best):
     """Settle what :func:`_contact` left over into ``best`` (its scratch overflowed):
-    heightfield cells from the ``rest``-th on, or the first ``rest`` triangles the mesh
-    walk listed in ``reached``."""
+    heightfield cells from the ``left``-th on, or the first ``left`` triangles the mesh
+    walk listed in ``reached``. Not inlined: it is rare, and it takes arrays."""
     raise NotImplementedError("compiled only")
 
 
 @overload(_finish, jit_options={"cache": True, "error_model": "numpy"})
-def _finish_compiled(data, rest, x, y, fx, fy, r, hw, verts, cand, best):
+def _finish_compiled(data, left, x, y, fx, fy, r, hw, verts, cand, best):
     if len(data) == 5:
-        def grid(data, rest, x, y, fx, fy, r, hw, verts, cand, best):
+        def grid(data, left, x, y, fx, fy, r, hw, verts, cand, best):
             heights, gx, gy, dx, dy = data
-            grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, best, rest)
+            grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, best, left)
         return grid
 
-    def mesh(data, rest, x, y, fx, fy, r, hw, verts, cand, best):
-        listed_wheel(data[0], data[8], rest, x, y, fx, fy, r, hw, verts, cand, best)
+    def mesh(data, left, x, y, fx, fy, r, hw, verts, cand, best):
+        listed_wheel(data[0], data[8], left, x, y, fx, fy, r, hw, verts, cand, best)
     return mesh
 
 

@@ -9,9 +9,10 @@ triangle inside the footprint lies on the clipped polygon's edges, where it has 
 form. Evaluating every triangle under the footprint this way is exact: no sample spacing,
 no sinking into kerbs or sharp bumps.
 
-The triangles under a footprint come from a heightfield's cells (:func:`grid_wheel`) or a
-walk across shared edges from seed triangles that Embree hit (:func:`walk_wheel`; a list of
-triangle ids: :func:`listed_wheel`). Each becomes a *candidate* with an upper bound:
+The triangles under a footprint come from a heightfield's cells (:func:`grid_gather`,
+:func:`grid_wheel`) or a walk across shared edges from seed triangles that Embree hit
+(:func:`walk_wheel`; a list of triangle ids: :func:`listed_wheel`). Each becomes a
+*candidate*, and :func:`settle` gives each an upper bound:
 its plane over its bounding box clipped to the footprint, where the function separates
 into a concave part in ``d`` and a linear one in ``u`` and so has a closed-form maximum.
 Candidates are then settled branch-and-bound, highest bound first: when the point where a
@@ -26,7 +27,9 @@ Results go into ``best = (f, d, u, h)``: centre height, and the contact point in
 frame (``d`` along, ``u`` across, ``h`` world height); ``f = -inf`` where nothing is under it.
 Scratch for one wheel is :func:`workspace`'s ``verts, cand``, passed as two arrays: numba
 counts a reference for every array taken out of a tuple or sliced out of another, and doing
-that per wheel made the whole kernel a third slower. The kernels use numpy's error model:
+that per wheel made the whole kernel a third slower. For the same reason the gathering
+loops, which the ground stage inlines, call nothing, and :func:`settle`, which it calls,
+inlines everything it uses. The kernels use numpy's error model:
 every division here is guarded, and Python's would check each one for zero on the hot path.
 """
 
