@@ -1,14 +1,16 @@
 """``run.py bench ground``: ground detection cost and accuracy, next to raw Embree.
 
 For 1, 10 and 100 vehicles x 300 frames on the default scene's 250k-triangle terrain,
-each contact method's ground stage is timed (median of ``--repeat`` calls) along with
-its rays. The very same Embree calls (the float32 arrays exactly as the stage handed them
-to ``embreex``, with their ray lengths and the same kind of query) are then replayed
-straight on ``embreex``, interleaved call by call with the timed stage so that both see
-the same machine load: that is the limit on this machine, and ``ratio`` is the stage's
-median over the replay's. The header gives the load average. A second table measures,
-on the rough course, how deep any wheel sinks with each method (terrain sampled densely
-under every wheel) against its cost: the accuracy/speed trade-off.
+each contact method's ground stage is timed along with its rays: the median of at least
+``--repeat`` calls, repeated for at least ``--min-time`` seconds so that the median spans
+the machine's load phases rather than landing in one. The very same Embree calls (the
+float32 arrays exactly as the stage handed them to ``embreex``, with their ray lengths and
+the same kind of query) are then replayed straight on ``embreex``, interleaved call by
+call with the timed stage so that both see the same machine load: that is the limit on
+this machine, and ``ratio`` is the stage's median over the replay's. The header gives the
+load average. A second table measures, on the rough course, how deep any wheel sinks with
+each method (terrain sampled densely under every wheel) against its cost: the
+accuracy/speed trade-off.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from realtime.terrain import Terrain
 from realtime.terrain.clearance import wheel_clearance
 
 ROOT = Path(__file__).resolve().parents[2]
+MAX_CALLS = 500  # per case, however short its calls
 METHODS = (("mesh", None), ("grid", None), ("sampled", (9, 3)), ("sampled", (33, 3)),
            ("adaptive", None))
 
@@ -35,7 +38,10 @@ METHODS = (("mesh", None), ("grid", None), ("sampled", (9, 3)), ("sampled", (33,
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vehicles", default="1,10,100", help="vehicle counts (default 1,10,100)")
     parser.add_argument("--frames", type=int, default=300)
-    parser.add_argument("--repeat", type=int, default=5, help="calls per case (median)")
+    parser.add_argument("--repeat", type=int, default=5, help="calls per case, at least (median)")
+    parser.add_argument("--min-time", type=float, default=1.0,
+                        help="seconds each case keeps repeating for, at least, up to "
+                             f"{MAX_CALLS} calls (default 1; 0: exactly --repeat calls)")
     parser.add_argument("--warmup", type=int, default=3,
                         help="untimed calls per case before timing, stopping early once "
                              "they have taken a second (default 3)")
@@ -102,15 +108,21 @@ def _median_ms(fn, repeat: int) -> float:
     return _medians_ms([fn], repeat)[0]
 
 
-def _medians_ms(fns, repeat: int) -> list[float]:
+def _medians_ms(fns, repeat: int, min_time: float = 0.0) -> list[float]:
     """Median wall time of each function, calls interleaved so that they share whatever
-    else the machine is doing."""
+    else the machine is doing: ``repeat`` rounds, and more while the rounds have taken
+    less than ``min_time`` seconds (at most ``MAX_CALLS``). On a shared machine the speed
+    of compiled code changes in phases of a fraction of a second; five calls land in one."""
     times = [[] for _ in fns]
-    for _ in range(repeat):
+    start_all = time.perf_counter()
+    rounds = 0
+    while rounds < repeat or (time.perf_counter() - start_all < min_time
+                              and rounds < MAX_CALLS):
         for fn, spent in zip(fns, times, strict=True):
             start = time.perf_counter()
             fn()
             spent.append(time.perf_counter() - start)
+        rounds += 1
     return [1000.0 * float(np.median(spent)) for spent in times]
 
 
@@ -135,7 +147,9 @@ def run(args: argparse.Namespace) -> int:
     rig_list = scene.rigs
     counts = [int(c) for c in args.vehicles.split(",")]
     load = ", ".join(f"{a:.2f}" for a in os.getloadavg())
-    print(f"ground detection on {base} ({args.frames} frames, median of {args.repeat}; "
+    spread = f" over at least {args.min_time:g} s" if args.min_time > 0 else ""
+    print(f"ground detection on {base} ({args.frames} frames, median of at least "
+          f"{args.repeat} calls{spread}; "
           f"load average {load} on {os.cpu_count()} cores)")
     print(f"{'method':<14}{'V':>5}{'ms/call':>10}{'ms/veh':>9}{'rays':>10}{'Mrays/s':>9}"
           f"{'raw ms':>9}{'raw Mr/s':>10}{'ratio':>7}{'rounds':>7}")
@@ -154,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
             terrain.recording = False
             raw_cast = _raw_cast(base, terrain.batches)
             _warm(raw_cast, args.warmup)
-            ms, raw = _medians_ms([call, raw_cast], args.repeat)
+            ms, raw = _medians_ms([call, raw_cast], args.repeat, args.min_time)
             terrain.batches.clear()
             label = method if samples is None else f"{method} {samples[0]}x{samples[1]}"
             if stats.rays:
