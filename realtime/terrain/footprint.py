@@ -370,19 +370,3 @@ def grid_wheel(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, verts, cand, best
         m, start = grid_gather(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, verts, cand,
                                start)
         settle(verts, cand, m, r, hw, best)
-
-
-@njit(cache=True, error_model="numpy")
-def grid_contacts(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, out):
-    """Per wheel n: :func:`grid_wheel` into ``out[n] = (f, d, u, h)``; arrays (N,)."""
-    verts, cand = workspace()
-    best = np.empty(4)
-    for n in range(wx.shape[0]):
-        best[0] = MISS
-        best[1] = 0.0
-        best[2] = 0.0
-        best[3] = 0.0
-        grid_wheel(heights, x0, y0, dx, dy, wx[n], wy[n], fx[n], fy[n], r[n], hw[n], verts,
-                   cand, best)
-        for c in range(4):
-            out[n, c] = best[c]
