@@ -1,10 +1,15 @@
 """Takes, tracks and driver keys: the editable animation, and the edits made to it.
 
-A take (``*.take.json``) holds one track per vehicle; a track is a list of sparse
+A take file (``*.take.json``) holds one track per vehicle; a track is a list of sparse
 driver keys sorted by time. Keys keep the file's units (``heading_deg``,
 ``speed_kmh``) so that load and save round-trip exactly; properties give radians and
 m/s. Edits return new values (keys, tracks and takes are immutable), which is what
 undo needs.
+
+Each recording of a track is a numbered :class:`TakeRecord` that is kept, never
+overwritten: a track's ``keys`` are its active take's keys (so a file without takes
+stays valid), and ``takes`` lists every take with where it came from. Editing keys edits
+the active take; recording adds a new one and makes it active.
 """
 
 from __future__ import annotations
@@ -12,12 +17,15 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, replace
+from datetime import UTC, datetime
 from pathlib import Path
 
 from realtime.errors import FileFormatError
 from realtime.model.fields import FORMAT_VERSION, FieldReader, read_text, write_atomic
+from realtime.model.rig import KMH
 
 KEY_FIELDS = {"t", "x", "y", "heading_deg", "tan_in", "tan_out", "reverse", "speed_kmh"}
+TAKE_SOURCES = ("hand", "drive", "keyfit", "punch-in", "recovered")
 
 
 @dataclass(frozen=True)
@@ -44,7 +52,7 @@ class DriverKey:
 
     @property
     def speed(self) -> float | None:
-        return None if self.speed_kmh is None else self.speed_kmh / 3.6
+        return None if self.speed_kmh is None else self.speed_kmh * KMH
 
     def to_dict(self) -> dict:
         data: dict = {"t": self.t, "x": self.x, "y": self.y, "heading_deg": self.heading_deg}
@@ -57,19 +65,59 @@ class DriverKey:
 
 
 @dataclass(frozen=True)
+class TakeRecord:
+    """One numbered take of a track: its keys and where they came from.
+
+    ``source`` is one of :data:`TAKE_SOURCES`; ``recorded`` an ISO-8601 time (UTC);
+    ``note`` free text (for example the time range of a punch-in).
+    """
+
+    take: int
+    source: str
+    keys: tuple[DriverKey, ...]
+    recorded: str = ""
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        data: dict = {"take": self.take, "source": self.source}
+        if self.recorded:
+            data["recorded"] = self.recorded
+        if self.note:
+            data["note"] = self.note
+        data["keys"] = [k.to_dict() for k in self.keys]
+        return data
+
+
+def now_iso() -> str:
+    """The current time as an ISO-8601 string (UTC, seconds), for ``TakeRecord.recorded``."""
+    return datetime.now(UTC).replace(microsecond=0).isoformat()
+
+
+@dataclass(frozen=True)
 class Track:
-    """One vehicle's keys. ``rig`` is the rig file, relative to the take file's folder."""
+    """One vehicle's keys. ``rig`` is the rig file, relative to the take file's folder.
+
+    ``keys`` are the active take's keys; ``takes`` (possibly empty) every numbered take,
+    the one numbered ``active_take`` holding the same keys as ``keys``.
+    """
 
     name: str
     rig: str
     keys: tuple[DriverKey, ...]
+    takes: tuple[TakeRecord, ...] = ()
+    active_take: int | None = None
 
     # Edit operations: each returns a new track, validated like a loaded one.
 
     def with_keys(self, keys: list[DriverKey] | tuple[DriverKey, ...]) -> Track:
+        """The same track with the active take's keys replaced (sorted, validated)."""
         keys = tuple(sorted(keys, key=lambda k: k.t))
+        if not keys:
+            raise ValueError(f"track {self.name!r}: a track needs at least one key")
         check_key_times(keys, "<edit>", f"track {self.name!r}")
-        return replace(self, keys=keys)
+        takes = tuple(replace(r, keys=keys) if r.take == self.active_take else r
+                      for r in self.takes)
+        return replace(self, keys=keys, takes=takes)
 
     def insert_key(self, key: DriverKey) -> Track:
         return self.with_keys([*self.keys, key])
@@ -85,12 +133,50 @@ class Track:
         keys[index] = replace(keys[index], **changes)
         return self.with_keys(keys)
 
+    # Takes.
+
+    @property
+    def take_numbers(self) -> list[int]:
+        return [r.take for r in self.takes]
+
+    def add_take(self, keys: tuple[DriverKey, ...] | list[DriverKey], source: str,
+                 recorded: str | None = None, note: str = "") -> Track:
+        """A new numbered take with ``keys``, made active; every earlier take is kept.
+
+        A track without takes first keeps its current keys as take 1 (source "hand").
+        """
+        if source not in TAKE_SOURCES:
+            raise ValueError(f"take source must be one of {', '.join(TAKE_SOURCES)}, "
+                             f"got {source!r}")
+        keys = tuple(sorted(keys, key=lambda k: k.t))
+        if not keys:
+            raise ValueError(f"track {self.name!r}: a take needs at least one key")
+        check_key_times(keys, "<take>", f"track {self.name!r}")
+        takes = self.takes or (TakeRecord(1, "hand", self.keys),)
+        number = max(r.take for r in takes) + 1
+        record = TakeRecord(number, source, keys, now_iso() if recorded is None else recorded,
+                            note)
+        return replace(self, keys=keys, takes=(*takes, record), active_take=number)
+
+    def use_take(self, number: int) -> Track:
+        """Make take ``number`` active (its keys become the track's keys)."""
+        for record in self.takes:
+            if record.take == number:
+                return replace(self, keys=record.keys, active_take=number)
+        raise KeyError(f"track {self.name!r} has no take {number}; takes: "
+                       f"{', '.join(map(str, self.take_numbers)) or 'none'}")
+
 
 @dataclass(frozen=True)
 class Take:
+    """Every track of a shot at one frame rate. ``georeference`` (optional) records how
+    imported geographic positions were projected to scene metres (see ``capture/imports``).
+    """
+
     fps: float
     tracks: tuple[Track, ...]
     source: str | None = None
+    georeference: dict | None = None
 
     @property
     def duration(self) -> float:
@@ -143,44 +229,94 @@ def key_from_dict(reader: FieldReader) -> DriverKey:
     )
 
 
+def _keys_from(reader: FieldReader, path: str | Path, where: str) -> tuple[DriverKey, ...]:
+    raw_keys = reader.data.get("keys")
+    if not isinstance(raw_keys, list) or not raw_keys:
+        raise reader.fail("keys", "expected a non-empty list of keys")
+    keys = tuple(
+        key_from_dict(FieldReader(path, k, f"{where}.keys[{ki}]"))
+        for ki, k in enumerate(raw_keys)
+    )
+    check_key_times(keys, path, where)
+    return keys
+
+
+def _takes_from(tr: FieldReader, path: str | Path, where: str,
+                keys: tuple[DriverKey, ...]) -> tuple[tuple[TakeRecord, ...], int | None]:
+    raw = tr.data.get("takes")
+    if raw is None:
+        if tr.has("active_take"):
+            raise tr.fail("active_take", "given without a list of takes")
+        return (), None
+    if not isinstance(raw, list) or not raw:
+        raise tr.fail("takes", "expected a non-empty list of takes")
+    records = []
+    for i, item in enumerate(raw):
+        rd = FieldReader(path, item, f"{where}.takes[{i}]")
+        rd.reject_unknown({"take", "source", "recorded", "note", "keys"})
+        number = rd.number("take", required=True, low=1, high=1e6)
+        if number != int(number):
+            raise rd.fail("take", f"expected a whole take number, got {number:g}")
+        if int(number) in [r.take for r in records]:
+            raise rd.fail("take", f"duplicate take number {int(number)}")
+        source = rd.string("source", required=True)
+        if source not in TAKE_SOURCES:
+            raise rd.fail("source", f"expected one of {', '.join(TAKE_SOURCES)}, got {source!r}")
+        records.append(TakeRecord(int(number), source, _keys_from(rd, path, rd.prefix),
+                                  rd.string("recorded", ""), rd.string("note", "")))
+    active = tr.number("active_take", records[-1].take, low=1, high=1e6)
+    chosen = [r for r in records if r.take == active]
+    if not chosen:
+        raise tr.fail("active_take", f"no take numbered {active:g} in takes "
+                      f"({', '.join(str(r.take) for r in records)})")
+    if chosen[0].keys != keys:
+        raise tr.fail("keys", f"differ from the active take {int(active)}'s keys; "
+                      "keys must be the active take's keys")
+    return tuple(records), int(active)
+
+
 def take_from_dict(data: object, path: str | Path = "<take>") -> Take:
     top = FieldReader(path, data)
     top.format_version()
-    top.reject_unknown({"format", "fps", "tracks"})
+    top.reject_unknown({"format", "fps", "tracks", "georeference"})
     fps = top.number("fps", 24.0, positive=True)
+    georeference = top.table("georeference")
     raw_tracks = top.data.get("tracks")
     if not isinstance(raw_tracks, list) or not raw_tracks:
         raise top.fail("tracks", "expected a non-empty list of tracks")
     tracks = []
     names: set[str] = set()
     for ti, raw in enumerate(raw_tracks):
-        tr = FieldReader(path, raw, f"tracks[{ti}]")
-        tr.reject_unknown({"name", "rig", "keys"})
+        where = f"tracks[{ti}]"
+        tr = FieldReader(path, raw, where)
+        tr.reject_unknown({"name", "rig", "keys", "takes", "active_take"})
         name = tr.string("name", required=True)
         if name in names:
             raise tr.fail("name", f"duplicate track name {name!r}")
         names.add(name)
-        raw_keys = tr.data.get("keys")
-        if not isinstance(raw_keys, list) or not raw_keys:
-            raise tr.fail("keys", "expected a non-empty list of keys")
-        keys = tuple(
-            key_from_dict(FieldReader(path, k, f"tracks[{ti}].keys[{ki}]"))
-            for ki, k in enumerate(raw_keys)
-        )
-        check_key_times(keys, path, f"tracks[{ti}]")
-        tracks.append(Track(name=name, rig=tr.string("rig", required=True), keys=keys))
-    return Take(fps=fps, tracks=tuple(tracks), source=str(path))
+        keys = _keys_from(tr, path, where)
+        takes, active = _takes_from(tr, path, where, keys)
+        tracks.append(Track(name=name, rig=tr.string("rig", required=True), keys=keys,
+                            takes=takes, active_take=active))
+    return Take(fps=fps, tracks=tuple(tracks), source=str(path),
+                georeference=dict(georeference.data) if georeference is not None else None)
+
+
+def track_to_dict(track: Track) -> dict:
+    data: dict = {"name": track.name, "rig": track.rig,
+                  "keys": [k.to_dict() for k in track.keys]}
+    if track.takes:
+        data["active_take"] = track.active_take
+        data["takes"] = [r.to_dict() for r in track.takes]
+    return data
 
 
 def take_to_dict(take: Take) -> dict:
-    return {
-        "format": FORMAT_VERSION,
-        "fps": take.fps,
-        "tracks": [
-            {"name": tr.name, "rig": tr.rig, "keys": [k.to_dict() for k in tr.keys]}
-            for tr in take.tracks
-        ],
-    }
+    data: dict = {"format": FORMAT_VERSION, "fps": take.fps}
+    if take.georeference:
+        data["georeference"] = take.georeference
+    data["tracks"] = [track_to_dict(tr) for tr in take.tracks]
+    return data
 
 
 def load_take(path: str | Path) -> Take:
