@@ -110,6 +110,33 @@ def _unwrap(previous: float, angle: float) -> float:
 
 
 @njit(cache=True)
+def _hold_curvature(seg: int, t: float, times: np.ndarray, control: np.ndarray,
+                    direction: np.ndarray, length: np.ndarray, count: int) -> float:
+    """Curvature while standing: from where the last move ended to where the next one
+    starts, linearly in time over the whole stop, so the wheels turn while the vehicle
+    stands instead of jumping when it stops and when it moves off."""
+    before, after = seg - 1, seg + 1
+    while before >= 0 and length[before] <= 0.0:
+        before -= 1
+    while after < count - 1 and length[after] <= 0.0:
+        after += 1
+    if after >= count - 1:
+        after = -1
+    k0 = k1 = 0.0
+    if before >= 0:
+        k0 = pose_on_segment(control[before], direction[before], False, 0.0, 1.0)[3]
+    if after >= 0:
+        k1 = pose_on_segment(control[after], direction[after], False, 0.0, 0.0)[3]
+    if before < 0:
+        return k1
+    if after < 0:
+        return k0
+    t0, t1 = times[before + 1], times[after]
+    w = min(max((t - t0) / (t1 - t0), 0.0), 1.0) if t1 > t0 else 1.0
+    return k0 + (k1 - k0) * w
+
+
+@njit(cache=True)
 def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time: np.ndarray,
                   frames: np.ndarray, table: np.ndarray, table_count: np.ndarray,
                   key_distance: np.ndarray, key_slope: np.ndarray, key_count: np.ndarray,
@@ -162,6 +189,9 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
             u = 0.0 if hold else param_at(table_s[seg], s - start[seg])
             x, y, heading, curvature = pose_on_segment(control[seg], direction[seg], hold,
                                                        kv[seg, K_HEADING], u)
+            if hold:
+                curvature = _hold_curvature(seg, time[f], times, control, direction, length,
+                                            count)
             heading = _unwrap(prev_heading, heading)
             prev_heading = heading
             out = frames[v]
