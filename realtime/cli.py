@@ -18,6 +18,9 @@ COMMANDS = {
     "render": "render frames (PNG) or a playblast (MP4) headless through EGL",
     "export": "export baked motion to USD, glTF, .chan or CSV",
     "fit": "auto-rig a car model: find wheels and body, write a rig",
+    "record": "drive a vehicle from a controls file and record it as a new take",
+    "keyfit": "fit driver keys to a trajectory (CSV or GPX) and write a take",
+    "recover": "turn an unfinished recording (its journal) into a take",
     "bench": "benchmarks: solver, ground, render, export, fit",
 }
 APP_HELP = "open the interactive program on SCENE (default: scenes/default)"

@@ -58,7 +58,7 @@ class FitSettings:
     candidate_interval: float = 1.0 / 30.0  # s between candidate key times, at least
     candidate_growth: float = 0.08  # and this fraction of the segment tried so far
     patience: float = 0.6  # s of failing candidates before the last good one is taken
-    max_segment: float = 15.0  # s: longest segment tried (bounds the work per test)
+    max_segment: float = 10.0  # s: longest segment tried (bounds the work per test)
     fps: float = 24.0  # the take's frame rate: steering steps at keys stay within a frame
 
     def __post_init__(self) -> None:
@@ -120,22 +120,6 @@ def path_speed(time: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray) 
         return np.zeros(len(time))
     vx, vy = np.gradient(x, time), np.gradient(y, time)
     return -np.sin(psi) * vx + np.cos(psi) * vy
-
-
-@dataclass
-class FitReport:
-    """How well the keys reproduce the samples, from the solve of the keys."""
-
-    keys: list[DriverKey]
-    max_position_error: float  # m, at matched time
-    max_heading_error_deg: float  # while moving
-    duration: float  # s of samples fitted
-    raw_distance: float | None = None  # m: largest distance of the fit to unsmoothed input
-    limit_trips: int = 0  # frames where the solve hits a limit the drive did not
-
-    @property
-    def keys_per_minute(self) -> float:
-        return len(self.keys) / self.duration * 60.0 if self.duration > 0 else float("nan")
 
 
 def rig_limits(rig: Rig) -> np.ndarray:
@@ -238,8 +222,11 @@ class KeyFitter:
     # -- fitting ------------------------------------------------------------------------
 
     def advance(self, budget: int | None = None) -> int:
-        """Work through the samples pushed so far, at most ``budget`` segment tests
-        (``None``: no bound). Returns the tests made."""
+        """Work through the samples pushed so far, testing segments until about
+        ``budget`` samples have been evaluated (``None``: no bound). Returns that count.
+
+        Only samples whose limit flags are settled (``AT_LIMIT_WIDEN`` old) are used, so
+        the keys come out the same as a batch fit of the whole drive."""
         made = 0
         while budget is None or made < budget:
             step = self._step(final=False)
@@ -267,8 +254,8 @@ class KeyFitter:
         return keys
 
     def _step(self, final: bool) -> int:
-        """One unit of work: returns the segment tests made (0 or 1), or -1 when it has
-        to wait for more samples."""
+        """One unit of work: returns the samples a segment test evaluated (0 when it
+        made none), or -1 when it has to wait for more samples."""
         n = self._n
         if n == 0:
             return -1
@@ -291,6 +278,11 @@ class KeyFitter:
             self._move_off(j)
             return 0
         # Moving: where does this run end (a stop or a change of direction)?
+        if not final:  # a later sample may still widen the limit flags of recent ones
+            t_last = self._buf[0, n - 1]
+            n = int(np.searchsorted(self._buf[0, :n], t_last - AT_LIMIT_WIDEN, side="right"))
+            if n <= run.start + 1:
+                return -1
         end = self._run_end(run, n)
         limit_end = end if end >= 0 else n - 1
         c = run.next_candidate
@@ -324,7 +316,7 @@ class KeyFitter:
             self._commit_forced(run, run.start + 1)
         else:
             run.next_candidate = self._candidate_after(run.start, c)
-        return 1
+        return c - run.start + 1 if self._run is run else 1
 
     def _within_tolerance(self) -> bool:
         """The last test reproduced the samples (whatever limit it broke)."""
@@ -365,7 +357,9 @@ class KeyFitter:
         self.tests += 1
 
     def _close_run(self, run: _Run, end: int) -> int:
-        """The run ends at ``end``: that sample must become a key."""
+        """The run ends at ``end``: that sample must become a key. Returns the samples
+        the test evaluated."""
+        cost = end - run.start + 1
         self._test(run, end)
         if self._result[R_OK] > 0:
             self._commit(run, end, self._result.copy())
@@ -381,7 +375,7 @@ class KeyFitter:
             self._commit_forced(run, end if end == run.start + 1 else run.start + 1)
             if self._key_samples[-1] == end:
                 self._end_run(end)
-        return 1
+        return cost
 
     def _end_run(self, end: int) -> None:
         """After the key at ``end`` the vehicle stands (maybe only for that sample, at a

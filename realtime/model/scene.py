@@ -108,6 +108,15 @@ def resolve_scene_file(path: str | Path) -> Path:
     return path
 
 
+def scene_take_path(file: Path) -> Path:
+    """The take file a ``scene.toml`` names (without loading the rest of the scene)."""
+    try:
+        data = tomllib.loads(read_text(file))
+    except tomllib.TOMLDecodeError as exc:
+        raise FileFormatError(file, None, f"not valid TOML: {exc}") from None
+    return file.parent / FieldReader(file, data).string("take", required=True)
+
+
 def load_scene(path: str | Path) -> Scene:
     """Load and validate a scene folder (or its ``scene.toml``), its take and its rigs."""
     file = resolve_scene_file(path)
