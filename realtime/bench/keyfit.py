@@ -129,8 +129,9 @@ def incremental(samples: Samples, rig: Rig) -> tuple[list[DriverKey], list[float
     fitter = KeyFitter(rig)
     costs = []
     for i, row in enumerate(zip(samples.time, samples.x, samples.y, samples.psi,
-                                samples.speed, samples.limit_flags, strict=True)):
-        fitter.push(*(float(v) for v in row[:5]), int(row[5]))
+                                samples.speed, samples.limit_flags, samples.steer,
+                                strict=True)):
+        fitter.push(*(float(v) for v in row[:5]), int(row[5]), float(row[6]))
         if i % FRAME_SAMPLES == FRAME_SAMPLES - 1:
             start = time.perf_counter()
             fitter.advance(FIT_SAMPLES_PER_FRAME)

@@ -60,7 +60,7 @@ MIN_HANDLE = 1e-3  # m: handle lengths must be positive
 FEASIBLE_MARGIN = 1.0 - 1e-6  # fitted rates stay this fraction inside each limit
 # Where the drive itself was at a limit, the fitted intent may ask this much more (the
 # zero rig then clips it, as it clipped the drive): a cubic cannot hold a limit exactly.
-AT_LIMIT_SLACK = np.array([1.002, 1.002, 1.15, 1.1, 1.1])  # speed, steer, rate, accel, brake
+AT_LIMIT_SLACK = np.array([1.002, 1.002, 1.6, 1.1, 1.1])  # speed, steer, rate, accel, brake
 REFINE_ROUNDS = 4
 
 
@@ -183,6 +183,53 @@ def _segment_keys(keys: np.ndarray, t: np.ndarray, x: np.ndarray, y: np.ndarray,
 
 
 @njit(cache=True)
+def _g2_roots(p0x: float, p0y: float, p3x: float, p3y: float, f0x: float, f0y: float,
+              f3x: float, f3y: float, k0: float, k3: float, lo: float, hi: float,
+              roots: np.ndarray) -> int:
+    """Handle lengths of the cubics that interpolate both ends' position, tangent and
+    curvature (geometric Hermite interpolation, de Boor, Hoellig and Sabin 1987: sixth
+    order accurate). With A = 2/3 f0 x d, B = 2/3 d x f3, S = 2/3 f0 x f3 the end
+    curvatures give k0 alpha^2 = A - S beta and k3 beta^2 = B - S alpha; eliminating beta
+    leaves a quartic in alpha, whose roots in [lo, hi] are bracketed on a grid and
+    bisected. Writes up to 4 (alpha, beta) rows into ``roots``; returns how many."""
+    dx, dy = p3x - p0x, p3y - p0y
+    A = 2.0 / 3.0 * (f0x * dy - f0y * dx)
+    B = 2.0 / 3.0 * (dx * f3y - dy * f3x)
+    S = 2.0 / 3.0 * (f0x * f3y - f0y * f3x)
+    found = 0
+    if abs(S) < 1e-9:
+        if abs(k0) < 1e-12 or abs(k3) < 1e-12 or A / k0 <= 0 or B / k3 <= 0:
+            return 0
+        alpha, beta = math.sqrt(A / k0), math.sqrt(B / k3)
+        if lo <= alpha <= hi and lo <= beta <= hi:
+            roots[0, 0], roots[0, 1] = alpha, beta
+            return 1
+        return 0
+    steps = 64
+    prev_a = lo
+    prev_g = k3 * (A - k0 * lo * lo) ** 2 - S * S * (B - S * lo)
+    for i in range(1, steps + 1):
+        a = lo * (hi / lo) ** (i / steps)
+        g = k3 * (A - k0 * a * a) ** 2 - S * S * (B - S * a)
+        if prev_g == 0.0 or prev_g * g < 0.0:
+            left, right, gl = prev_a, a, prev_g
+            for _ in range(40):
+                mid = 0.5 * (left + right)
+                gm = k3 * (A - k0 * mid * mid) ** 2 - S * S * (B - S * mid)
+                if gl * gm <= 0.0:
+                    right = mid
+                else:
+                    left, gl = mid, gm
+            alpha = 0.5 * (left + right)
+            beta = (A - k0 * alpha * alpha) / S
+            if lo <= beta <= hi and found < roots.shape[0]:
+                roots[found, 0], roots[found, 1] = alpha, beta
+                found += 1
+        prev_a, prev_g = a, g
+    return found
+
+
+@njit(cache=True)
 def _handles(px, py, u, a, b, p0x, p0y, p3x, p3y, f0x, f0y, f3x, f3y, lo, hi, kappa) -> tuple:
     if math.isnan(kappa):
         return _solve_handles(px, py, u, a, b, p0x, p0y, p3x, p3y, f0x, f0y, f3x, f3y, lo, hi)
@@ -192,7 +239,8 @@ def _handles(px, py, u, a, b, p0x, p0y, p3x, p3y, f0x, f0y, f3x, f3y, lo, hi, ka
 
 @njit(cache=True)
 def fit_segment(t: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
-                speed: np.ndarray, at_limit: np.ndarray, a: int, b: int, direction: float,
+                speed: np.ndarray, curvature: np.ndarray, at_limit: np.ndarray, a: int,
+                b: int, direction: float,
                 limits: np.ndarray,
                 tolerance: float, heading_tolerance: float, moving: float,
                 steer_before: float, rate_before: float, junction_time: float,
@@ -203,7 +251,10 @@ def fit_segment(t: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
     the previous segment (NaN: none to match). At the key between them the steering may
     step only as far as the rate limit allows within ``junction_time`` (one frame, or a
     whole stop when ``hold``: the wheels turn while the vehicle stands). ``at_limit``
-    (N,) holds the LIMIT_* bits the drive was at near each sample.
+    (N,) holds the LIMIT_* bits the drive was at near each sample, ``curvature`` (N,) the
+    drive's vehicle curvature (NaN where unknown). Where both ends' curvatures are known,
+    the cubic that interpolates them is tried first; otherwise, or when it does not fit,
+    the handles are fitted by least squares.
     Result slots: R_OK (1 when within tolerance and feasible), the handle lengths, the
     largest position (m) and heading (rad) errors, the worst sample, and the steering
     angle and rate at both ends.
@@ -232,6 +283,23 @@ def fit_segment(t: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
     table_s = np.empty((1, TABLE_SAMPLES))
     dist = np.empty(2)
     slope = np.empty(2)
+    if not math.isnan(curvature[a]) and not math.isnan(curvature[b]):
+        roots = np.empty((4, 2))
+        count = _g2_roots(p0x, p0y, p3x, p3y, f0x, f0y, f3x, f3y, curvature[a] * direction,
+                          curvature[b] * direction, lo, hi, roots)
+        best = np.zeros(RESULT_SLOTS)
+        best[R_POSITION] = np.inf
+        for i in range(count):
+            _check(t, x, y, psi, speed, at_limit, a, b, direction, roots[i, 0], roots[i, 1],
+                   limits, tolerance, heading_tolerance, moving, steer_before, rate_before,
+                   junction_time, hold, keys, control, seg_dir, length, table_s, dist, slope,
+                   result)
+            if result[R_OK] > best[R_OK] or (result[R_OK] == best[R_OK]
+                                             and result[R_POSITION] < best[R_POSITION]):
+                best[:] = result
+        if count and best[R_OK] > 0:
+            result[:] = best
+            return
     # Match the steering where the previous segment ended (not after a stop: the wheels
     # turn while the vehicle stands).
     kappa = math.nan

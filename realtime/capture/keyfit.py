@@ -81,11 +81,14 @@ class Samples:
     psi: np.ndarray
     speed: np.ndarray
     limit_flags: np.ndarray | None = None  # (N,) LIMIT_* bits the drive was at, if known
+    steer: np.ndarray | None = None  # (N,) bicycle steering angle (rad), NaN if unknown
 
     def __post_init__(self) -> None:
         n = len(self.time)
         if self.limit_flags is None:
             object.__setattr__(self, "limit_flags", np.zeros(n, dtype=np.int64))
+        if self.steer is None:
+            object.__setattr__(self, "steer", np.full(n, np.nan))
         for name in ("time", "x", "y", "psi", "speed", "limit_flags"):
             a = getattr(self, name)
             if a.shape != (n,):
@@ -99,19 +102,22 @@ class Samples:
         return len(self.time)
 
     @staticmethod
-    def of(time, x, y, psi, speed=None, limit_flags=None) -> Samples:
+    def of(time, x, y, psi, speed=None, limit_flags=None, steer=None) -> Samples:
         """Samples from arrays; without ``speed`` it is taken from the positions along
         the heading (forwards positive)."""
         time, x, y, psi = (np.asarray(a, dtype=float) for a in (time, x, y, psi))
         if speed is None:
             speed = path_speed(time, x, y, psi)
         flags = None if limit_flags is None else np.asarray(limit_flags, dtype=np.int64)
-        return Samples(time, x, y, np.unwrap(psi), np.asarray(speed, dtype=float), flags)
+        steer = None if steer is None else np.asarray(steer, dtype=float)
+        return Samples(time, x, y, np.unwrap(psi), np.asarray(speed, dtype=float), flags,
+                       steer)
 
     @staticmethod
     def from_trajectory(traj) -> Samples:
         """From a recorded :class:`realtime.capture.drive.Trajectory`."""
-        return Samples.of(traj.time, traj.x, traj.y, traj.psi, traj.speed, traj.limit_flags)
+        return Samples.of(traj.time, traj.x, traj.y, traj.psi, traj.speed, traj.limit_flags,
+                          traj.steer)
 
 
 def path_speed(time: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray) -> np.ndarray:
@@ -141,7 +147,8 @@ class _Run:
     rate_before: float = 0.0  # and its rate
     junction_time: float = 0.0  # time the steering has to change at the start key
     hold: bool = False  # the start key ends a stop
-    next_candidate: int = 0
+    next_time: float = -math.inf  # the next candidate is the first sample at this time
+    tried: int = -1  # or later than the last candidate tried
     scanned: int = -1  # samples up to here are known to belong to the run
     good: int = -1  # furthest candidate that fitted
     good_result: np.ndarray = field(default_factory=lambda: np.zeros(RESULT_SLOTS))
@@ -165,9 +172,11 @@ class KeyFitter:
         s = self.settings
         self._heading_tol = math.radians(s.heading_tolerance_deg)
         self._frame = 1.0 / s.fps
+        self._wheelbase = float(self.limits[0])
         self._last_steer, self._last_rate = math.nan, 0.0
         self._buf = np.empty((5, 1024))
         self._flags = np.zeros(1024, dtype=np.int64)  # limits the drive was at, widened
+        self._curvature = np.full(1024, np.nan)  # the drive's curvature, NaN if unknown
         self._n = 0
         self.keys: list[DriverKey] = []
         self._key_samples: list[int] = []
@@ -182,9 +191,9 @@ class KeyFitter:
     # -- input --------------------------------------------------------------------------
 
     def push(self, t: float, x: float, y: float, psi: float, speed: float,
-             limit_flags: int = 0) -> None:
+             limit_flags: int = 0, steer: float = math.nan) -> None:
         """Append one sample (time strictly after the last one) with the LIMIT_* bits
-        the drive was at on it."""
+        the drive was at on it and its steering angle (NaN if unknown)."""
         if self._finished:
             raise RuntimeError("KeyFitter.push after finish")
         if self._n and not t > self._buf[0, self._n - 1]:
@@ -196,11 +205,13 @@ class KeyFitter:
             grown[:, : self._n] = self._buf
             self._buf = grown
             self._flags = np.concatenate([self._flags, np.zeros(self._n, dtype=np.int64)])
+            self._curvature = np.concatenate([self._curvature, np.full(self._n, np.nan)])
         if self._n:  # keep headings continuous
             prev = self._buf[3, self._n - 1]
             psi = prev + (psi - prev + math.pi) % (2.0 * math.pi) - math.pi
         self._buf[:, self._n] = (t, x, y, psi, speed)
         self._flags[self._n] = 0
+        self._curvature[self._n] = math.tan(steer) / self._wheelbase
         self._n += 1
         if limit_flags:  # a limit binds a little before and after the step that clipped
             times = self._buf[0, : self._n]
@@ -211,9 +222,11 @@ class KeyFitter:
             self._flags[self._n - 1] |= self._widen_bits
 
     def push_samples(self, samples: Samples) -> None:
-        for t, x, y, psi, v, flags in zip(samples.time, samples.x, samples.y, samples.psi,
-                                          samples.speed, samples.limit_flags, strict=True):
-            self.push(float(t), float(x), float(y), float(psi), float(v), int(flags))
+        for t, x, y, psi, v, flags, steer in zip(
+                samples.time, samples.x, samples.y, samples.psi, samples.speed,
+                samples.limit_flags, samples.steer, strict=True):
+            self.push(float(t), float(x), float(y), float(psi), float(v), int(flags),
+                      float(steer))
 
     @property
     def sample_count(self) -> int:
@@ -285,7 +298,8 @@ class KeyFitter:
                 return -1
         end = self._run_end(run, n)
         limit_end = end if end >= 0 else n - 1
-        c = run.next_candidate
+        c = max(int(np.searchsorted(self._buf[0, : self._n], run.next_time - 1e-9)),
+                run.tried + 1, run.start + 1)
         if c > limit_end:
             if end >= 0:
                 return self._close_run(run, end)
@@ -315,7 +329,7 @@ class KeyFitter:
         elif gave_up or too_long:
             self._commit_forced(run, run.start + 1)
         else:
-            run.next_candidate = self._candidate_after(run.start, c)
+            run.tried, run.next_time = c, self._candidate_after(run.start, c)
         return c - run.start + 1 if self._run is run else 1
 
     def _within_tolerance(self) -> bool:
@@ -325,14 +339,12 @@ class KeyFitter:
                 and r[R_POSITION] <= self.settings.tolerance
                 and r[R_HEADING] <= self._heading_tol)
 
-    def _candidate_after(self, start: int, c: int) -> int:
-        """The next candidate sample after c: ``candidate_interval`` on, or a fraction
-        of the segment so far (so a long segment costs few tests), at least one sample."""
+    def _candidate_after(self, start: int, c: int) -> float:
+        """When the next candidate after c is: ``candidate_interval`` on, or a fraction
+        of the segment so far (so a long segment costs few tests)."""
         t = self._buf[0]
         s = self.settings
-        target = t[c] + max(s.candidate_interval, s.candidate_growth * (t[c] - t[start])) - 1e-9
-        j = int(np.searchsorted(t[: self._n], target))
-        return max(j, c + 1)
+        return float(t[c] + max(s.candidate_interval, s.candidate_growth * (t[c] - t[start])))
 
     def _run_end(self, run: _Run, n: int) -> int:
         """First sample after the run's start that stands or moves the other way, or -1."""
@@ -351,7 +363,8 @@ class KeyFitter:
     def _test(self, run: _Run, b: int) -> None:
         t, x, y, psi, v = self._buf[:, : self._n]
         s = self.settings
-        fit_segment(t, x, y, psi, v, self._flags, run.start, b, run.direction, self.limits,
+        fit_segment(t, x, y, psi, v, self._curvature, self._flags, run.start, b,
+                    run.direction, self.limits,
                     s.tolerance, self._heading_tol, s.moving_speed, run.steer_before,
                     run.rate_before, run.junction_time, run.hold, self._result)
         self.tests += 1
@@ -405,7 +418,7 @@ class KeyFitter:
         else:
             self.keys.append(self._key(0, speed[0] < 0))
             self._key_samples.append(0)
-            self._run = _Run(0, math.copysign(1.0, speed[0]), next_candidate=1)
+            self._run = _Run(0, math.copysign(1.0, speed[0]))
 
     def _move_off(self, first_moving: int) -> None:
         """The vehicle stood from ``_stop_start`` and moves again at ``first_moving``."""
@@ -424,7 +437,7 @@ class KeyFitter:
             junction = float(buf[0, last_standing] - buf[0, start])
         direction = math.copysign(1.0, buf[4, first_moving])
         self._run = _Run(last_standing, direction, self._last_steer, self._last_rate,
-                         junction, hold, next_candidate=first_moving)
+                         junction, hold)
 
     def _commit(self, run: _Run, b: int, result: np.ndarray) -> None:
         """Make sample b a key, ending a segment from the run's start with ``result``."""
@@ -437,14 +450,14 @@ class KeyFitter:
         self._key_samples.append(b)
         self._last_steer, self._last_rate = float(result[R_STEER_END]), float(result[R_RATE_END])
         self._run = _Run(b, run.direction, self._last_steer, self._last_rate, self._frame,
-                         next_candidate=self._candidate_after(b, b))
+                         next_time=self._candidate_after(b, b))
 
     def _commit_forced(self, run: _Run, b: int) -> None:
         """No candidate fitted: take the next sample as a key (automatic handles)."""
         self.keys.append(self._key(b, run.direction < 0))
         self._key_samples.append(b)
         self._last_steer, self._last_rate = math.nan, 0.0
-        self._run = _Run(b, run.direction, next_candidate=self._candidate_after(b, b))
+        self._run = _Run(b, run.direction, next_time=self._candidate_after(b, b))
 
     def _close(self) -> None:
         """At the end of the samples: a vehicle that stands holds until the last one."""

@@ -86,7 +86,7 @@ class Recording:
 
     def _push(self) -> None:
         c = self.car
-        self.fitter.push(c.time, c.x, c.y, c.psi, c.speed, c.limit_flags)
+        self.fitter.push(c.time, c.x, c.y, c.psi, c.speed, c.limit_flags, c.steer)
         self.journal.append(c.time, c.x, c.y, c.psi, c.speed, c.limit_flags)
 
     def frame(self, budget: int = FIT_SAMPLES_PER_FRAME) -> None:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import time
 from pathlib import Path
 
 from realtime.errors import RealtimeError
@@ -23,6 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "solved pose there")
     parser.add_argument("--punch-out", type=float, default=None,
                         help="punch-in: keep the track's keys after this time (s)")
+    parser.add_argument("--realtime", action="store_true",
+                        help="pace the drive to the wall clock, as a live drive is")
     parser.add_argument("--tolerance-cm", type=float, default=5.0)
     parser.add_argument("--tolerance-deg", type=float, default=1.0)
 
@@ -60,9 +63,14 @@ def run(args: argparse.Namespace) -> int:
     recording = Recording(out, track.name, rig_ref, car, car.time, settings=settings,
                           punch_out=args.punch_out)
     steps = int(round(controls.duration / STEP))
+    began = time.perf_counter()
     for i in range(steps):
         recording.step(controls.at(i * STEP), STEP)
         recording.frame()
+        if args.realtime:
+            ahead = (i + 1) * STEP - (time.perf_counter() - began)
+            if ahead > 0:
+                time.sleep(ahead)
     result = recording.finish(take)
     save_take(result, out)
     recording.saved()
