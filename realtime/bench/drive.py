@@ -1,8 +1,9 @@
 """``run.py bench drive``: the per-frame cost of live driving, medians over repeats.
 
 Per default-scene rig: one ``LiveVehicle.step`` (the 120 Hz physics step), one
-``LiveVehicle.motion()`` (ground, secondary and wheel stages over the pose window, run
-once per drawn frame), and one ``InputMapper.update`` with keyboard and gamepad states.
+``LiveVehicle.motion()`` (the ground and wheel stages on the current sample, the springs
+carried over the samples since the last call; once per drawn frame after two steps), and
+one ``InputMapper.update`` with keyboard and gamepad states.
 The scene's terrain is used; the last row drives the first rig over a rolling 200 x 200 m
 heightfield so the ground stage's share shows even when the scene is flat.
 """
@@ -49,10 +50,14 @@ def _time_drive(rig: Rig, terrain: Terrain | None, script: ControlScript, steps:
             car.step(c, STEP)
         step_times.append((time.perf_counter() - t0) / steps)
         car.motion()  # warm: the first call may compile
-        t0 = time.perf_counter()
-        for _ in range(20):
+        elapsed = 0.0
+        for c in controls[:40]:  # a drawn frame at 60 Hz follows two physics steps
+            car.step(c, STEP)
+            car.step(c, STEP)
+            t0 = time.perf_counter()
             car.motion()
-        pose_times.append((time.perf_counter() - t0) / 20)
+            elapsed += time.perf_counter() - t0
+        pose_times.append(elapsed / 40)
     return _median_us(step_times), _median_us(pose_times) / 1e3
 
 

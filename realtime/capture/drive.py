@@ -6,9 +6,10 @@ from a controls snapshot, keeping ``|v| <= max_speed``, acceleration within ``ma
 braking within ``max_brake``, ``|steer| <= max_steer`` and the steering rate within
 ``max_steer_rate``. It records every sample (time, x, y, heading, speed, steer, pedals,
 gear, active limits) so the capture step can fit driver keys to the drive.
-:meth:`LiveVehicle.motion` runs the solver's ground, secondary and wheel stages on the
-last seconds of that record and returns the current frame as a one-frame Motion, so the
-live car follows the terrain and pitches and rolls like a solved one.
+:meth:`LiveVehicle.motion` returns the current frame as a one-frame Motion: the solver's
+ground and wheel stages on the current sample, and its secondary springs carried from
+sample to sample, so the live car follows the terrain and pitches and rolls like a solved
+one at a cost independent of how long it has been driven.
 
 Where a rig sets no limit, a live driver still needs a car that feels like one; see
 :class:`DriveSettings` for the defaults used then. No GL, no window: controls are any
@@ -33,6 +34,7 @@ from realtime.solver.motion import (
     Motion,
 )
 from realtime.solver.rigarrays import RigArrays
+from realtime.solver.secondary import channel_scales, spring_advance, spring_matrix
 from realtime.solver.transforms import rot_x
 
 if TYPE_CHECKING:
@@ -65,8 +67,6 @@ class DriveSettings:
     lateral_grip: float = 8.0  # m/s^2: steering is limited to atan(L * grip / v^2); inf = off
     handbrake_fraction: float = 0.6  # handbrake deceleration as a fraction of the brake limit
     standstill: float = 0.02  # m/s: below this a car without throttle stands still
-    pose_window_s: float = 2.5  # history the ground/secondary stages see for the live pose
-    pose_rate: float = 60.0  # Hz: samples of that window
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -166,6 +166,10 @@ class LiveVehicle:
         self.settings = settings or DriveSettings()
         self.limits = DriveLimits.resolve(rig, self.settings)
         arrays = RigArrays.from_rigs([rig])
+        self._arrays = arrays
+        self._spring_limit, self._spring_ref = channel_scales(rig)
+        self._spring_dt = 1.0 / 120.0
+        self._spring_m = spring_matrix(rig, self._spring_dt)
         self._wheel_xy = [(float(w[0]), float(w[1])) for w in arrays.wheel_rest[0]]
         self._wheel_radius = [float(r) for r in arrays.wheel_radius[0]]
         x, y, psi = (float(v) for v in start)
@@ -206,6 +210,10 @@ class LiveVehicle:
         self.limit_flags = 0
         self.wheel_spin = spin.copy()
         self._count = 0
+        self._spring = np.zeros((3, 2))  # pitch, roll, yaw: (angle, rate)
+        self._angles = np.zeros(3)
+        self._spring_at = -1  # last sample the springs have seen
+        self._accel = 0.0
         self._record(0.0, 0.0, False)
 
     # -- stepping ---------------------------------------------------------------------
@@ -323,67 +331,45 @@ class LiveVehicle:
             reverse=b[:, _REVERSE] > 0.5, limit_flags=b[:, _FLAGS].astype(np.int64),
         )
 
-    def recent(self) -> tuple[np.ndarray, ...]:
-        """``time, x, y, psi, speed, steer`` on a uniform grid over the pose window, (F,).
-
-        The grid ends at the current time. Before the first sample the car is taken to
-        have been cruising straight at its start speed, so springs start settled.
-        """
-        s = self.settings
-        frames = int(round(s.pose_window_s * s.pose_rate)) + 1
-        t = self.time - np.arange(frames - 1, -1, -1) / s.pose_rate
-        b = self._buf[: self._count]
-        ht = b[:, _T]
-        cols = [np.interp(t, ht, b[:, c]) for c in (_X, _Y, _PSI, _V, _STEER)]
-        before = t < ht[0]
-        if before.any():
-            x0, y0, psi0, v0 = b[0, _X], b[0, _Y], b[0, _PSI], b[0, _V]
-            back = (t[before] - ht[0]) * v0
-            cols[0][before] = x0 - math.sin(psi0) * back
-            cols[1][before] = y0 + math.cos(psi0) * back
-        return (t, *cols)
-
-    def window_motion(self, terrain: Terrain | None = None) -> Motion:
-        """The solver's ground, secondary and wheel stages over the whole pose window, (F,)
-        (e.g. to draw the recent trail); ``terrain=None`` is the zero plane."""
-        from realtime.solver import pose_from_trajectory
-
-        t, x, y, psi, v, steer = self.recent()
-        return pose_from_trajectory(self.rig, t, x, y, psi, v, steer, terrain=terrain,
-                                    name=self.name)
-
     def motion(self) -> Motion:
-        """The current pose as a one-frame Motion (ground following and secondary motion
-        included), with wheel spin carried over continuously from the whole drive.
+        """The current pose as a one-frame Motion: the ground stage on the current sample,
+        secondary motion from springs carried sample by sample over the whole drive (so
+        nothing is re-run over a window), wheel spin continued over the whole drive."""
+        from realtime.solver import pose_from_state
 
-        Secondary motion needs the recent history; the ground only the current frame. So
-        the window runs on the zero plane and the terrain stage on the current sample alone;
-        the body's secondary offset from its chassis carries over unchanged, since it
-        depends on accelerations alone.
-        """
-        from realtime.solver import pose_from_trajectory
-
-        recent = self.recent()
-        window = pose_from_trajectory(self.rig, *recent, name=self.name)
-        if self.terrain is None:
-            ground = window
-        else:
-            now = [a[-1:] for a in recent]
-            ground = pose_from_trajectory(self.rig, *now, terrain=self.terrain, name=self.name)
-        last = {
-            f.name: getattr(ground, f.name)[-1:]
-            for f in fields(ground)
-            if isinstance(getattr(ground, f.name), np.ndarray) and f.name != "wheel_rest"
-        }
-        offset = np.linalg.solve(window.chassis[-1], window.body[-1])
-        last["body"] = last["chassis"] @ offset
-        last["secondary"] = window.secondary[-1:]
-        last["accel"] = window.accel[-1:]
-        # The window's spin starts anew each call; swap in the spin of the whole drive.
+        accel = self._advance_springs()
+        b = self._buf[self._count - 1]
+        pose = pose_from_state(self.rig, self._arrays, b[_T], b[_X], b[_Y], b[_PSI], b[_V],
+                               b[_STEER], accel, self._angles, self.terrain, self.name)
+        # The one-frame stage starts its spin anew; swap in the spin of the whole drive.
         # Wheels are hub @ rot_x(-spin), so post-multiplying rot_x(old - new) re-spins them.
         correction = np.eye(4)[None].repeat(4, axis=0)
-        correction[:, :3, :3] = rot_x(last["wheel_spin"][0] - self.wheel_spin)
-        last["wheels"] = last["wheels"] @ correction[None]
-        last["wheel_spin"] = self.wheel_spin[None].copy()
-        last["limit_flags"] = np.array([self.limit_flags], dtype=window.limit_flags.dtype)
-        return replace(ground, key_report=[], **last)
+        correction[:, :3, :3] = rot_x(pose.wheel_spin[0] - self.wheel_spin)
+        return replace(pose, wheels=pose.wheels @ correction[None],
+                       wheel_spin=self.wheel_spin[None].copy(),
+                       limit_flags=np.array([self.limit_flags], dtype=np.int64))
+
+    def _advance_springs(self) -> float:
+        """Carry the pitch, roll and yaw springs over the samples recorded since the last
+        call; returns the latest longitudinal acceleration. Before the first sample the
+        car is taken to have been cruising at its start speed (springs settled)."""
+        b = self._buf
+        accel = self._accel
+        for i in range(self._spring_at + 1, self._count):
+            first = i == 0
+            if not first:
+                dt = b[i, _T] - b[i - 1, _T]
+                if dt <= 0:
+                    continue
+                accel = (b[i, _V] - b[i - 1, _V]) / dt
+                if abs(dt - self._spring_dt) > 1e-12:
+                    self._spring_dt = dt
+                    self._spring_m = spring_matrix(self.rig, dt)
+            lateral = b[i, _V] ** 2 * math.tan(b[i, _STEER]) / self.limits.wheelbase
+            for c, drive in enumerate((accel, lateral, -lateral)):
+                self._angles[c] = spring_advance(drive, self._spring_limit[c],
+                                                 self._spring_ref[c], self._spring_m,
+                                                 self._spring[c], first)
+        self._spring_at = self._count - 1
+        self._accel = accel
+        return accel

@@ -23,7 +23,7 @@ from realtime.solver.rigarrays import RigArrays
 from realtime.solver.secondary import secondary_angles
 from realtime.solver.wheels import ackermann
 
-__all__ = ["Motion", "pose_from_trajectory", "solve", "solve_many"]
+__all__ = ["Motion", "pose_from_state", "pose_from_trajectory", "solve", "solve_many"]
 
 Keys = Sequence[DriverKey]
 COAST_DECEL = 3.0  # m/s^2: a track that ends moving rolls to a stop this gently
@@ -103,17 +103,34 @@ def pose_from_trajectory(rig: Rig, time: np.ndarray, x: np.ndarray, y: np.ndarra
                    np.zeros(len(time), dtype=np.int64), [])
 
 
+def pose_from_state(rig: Rig, arrays: RigArrays, time: float, x: float, y: float, psi: float,
+                    speed: float, steer: float, accel: float, angles: np.ndarray,
+                    terrain: object | None = None, name: str | None = None) -> Motion:
+    """Ground and wheel stages for one zero-plane state whose secondary angles (3,) are
+    already known (a live vehicle carries its springs from step to step): one frame."""
+    rows = [np.array([[v]], dtype=float) for v in (x, y, psi, speed, steer)]
+    t = np.array([float(time)])
+    pose = _pose([rig], arrays, t, *rows, terrain, accel=np.array([[float(accel)]]),
+                 angles=np.asarray(angles, dtype=float).reshape(1, 1, 3))
+    xy = np.array([[float(x), float(y)]])
+    return _motion(name or rig.name, 24.0, t, pose, 0, xy, rows[2][0],
+                   np.zeros(1, dtype=np.int64), [])
+
+
 def _pose(rigs: list[Rig], arrays: RigArrays, time: np.ndarray, x: np.ndarray, y: np.ndarray,
-          psi: np.ndarray, speed: np.ndarray, steer: np.ndarray, terrain: object | None) -> dict:
-    """Stages 5-7 for (V, F) zero-rig arrays."""
+          psi: np.ndarray, speed: np.ndarray, steer: np.ndarray, terrain: object | None,
+          accel: np.ndarray | None = None, angles: np.ndarray | None = None) -> dict:
+    """Stages 5-7 for (V, F) zero-rig arrays (secondary angles computed unless given)."""
     dt = float(time[1] - time[0]) if len(time) > 1 else 1.0 / 24.0
     wheel_steer = ackermann(arrays, steer)
     ground = ground_stage(arrays, x, y, psi, terrain, wheel_yaw=wheel_steer)
     curvature = np.tan(steer) / arrays.wheelbase[:, None]
-    # Backward differences keep every stage causal: a frame never sees the future.
-    accel = np.concatenate([np.zeros((len(rigs), 1)), np.diff(speed, axis=1) / dt], axis=1)
-    lateral = speed**2 * curvature
-    angles = secondary_angles(rigs, accel, lateral, dt)  # (V, F, 3) pitch, roll, yaw
+    if accel is None:
+        # Backward differences keep every stage causal: a frame never sees the future.
+        accel = np.concatenate([np.zeros((len(rigs), 1)), np.diff(speed, axis=1) / dt], axis=1)
+    if angles is None:
+        lateral = speed**2 * curvature
+        angles = secondary_angles(rigs, accel, lateral, dt)  # (V, F, 3) pitch, roll, yaw
     pivot = np.stack([np.zeros_like(arrays.wheelbase), arrays.wheelbase / 2, arrays.ride_height], 1)
     chassis, body, wheels, wheel_spin = assemble(
         np.ascontiguousarray(ground.rotation), np.ascontiguousarray(ground.position),

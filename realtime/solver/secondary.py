@@ -36,30 +36,54 @@ def _step_matrix(w: float, z: float, dt: float) -> np.ndarray:
 
 
 @njit(cache=True)
+def spring_advance(drive: float, limit: float, ref: float, m: np.ndarray, state: np.ndarray,
+                   first: bool) -> float:
+    """One frame of one channel: its target ``limit * clip(drive / ref)`` carried by the
+    damped spring with step matrix ``m``; ``state`` (2,) is (angle, rate), updated in
+    place (``first`` starts it settled on the target). Returns the angle within the limit.
+    """
+    goal = limit * max(-1.0, min(1.0, drive / ref))
+    if first:
+        state[0], state[1] = goal, 0.0
+    else:
+        off = state[0] - goal
+        vel = state[1]
+        state[0] = goal + m[0, 0] * off + m[0, 1] * vel
+        state[1] = m[1, 0] * off + m[1, 1] * vel
+    return max(-limit, min(limit, state[0]))
+
+
+@njit(cache=True)
 def _secondary(accel: np.ndarray, lateral: np.ndarray, limit: np.ndarray, ref: np.ndarray,
                frequency: np.ndarray, damping: np.ndarray, dt: float) -> np.ndarray:
-    """Pitch, roll, yaw (V, F, 3): each channel's target ``limit * clip(drive / ref)`` from
-    its drive (accel, lateral, -lateral), carried by the damped spring and kept within the
-    limit. The spring starts settled on the first frame's target."""
+    """Pitch, roll, yaw (V, F, 3): each channel's target from its drive (accel, lateral,
+    -lateral), carried by the damped spring and kept within the limit. The spring starts
+    settled on the first frame's target."""
     n_v, n_f = accel.shape
     out = np.empty((n_v, n_f, 3))
+    state = np.empty(2)
     for v in range(n_v):
         m = _step_matrix(2.0 * np.pi * frequency[v], damping[v], dt)
         for c in range(3):
-            lim, r = limit[v, c], ref[v, c]
-            pos = 0.0
-            vel = 0.0
             for f in range(n_f):
                 drive = accel[v, f] if c == 0 else (lateral[v, f] if c == 1 else -lateral[v, f])
-                goal = lim * max(-1.0, min(1.0, drive / r))
-                if f == 0:
-                    pos = goal
-                else:
-                    off = pos - goal
-                    pos = goal + m[0, 0] * off + m[0, 1] * vel
-                    vel = m[1, 0] * off + m[1, 1] * vel
-                out[v, f, c] = max(-lim, min(lim, pos))
+                out[v, f, c] = spring_advance(drive, limit[v, c], ref[v, c], m, state, f == 0)
     return out
+
+
+def spring_matrix(rig: Rig, dt: float) -> np.ndarray:
+    """The rig's spring step matrix for a frame of ``dt`` seconds (2, 2)."""
+    return _step_matrix(2.0 * np.pi * rig.secondary.frequency, rig.secondary.damping, dt)
+
+
+def channel_scales(rig: Rig) -> tuple[np.ndarray, np.ndarray]:
+    """Limit angles (rad) and reference accelerations (m/s^2) of pitch, roll, yaw (3,)
+    in ``reference`` mode (a live drive has no whole timeline to normalise by)."""
+    sec = rig.secondary
+    limit = np.radians([sec.pitch_limit_deg, sec.roll_limit_deg, sec.yaw_limit_deg])
+    ref = np.array([sec.reference_accel, sec.reference_lateral_accel,
+                    sec.reference_lateral_accel])
+    return limit, ref
 
 
 def secondary_angles(rigs: list[Rig], accel: np.ndarray, lateral: np.ndarray,
