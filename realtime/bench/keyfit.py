@@ -53,6 +53,7 @@ class DriveResult:
     frame_ms_median: float
     frame_ms_worst: float
     identical: bool  # incremental and batch fits gave the same keys
+    samples: int
 
 
 def sample_keys(samples: Samples, idx: np.ndarray) -> list[DriverKey]:
@@ -160,7 +161,7 @@ def measure(drive: scripted.ScriptedDrive, rig: Rig, terrain, repeats: int) -> D
         fit_ms_per_minute=statistics.median(times) * 1000.0 / minutes,
         frame_ms_median=statistics.median(costs),
         frame_ms_worst=float(np.percentile(costs, 99)),
-        identical=inc_keys == keys)
+        identical=inc_keys == keys, samples=len(samples))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -184,10 +185,13 @@ def run(args: argparse.Namespace) -> int:
         r = measure(drive, rig, terrain, args.repeats)
         per = 1.0 / r.minutes
         better = min(r.uniform, r.rdp)
-        print(f"{r.name:18s} {r.minutes:5.2f} {r.keys * per:8.1f} {r.uniform * per:8.1f} "
-              f"{r.rdp * per:8.1f} {r.keys / better:6.2f} {r.max_error * 100:6.2f} "
+        never = {n: "*" if n >= r.samples else " " for n in (r.uniform, r.rdp)}
+        print(f"{r.name:18s} {r.minutes:5.2f} {r.keys * per:8.1f} "
+              f"{r.uniform * per:7.1f}{never[r.uniform]} {r.rdp * per:7.1f}{never[r.rdp]} "
+              f"{r.keys / better:6.2f} {r.max_error * 100:6.2f} "
               f"{r.solve_error * 100:8.2f} {r.heading_error:5.2f} {r.fit_ms_per_minute:7.1f} "
               f"{60000.0 / r.fit_ms_per_minute:7.0f} {r.frame_ms_median:8.3f} "
               f"{r.frame_ms_worst:6.2f} {'yes' if r.identical else 'NO'}")
+    print("* no setting of the baseline reached the fit's error: every sample a key")
     print("targets: ratio <= 0.5 (keys / better baseline), x real >= 50, frame ms <= 1")
     return 0

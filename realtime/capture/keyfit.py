@@ -150,6 +150,7 @@ class _Run:
     next_time: float = -math.inf  # the next candidate is the first sample at this time
     tried: int = -1  # or later than the last candidate tried
     scanned: int = -1  # samples up to here are known to belong to the run
+    end: int = -1  # the first sample after it (a stop), once found
     good: int = -1  # furthest candidate that fitted
     good_result: np.ndarray = field(default_factory=lambda: np.zeros(RESULT_SLOTS))
     fallback: int = -1  # furthest candidate within tolerance that only broke a limit
@@ -347,17 +348,20 @@ class KeyFitter:
         return float(t[c] + max(s.candidate_interval, s.candidate_growth * (t[c] - t[start])))
 
     def _run_end(self, run: _Run, n: int) -> int:
-        """First sample after the run's start that stands or moves the other way, or -1."""
-        speed = self._buf[4]
-        stop = self.settings.stop_speed
-        i = max(run.start + 1, run.scanned + 1)
-        while i < n:
-            v = speed[i]
-            if abs(v) <= stop or v * run.direction < 0:
-                speed[i] = 0.0  # standing, or turning back through a standstill: a stop
+        """First sample after the run's start (below n) that stands or moves the other
+        way, or -1; found once per run (samples are scanned once)."""
+        if run.end >= 0:
+            return run.end if run.end < n else -1
+        first = max(run.start + 1, run.scanned + 1)
+        if first < n:
+            v = self._buf[4, first:n]
+            hit = np.flatnonzero((np.abs(v) <= self.settings.stop_speed) | (v * run.direction < 0))
+            if hit.size:
+                i = first + int(hit[0])
+                self._buf[4, i] = 0.0  # standing, or turning back through a standstill
+                run.end = i
                 return i
-            i += 1
-        run.scanned = n - 1
+            run.scanned = n - 1
         return -1
 
     def _test(self, run: _Run, b: int) -> None:
