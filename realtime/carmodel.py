@@ -21,10 +21,10 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from realtime.carparts import build_parts, spec_for_rig, wheel_parts
 from realtime.errors import FileFormatError
 from realtime.fit.axes import model_to_vehicle
 from realtime.fit.loading import ModelGeometry, load_geometry
-from realtime.fit.synth import build_parts, spec_for_rig, wheel_parts
 from realtime.model.geometry import WHEEL_NAMES, RigGeometry
 from realtime.model.rig import Rig
 

@@ -24,7 +24,8 @@ import trimesh
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from realtime.fit.synth import SPECS, CarSpec, Part, build_parts  # noqa: E402
+from realtime.carparts import CarSpec, Part, build_parts  # noqa: E402
+from realtime.fit.synth import SPECS  # noqa: E402
 from realtime.model.fields import write_atomic  # noqa: E402
 
 # Vehicle frame (+Y forward, +X right, +Z up) to glTF's (+Z forward, +Y up, +X left).

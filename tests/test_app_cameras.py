@@ -9,7 +9,7 @@ import numpy as np
 from realtime.app.cameras import CameraRig, ChaseCamera
 from realtime.app.loop import Playback
 from realtime.model.scene import Camera
-from realtime.solver.transforms import compose, rot_z
+from realtime.model.transforms import compose, rot_z
 
 
 def pose(x: float, y: float, psi: float) -> np.ndarray:

@@ -11,10 +11,10 @@ import pytest
 
 from realtime.app.input import Controls, ControlScript
 from realtime.capture.drive import DriveLimits, DriveSettings, LiveVehicle
+from realtime.model.motion import LIMIT_SPEED, LIMIT_STEER_RATE
 from realtime.model.rig import KMH, Limits, Rig, load_rig
 from realtime.model.scene import load_scene
 from realtime.solver import pose_from_trajectory, solve
-from realtime.solver.motion import LIMIT_SPEED, LIMIT_STEER_RATE
 from realtime.terrain import HeightField, Terrain
 
 DT = 1.0 / 120.0

@@ -16,7 +16,7 @@ from test_export_common import (
 from realtime.errors import RealtimeError
 from realtime.export.chan import read_chan, write_chan
 from realtime.export.nodes import euler_xyz_matrix
-from realtime.solver.transforms import compose
+from realtime.model.transforms import compose
 
 
 @pytest.fixture(scope="module")

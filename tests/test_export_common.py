@@ -29,8 +29,8 @@ from realtime.export.nodes import (
     vehicle_nodes,
     world_transforms,
 )
-from realtime.solver.motion import Motion
-from realtime.solver.transforms import compose, rot_x, rot_y, rot_z
+from realtime.model.motion import Motion
+from realtime.model.transforms import compose, rot_x, rot_y, rot_z
 
 POS_TOL = 1e-4  # m
 ANG_TOL = math.radians(1e-3)  # rad

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 import trimesh
 
+from realtime.carparts import build_parts
 from realtime.errors import FileFormatError, RealtimeError
 from realtime.fit import fit_model
 from realtime.fit.names import classify, wheel_position
-from realtime.fit.synth import SPECS, build_parts
+from realtime.fit.synth import SPECS
 from realtime.model.geometry import WHEEL_NAMES
 
 MODELS = Path(__file__).resolve().parent.parent / "scenes" / "models"

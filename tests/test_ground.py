@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from realtime.model.rig import Rig
+from realtime.model.transforms import body_angles
 from realtime.solver.ground import flat_ground, ground_detect, ground_stage
 from realtime.solver.rigarrays import RigArrays
-from realtime.solver.transforms import body_angles
 from realtime.terrain import HeightField, Terrain
 from realtime.terrain.clearance import wheel_clearance
 from realtime.terrain.procedural import rough_course

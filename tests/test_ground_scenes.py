@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import realtime
+from realtime.model.transforms import body_angles
 from realtime.solver.rigarrays import RigArrays
-from realtime.solver.transforms import body_angles
 from realtime.terrain.clearance import wheel_clearance
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -9,6 +9,7 @@ from realtime.model.scene import load_scene
 from realtime.render.offscreen import OffscreenTarget
 from realtime.render.renderer import PROGRAMS, active_uniforms
 from realtime.render.sceneview import SceneView
+from realtime.solver.scene import solve_scene
 from tests.render_scenes import straight_scene
 
 W, H = 160, 90
@@ -21,7 +22,7 @@ def scene(tmp_path_factory):
 
 @pytest.fixture
 def view(gl, scene):
-    sv = SceneView(gl, scene, shadow_size=512)
+    sv = SceneView(gl, scene, solve_scene(scene), shadow_size=512)
     yield sv
     sv.release()
 

@@ -18,6 +18,7 @@ from realtime.render.lod import build_levels
 from realtime.render.offscreen import OffscreenTarget
 from realtime.render.sceneview import SceneView, vehicle_parts
 from realtime.render.terrain_chunks import chunk_heightfield, chunk_mesh
+from realtime.solver.scene import solve_scene
 from realtime.terrain.heightfield import HeightField
 from tests.render_scenes import straight_scene
 
@@ -87,7 +88,7 @@ def _render(gl, sv: SceneView, frame: int, view: View, samples: int = 0):
 
 
 def test_vehicle_at_the_image_centre_is_drawn_from_near_and_far(gl, scene):
-    sv = SceneView(gl, scene, shadow_size=256)
+    sv = SceneView(gl, scene, solve_scene(scene), shadow_size=256)
     frame = 40
     renderer = sv.renderer
     body = sv.frames.pose(frame).body[0]
@@ -120,7 +121,7 @@ def test_vehicle_at_the_image_centre_is_drawn_from_near_and_far(gl, scene):
 
 
 def test_a_frame_renders_the_same_whatever_was_drawn_before(gl, scene):
-    first = SceneView(gl, scene, shadow_size=256)
+    first = SceneView(gl, scene, solve_scene(scene), shadow_size=256)
     view = first.camera("overview", 30, W / H)
     try:
         for frame in (0, 5, 70, 12):
@@ -128,7 +129,7 @@ def test_a_frame_renders_the_same_whatever_was_drawn_before(gl, scene):
         after_others, _ = _render(gl, first, 30, view, samples=4)
     finally:
         first.release()
-    fresh = SceneView(gl, scene, shadow_size=256)
+    fresh = SceneView(gl, scene, solve_scene(scene), shadow_size=256)
     try:
         alone, _ = _render(gl, fresh, 30, view, samples=4)
     finally:

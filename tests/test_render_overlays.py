@@ -9,14 +9,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from realtime.model.motion import LIMIT_STEER
 from realtime.model.scene import load_scene
 from realtime.model.take import DriverKey
 from realtime.render import overlays
 from realtime.render.camera import View
 from realtime.render.culling import frustum_planes
 from realtime.render.offscreen import OffscreenTarget
-from realtime.render.sceneview import SceneView, solve_scene
-from realtime.solver.motion import LIMIT_STEER
+from realtime.render.sceneview import SceneView
+from realtime.solver.scene import solve_scene
 from tests.render_scenes import straight_scene
 
 W, H = 320, 180
@@ -125,7 +126,7 @@ def _draw(gl, sv: SceneView, view: View, frame: int = 30) -> np.ndarray:
 
 
 def test_a_path_in_view_is_drawn_where_it_is(gl, scene):
-    sv = SceneView(gl, scene, shadow_size=256)
+    sv = SceneView(gl, scene, solve_scene(scene), shadow_size=256)
     try:
         sv.renderer.draw_vehicles = False
         view = sv.camera("above", 30, W / H)
@@ -153,7 +154,7 @@ def test_a_path_in_view_is_drawn_where_it_is(gl, scene):
 
 def test_a_translucent_polyline_is_blended_once_along_its_length(gl, scene):
     """Many short segments, one polyline: the same opacity at joints and between them."""
-    sv = SceneView(gl, scene, shadow_size=256)
+    sv = SceneView(gl, scene, solve_scene(scene), shadow_size=256)
     try:
         renderer = sv.renderer
         renderer.draw_vehicles = False
@@ -177,7 +178,7 @@ def test_a_translucent_polyline_is_blended_once_along_its_length(gl, scene):
 
 
 def _layer_with(gl, scene, points, colors):
-    sv = SceneView(gl, scene, shadow_size=256)
+    sv = SceneView(gl, scene, solve_scene(scene), shadow_size=256)
     layer = sv.renderer.line_layers["overlay"][0]
     layer.set(points, colors)
     return sv, layer

@@ -7,6 +7,7 @@ import shutil
 import numpy as np
 import pytest
 
+from realtime.model.motion import LIMIT_STEER
 from realtime.model.scene import load_scene
 from realtime.model.take import DriverKey
 from realtime.render import overlays
@@ -14,7 +15,7 @@ from realtime.render.camera import View, overview_view, top_view
 from realtime.render.renderer import SceneRenderer
 from realtime.render.sceneview import SceneView, vehicle_parts
 from realtime.render.shaders import SHADER_DIR, ShaderError, ShaderRegistry
-from realtime.solver.motion import LIMIT_STEER
+from realtime.solver.scene import solve_scene
 from tests.render_scenes import STRAIGHT, straight_scene, write_scene
 
 
@@ -63,7 +64,7 @@ def test_instancing_draw_groups_do_not_grow_with_vehicles(gl, tmp_path):
 
 def test_upload_writes_the_solver_transforms(gl, tmp_path):
     scene = load_scene(straight_scene(tmp_path / "s"))
-    sv = SceneView(gl, scene, shadow_size=256)
+    sv = SceneView(gl, scene, solve_scene(scene), shadow_size=256)
     pose = sv.frames.pose(40)
     sv.renderer.upload(pose)
     for group in sv.renderer.groups:
@@ -76,7 +77,6 @@ def test_upload_writes_the_solver_transforms(gl, tmp_path):
 
 def test_paths_colour_limit_bites_and_gizmos_follow_keys(tmp_path):
     scene = load_scene(straight_scene(tmp_path / "s"))
-    from realtime.render.sceneview import solve_scene
 
     motion = solve_scene(scene)[0]
     flags = np.zeros_like(motion.limit_flags)

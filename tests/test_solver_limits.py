@@ -7,9 +7,9 @@ from dataclasses import replace
 import numpy as np
 from solver_cases import CITY, FREE, GENTLE, HAIRPIN, ROOMY, SEDAN, THREE_POINT
 
+from realtime.model.motion import LIMIT_STEER
 from realtime.model.rig import Limits
 from realtime.solver import solve, solve_many
-from realtime.solver.motion import LIMIT_STEER
 from realtime.solver.path import forward
 
 

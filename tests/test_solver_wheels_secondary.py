@@ -8,8 +8,8 @@ import numpy as np
 from solver_cases import FREE, GENTLE, HAIRPIN, LEFT_CIRCLE, SEDAN, THREE_POINT, with_secondary
 
 from realtime.model.take import DriverKey as K
+from realtime.model.transforms import body_angles
 from realtime.solver import solve
-from realtime.solver.transforms import body_angles
 
 
 def _local(m, frames):

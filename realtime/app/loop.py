@@ -28,6 +28,7 @@ from realtime.model.scene import Scene
 from realtime.render.context import Window
 from realtime.render.frames import FramePose
 from realtime.render.sceneview import SceneView
+from realtime.solver.scene import solve_scene
 
 FIXED_DT = 1.0 / 120.0
 MAX_FRAME_DT = 0.25  # accumulator cap: a stalled frame simulates at most this much
@@ -99,7 +100,7 @@ class App:
         self.window = window
         self.ctx = window.ctx
         self.scene = scene
-        self.view = SceneView(self.ctx, scene)
+        self.view = SceneView(self.ctx, scene, solve_scene(scene))
         self.state = AppState()
         self.playback = Playback(duration=(self.view.frame_count - 1) / scene.fps, fps=scene.fps)
         self.cameras = CameraRig(scene.cameras, self.view.frames.positions())

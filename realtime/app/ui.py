@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from realtime.solver.motion import LIMIT_NAMES
+from realtime.model.motion import LIMIT_NAMES
 
 if TYPE_CHECKING:
     from realtime.app.loop import App

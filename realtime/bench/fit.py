@@ -17,9 +17,10 @@ from pathlib import Path
 
 import trimesh
 
+from realtime.carparts import build_parts
 from realtime.fit import fit_geometry
 from realtime.fit.loading import load_geometry
-from realtime.fit.synth import SPECS, build_parts
+from realtime.fit.synth import SPECS
 
 ROOT = Path(__file__).resolve().parents[2]
 MODELS = ROOT / "scenes" / "models"

@@ -60,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
     from realtime.render.context import standalone_context
     from realtime.render.offscreen import OffscreenTarget, parse_size
     from realtime.render.renderer import SceneRenderer
-    from realtime.render.sceneview import SceneView, solve_scene
+    from realtime.render.sceneview import SceneView
+    from realtime.solver.scene import solve_scene
 
     width, height = parse_size(args.size)
     counts = [int(c) for c in args.counts.split(",")]

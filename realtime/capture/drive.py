@@ -23,8 +23,7 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from realtime.model.rig import KMH, Rig
-from realtime.solver.motion import (
+from realtime.model.motion import (
     LIMIT_ACCEL,
     LIMIT_BRAKE,
     LIMIT_SPEED,
@@ -32,8 +31,9 @@ from realtime.solver.motion import (
     LIMIT_STEER_RATE,
     Motion,
 )
+from realtime.model.rig import KMH, Rig
+from realtime.model.transforms import rot_x
 from realtime.solver.rigarrays import RigArrays
-from realtime.solver.transforms import rot_x
 
 if TYPE_CHECKING:
     from realtime.terrain import Terrain

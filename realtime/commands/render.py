@@ -116,6 +116,7 @@ def render_scene(scene_path: str | Path, frames: str | None, out: str | Path | N
     from realtime.render.context import standalone_context
     from realtime.render.offscreen import OffscreenTarget, parse_size
     from realtime.render.sceneview import SceneView
+    from realtime.solver.scene import solve_scene
 
     width, height = parse_size(size)
     if out is None and video is None:
@@ -134,7 +135,7 @@ def render_scene(scene_path: str | Path, frames: str | None, out: str | Path | N
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
     ctx = standalone_context()
-    view = SceneView(ctx, scene)
+    view = SceneView(ctx, scene, solve_scene(scene))
     view.camera(camera, frame_range.start, width / height)  # fail early on a bad name
     target = OffscreenTarget(ctx, width, height, samples=samples)
     writer = _Writer(out_dir, video_path, (width, height), scene.fps)

@@ -8,8 +8,8 @@ import time
 import numpy as np
 
 from realtime.errors import RealtimeError
+from realtime.model.motion import Motion
 from realtime.model.scene import load_scene
-from realtime.solver.motion import Motion
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

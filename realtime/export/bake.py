@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from realtime.errors import RealtimeError
-from realtime.solver.motion import Motion
+from realtime.model.motion import Motion
 
 if TYPE_CHECKING:
     import trimesh

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from realtime.model.fields import write_atomic
-from realtime.solver.motion import Motion
-from realtime.solver.transforms import body_angles
+from realtime.model.motion import Motion
+from realtime.model.transforms import body_angles
 
 WHEELS = ("fl", "fr", "rl", "rr")
 COLUMNS = (

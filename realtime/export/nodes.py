@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from realtime.model.geometry import WHEEL_NAMES
-from realtime.solver.motion import Motion
-from realtime.solver.transforms import compose, rot_x, rot_y, rot_z
+from realtime.model.motion import Motion
+from realtime.model.transforms import compose, rot_x, rot_y, rot_z
 
 # Z-up world (ours) to Y-up (glTF, Nuke, Houdini, Maya): (x, y, z) -> (x, z, -y).
 Z_TO_Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from realtime.solver.motion import Motion
+from realtime.model.motion import Motion
 
 
 @dataclass(frozen=True)

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from realtime.model.motion import Motion
 from realtime.model.take import DriverKey
-from realtime.solver.motion import Motion
 
 # The intent path is blended once along its length (drawn as one ribbon); 0.84 is what two
 # layers of 0.60 gave, the strength it showed when every frame's segment overlapped the next.

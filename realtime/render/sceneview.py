@@ -1,8 +1,9 @@
 """A scene on screen: solved motions, car models and overlays wired into a SceneRenderer.
 
-:func:`solve_scene` runs the solver once; :class:`SceneView` uploads terrain, vehicle
-meshes (instanced per distinct mesh) and path/gizmo overlays, then draws any frame
-with any camera. It is used by the window program, ``run.py render`` and the tests.
+:class:`SceneView` takes the scene's solved motions (``realtime.solver.scene.solve_scene``;
+the renderer never solves), uploads terrain, vehicle meshes (instanced per distinct mesh)
+and path/gizmo overlays, then draws any frame with any camera. It is used by the window
+program, ``run.py render`` and the tests.
 Named cameras: the scene's own ``[[cameras]]``, plus ``overview`` (frames every path),
 ``top`` (straight down) and ``follow:VEHICLE`` (rigid, behind a vehicle); all are
 functions of the frame alone, so any chunk of frames renders the same on its own.
@@ -17,22 +18,14 @@ import numpy as np
 import trimesh
 
 from realtime.errors import RealtimeError
+from realtime.model.motion import Motion
 from realtime.model.scene import Scene, SceneTrack
 from realtime.render import overlays
 from realtime.render.camera import View, follow_view, overview_view, top_view
 from realtime.render.frames import MotionFrames
 from realtime.render.renderer import SceneRenderer
-from realtime.solver.motion import Motion
 
 BUILTIN_CAMERAS = ("overview", "top", "follow:VEHICLE")
-
-
-def solve_scene(scene: Scene) -> list[Motion]:
-    """Every track of the scene solved on one timeline (the lead's solver)."""
-    import realtime
-
-    return realtime.solve_many(scene.rigs, scene.keys, terrain=scene.terrain, fps=scene.fps,
-                               names=[t.name for t in scene.tracks])
 
 
 def vehicle_parts(tracks: Sequence[SceneTrack]) -> list[tuple[trimesh.Trimesh, list]]:
@@ -53,10 +46,10 @@ def vehicle_parts(tracks: Sequence[SceneTrack]) -> list[tuple[trimesh.Trimesh, l
 class SceneView:
     """GPU-ready scene: ``draw(frame, view, fbo, size)`` for any frame of the take."""
 
-    def __init__(self, ctx: moderngl.Context, scene: Scene, motions: list[Motion] | None = None,
+    def __init__(self, ctx: moderngl.Context, scene: Scene, motions: Sequence[Motion],
                  shadow_size: int = 2048, renderer: SceneRenderer | None = None) -> None:
         self.scene = scene
-        self.motions = solve_scene(scene) if motions is None else list(motions)
+        self.motions = list(motions)
         if len(self.motions) != len(scene.tracks):
             raise ValueError(f"{len(self.motions)} motions for {len(scene.tracks)} tracks")
         self.frames = MotionFrames(self.motions)
@@ -85,12 +78,6 @@ class SceneView:
                 over.append(overlays.key_gizmos(track.keys, motion, color))
         self.renderer.set_lines("intent", *overlays.merge(intent))
         self.renderer.set_lines("overlay", *overlays.merge(over))
-
-    def set_motion(self, index: int, motion: Motion) -> None:
-        """Replace one vehicle's motion (e.g. a re-solve after an edit)."""
-        self.motions[index] = motion
-        self.frames = MotionFrames(self.motions)
-        self.refresh_overlays()
 
     def camera(self, name: str, frame: int, aspect: float) -> View:
         """A named camera at ``frame``; raises RealtimeError listing the valid names."""

@@ -11,13 +11,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from realtime.model.motion import KeyReport, Motion
 from realtime.model.rig import Rig
 from realtime.model.take import DriverKey
 from realtime.solver.assemble import assemble
 from realtime.solver.ground import ground_stage
 from realtime.solver.intent import I_DIRECTION, I_HEADING, I_RUN, I_X, I_Y, intent_block
 from realtime.solver.limits import integrate_zero_rig
-from realtime.solver.motion import KeyReport, Motion
 from realtime.solver.report import key_report_kernel
 from realtime.solver.rigarrays import RigArrays
 from realtime.solver.secondary import secondary_angles

@@ -20,7 +20,7 @@ import math
 import numpy as np
 from numba import njit
 
-from realtime.solver.motion import (
+from realtime.model.motion import (
     LIMIT_ACCEL,
     LIMIT_BRAKE,
     LIMIT_SPEED,
