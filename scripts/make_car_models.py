@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 
 from realtime.carparts import CarSpec, Part, build_parts  # noqa: E402
 from realtime.fit.synth import SPECS  # noqa: E402
-from realtime.model.fields import write_atomic  # noqa: E402
+from realtime.model.atomic import write_atomic  # noqa: E402
 
 # Vehicle frame (+Y forward, +X right, +Z up) to glTF's (+Z forward, +Y up, +X left).
 TO_GLTF = np.array([[-1, 0, 0, 0], [0, 0, 1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=float)

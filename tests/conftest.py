@@ -1,11 +1,18 @@
-"""Shared test fixtures: the one session EGL context, checked for GL errors around each test.
+"""Shared test fixtures: the one session EGL context, checked for GL errors around each test,
+and the one private X server for the window tests.
 
 Only this file creates a GL context for the test session (moderngl's own test layout):
 ``gl`` gives the session context and fails a test that leaves a GL error behind.
+``xvfb`` starts Xvfb on a free display number and gives its ``DISPLAY`` name.
 """
 
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
+import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import moderngl
@@ -29,3 +36,29 @@ def gl(gl_session: moderngl.Context) -> moderngl.Context:
     assert gl_session.error == "GL_NO_ERROR", "a GL error was pending before this test"
     yield gl_session
     assert gl_session.error == "GL_NO_ERROR", "the test left a GL error behind"
+
+
+@pytest.fixture(scope="session")
+def xvfb() -> Iterator[str]:
+    """A private X server on a free display number (Xvfb picks it and tells us): ``":N"``."""
+    exe = shutil.which("Xvfb")
+    assert exe, "Xvfb is required for the window tests (Debian: apt-get install xvfb)"
+    read_fd, write_fd = os.pipe()
+    server = subprocess.Popen([exe, "-displayfd", str(write_fd), "-screen", "0", "640x480x24",
+                               "-nolisten", "tcp"], pass_fds=(write_fd,),
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(write_fd)
+    number = b""
+    deadline = time.monotonic() + 10.0
+    while not number.endswith(b"\n") and time.monotonic() < deadline:
+        chunk = os.read(read_fd, 16)
+        if not chunk:
+            break
+        number += chunk
+    os.close(read_fd)
+    try:
+        assert number.strip(), "Xvfb did not report a display number"
+        yield ":" + number.decode().strip()
+    finally:
+        server.terminate()
+        server.wait(timeout=10)

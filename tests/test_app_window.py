@@ -5,33 +5,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
 import subprocess
 import sys
 
 import numpy as np
-import pytest
 from PIL import Image
 
 from tests.render_scenes import REPO, straight_scene
-
-
-@pytest.fixture(scope="module")
-def xvfb():
-    """A private X server on a free display number (Xvfb picks it and tells us)."""
-    exe = shutil.which("Xvfb")
-    assert exe, "Xvfb is required for the window tests (Debian: apt-get install xvfb)"
-    read_fd, write_fd = os.pipe()
-    proc = subprocess.Popen([exe, "-displayfd", str(write_fd), "-screen", "0", "640x480x24",
-                             "-nolisten", "tcp"], pass_fds=(write_fd,),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    os.close(write_fd)
-    with os.fdopen(read_fd) as pipe:
-        number = pipe.readline().strip()
-    assert number, "Xvfb did not report a display"
-    yield f":{number}"
-    proc.terminate()
-    proc.wait(timeout=10)
 
 
 def run_app(args: list[str], display: str | None, timeout: float = 240):

@@ -17,7 +17,7 @@ import pytest
 import trimesh
 
 from realtime.errors import RealtimeError
-from realtime.export.bake import ExportScene, VehicleExport, parse_frame_range, slice_motion
+from realtime.export.bake import ExportScene, VehicleExport, slice_motion
 from realtime.export.nodes import (
     Z_TO_Y_UP,
     continuous_quaternions,
@@ -29,6 +29,8 @@ from realtime.export.nodes import (
     vehicle_nodes,
     world_transforms,
 )
+from realtime.model.conventions import WHEEL_NAMES
+from realtime.model.frame_range import parse_frame_range
 from realtime.model.motion import Motion
 from realtime.model.transforms import compose, rot_x, rot_y, rot_z
 
@@ -99,7 +101,7 @@ def synthetic_scene(count: int = 2, frames: int = 48, meshes: bool = True) -> Ex
 def motion_world(motion: Motion) -> dict[str, np.ndarray]:
     """What the export must reproduce: (F, 4, 4) world transform per node name."""
     out = {motion.name: motion.chassis, f"{motion.name}/body": motion.body}
-    for w, label in enumerate(("FL", "FR", "RL", "RR")):
+    for w, label in enumerate(WHEEL_NAMES):
         out[f"{motion.name}/wheel_{label}/spin"] = motion.wheels[:, w]
     return out
 
@@ -266,9 +268,9 @@ def test_y_up_conversion_maps_up_to_y():
 
 
 def test_frame_range_parsing_and_slicing():
-    assert parse_frame_range(None, 10) == (0, 9)
-    assert parse_frame_range("2-5", 10) == (2, 5)
-    assert parse_frame_range("7", 10) == (7, 7)
+    assert parse_frame_range(None, 10) == range(0, 10)
+    assert parse_frame_range("2-5", 10) == range(2, 6)
+    assert parse_frame_range("7", 10) == range(7, 8)
     for bad in ("5-2", "0-10", "x", "-1-3"):
         with pytest.raises(RealtimeError, match="--frames"):
             parse_frame_range(bad, 10)

@@ -1,6 +1,6 @@
 """The glfw poller end to end: real X key events (XTEST) on a real glfw window -> Controls.
 
-The test starts its own Xvfb server and runs the window part in a child Python process
+The test runs the window part in a child Python process on the session's Xvfb server
 (this file run as a script), so glfw's global state and the key events never touch
 another test's window or display.
 """
@@ -10,48 +10,17 @@ from __future__ import annotations
 import ctypes
 import json
 import os
-import shutil
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
-
-import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 KEYSYM = {"w": 0x77, "a": 0x61, "r": 0x72, "space": 0x20}
 
 
-@pytest.fixture(scope="module")
-def display() -> Iterator[str]:
-    if shutil.which("Xvfb") is None:
-        pytest.fail("Xvfb is needed for the window input tests (apt-get install xvfb)")
-    read, write = os.pipe()
-    server = subprocess.Popen(
-        ["Xvfb", "-displayfd", str(write), "-screen", "0", "320x240x24", "-nolisten", "tcp"],
-        pass_fds=(write,), stderr=subprocess.DEVNULL,
-    )
-    os.close(write)
-    number = b""
-    deadline = time.monotonic() + 10.0
-    while not number.endswith(b"\n") and time.monotonic() < deadline:
-        chunk = os.read(read, 16)
-        if not chunk:
-            break
-        number += chunk
-    os.close(read)
-    try:
-        if not number.strip():
-            pytest.fail("Xvfb did not report a display number")
-        yield ":" + number.decode().strip()
-    finally:
-        server.terminate()
-        server.wait(timeout=10)
-
-
-def test_poller_reads_real_key_presses(display):
-    env = {**os.environ, "DISPLAY": display, "PYTHONPATH": str(REPO)}
+def test_poller_reads_real_key_presses(xvfb):
+    env = {**os.environ, "DISPLAY": xvfb, "PYTHONPATH": str(REPO)}
     env.pop("WAYLAND_DISPLAY", None)
     done = subprocess.run([sys.executable, __file__], env=env, capture_output=True, text=True,
                           timeout=60, cwd=REPO)

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from realtime.commands.render import parse_frames, render_scene
+from realtime.commands.render import render_scene
 from realtime.errors import RealtimeError
+from realtime.model.frame_range import parse_frame_range
 from tests.render_scenes import REPO, straight_scene
 
 
@@ -51,7 +52,7 @@ def test_video_playblast(scene_dir, tmp_path):
 ])
 def test_bad_frame_ranges(text, message):
     with pytest.raises(RealtimeError, match=message):
-        parse_frames(text, 97)
+        parse_frame_range(text, 97)
 
 
 def test_bad_size_scene_and_camera(scene_dir, tmp_path):

@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 from solver_cases import CITY, FREE, GENTLE, HAIRPIN, ROOMY, SEDAN, THREE_POINT
 
+from realtime.model.conventions import KMH
 from realtime.model.motion import LIMIT_STEER
 from realtime.model.rig import Limits
 from realtime.solver import solve, solve_many
@@ -39,7 +40,7 @@ def test_binding_limits_are_respected_on_every_frame() -> None:
     assert accel.min() >= -SEDAN.limits.max_brake - 1e-6
     slow = replace(SEDAN, limits=replace(SEDAN.limits, max_speed_kmh=30.0))
     ms = solve(slow, HAIRPIN)
-    assert np.abs(ms.speed).max() <= 30 / 3.6 + 1e-9
+    assert np.abs(ms.speed).max() <= 30 * KMH + 1e-9
     assert ms.limit_frames()["speed"] > 0
 
 

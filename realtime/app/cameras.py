@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from realtime.model.conventions import wrap_angle
 from realtime.model.scene import Camera
 from realtime.render.camera import View, top_view
 
@@ -26,10 +27,6 @@ def _spring(value: np.ndarray, velocity: np.ndarray, goal: np.ndarray, omega: fl
     exp = math.exp(-omega * dt)
     temp = (velocity + omega * x) * dt
     return goal + (x + temp) * exp, (velocity - omega * temp) * exp
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 def heading_of(transform: np.ndarray) -> float:
@@ -63,7 +60,7 @@ class ChaseCamera:
             return
         goal_heading = heading_of(target)
         # Spring the heading on the short way round.
-        unwrapped = self._heading + _wrap(goal_heading - self._heading)
+        unwrapped = self._heading + wrap_angle(goal_heading - self._heading)
         h, hv = _spring(np.array(self._heading), np.array(self._heading_vel),
                         np.array(unwrapped), self.stiffness * 0.8, dt)
         self._heading, self._heading_vel = float(h), float(hv)
@@ -94,7 +91,7 @@ class OrbitCamera:
             self.target = target[:3, 3].copy()
 
     def orbit(self, d_azimuth: float, d_elevation: float) -> None:
-        self.azimuth = _wrap(self.azimuth + d_azimuth)
+        self.azimuth = wrap_angle(self.azimuth + d_azimuth)
         self.elevation = float(np.clip(self.elevation + d_elevation, math.radians(3),
                                        math.radians(89)))
 

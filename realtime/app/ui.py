@@ -17,13 +17,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from realtime.model.conventions import KMH
 from realtime.model.motion import LIMIT_NAMES
+from realtime.render.overlays import FEASIBLE_COLOR, INTENT_COLOR, LIMIT_COLOR
 
 if TYPE_CHECKING:
     from realtime.app.loop import App
 
 FONT_SIZE = 16.0
-LIMIT_RGBA = (1.0, 0.35, 0.2, 1.0)
+LIMIT_RGBA = (*LIMIT_COLOR[:3], 1.0)  # the legend shows the overlay colours, opaque
+INTENT_RGBA = (*INTENT_COLOR[:3], 1.0)
+FEASIBLE_RGBA = (*FEASIBLE_COLOR[:3], 1.0)
 
 
 def _font_path() -> Path:
@@ -158,7 +162,7 @@ class Ui:
         imgui.text_colored((*track.color, 1.0), f"{track.name}")
         imgui.same_line()
         imgui.text_disabled(f"  {mode}")
-        imgui.text(f"{abs(speed) * 3.6:6.1f} km/h   steer {math.degrees(steer):+5.1f} deg")
+        imgui.text(f"{abs(speed) / KMH:6.1f} km/h   steer {math.degrees(steer):+5.1f} deg")
         active = limit_names(flags_now)
         if active:
             imgui.text_colored(LIMIT_RGBA, "limits: " + ", ".join(active))
@@ -206,9 +210,9 @@ class Ui:
         changed_k, app.state.show_keys = imgui.checkbox("keys", app.state.show_keys)
         if changed_p or changed_k:
             app.view.refresh_overlays(app.state.show_paths, app.state.show_keys)
-        imgui.text_colored((0.3, 0.7, 1.0, 1.0), "intent")
+        imgui.text_colored(INTENT_RGBA, "intent")
         imgui.same_line()
-        imgui.text_colored((1.0, 0.84, 0.3, 1.0), "feasible")
+        imgui.text_colored(FEASIBLE_RGBA, "feasible")
         imgui.same_line()
         imgui.text_colored(LIMIT_RGBA, "limit bites")
         errors = app.view.renderer.shaders.errors
@@ -246,9 +250,9 @@ class Ui:
         if implot.begin_plot("##curves", (-1, -1), implot.Flags_.no_menus):
             implot.setup_axes("time (s)", "km/h")
             implot.setup_axes_limits(0.0, max(pb.duration, 1e-3), 0.0,
-                                     max(float(np.max(np.abs(motion.speed))) * 3.6 * 1.15, 10.0))
+                                     max(float(np.max(np.abs(motion.speed))) / KMH * 1.15, 10.0))
             t = motion.time.astype(np.float64)
-            kmh = np.abs(motion.speed) * 3.6
+            kmh = np.abs(motion.speed) / KMH
             bite = np.where(motion.limit_flags != 0, kmh, np.nan)
             implot.plot_shaded("limit bites", t, np.where(np.isnan(bite), 0.0, bite), 0.0,
                                implot.Spec(fill_color=LIMIT_RGBA, fill_alpha=0.35))

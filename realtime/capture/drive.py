@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from realtime.model.conventions import KMH
 from realtime.model.motion import (
     LIMIT_ACCEL,
     LIMIT_BRAKE,
@@ -31,7 +32,7 @@ from realtime.model.motion import (
     LIMIT_STEER_RATE,
     Motion,
 )
-from realtime.model.rig import KMH, Rig
+from realtime.model.rig import Rig
 from realtime.model.transforms import rot_x
 from realtime.solver.rigarrays import RigArrays
 

@@ -58,7 +58,7 @@ def export_format(fmt: str | None, out: Path) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from realtime.export.bake import bake_scene
-    from realtime.export.target import check_target
+    from realtime.model.atomic import check_target
     from realtime.model.scene import load_scene
 
     out = Path(args.out)

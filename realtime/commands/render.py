@@ -36,25 +36,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="print only the summary")
 
 
-def parse_frames(text: str | None, frame_count: int) -> range:
-    """``"A-B"`` or ``"N"`` -> frames, checked against the take's 0..frame_count-1."""
-    last = frame_count - 1
-    if text is None:
-        return range(0, frame_count)
-    head, sep, tail = text.strip().partition("-")
-    try:
-        start = int(head)
-        end = int(tail) if sep else start
-    except ValueError:
-        raise RealtimeError(f"--frames {text!r}: expected A-B (e.g. 0-{last}) or one frame number"
-                            ) from None
-    if start > end:
-        raise RealtimeError(f"--frames {text!r}: the first frame {start} is after the last {end}")
-    if start < 0 or end > last:
-        raise RealtimeError(f"--frames {text!r}: outside the take's frames 0-{last}")
-    return range(start, end + 1)
-
-
 class _Writer:
     """Worker thread writing PNGs and feeding ffmpeg, so encoding overlaps rendering."""
 
@@ -112,6 +93,7 @@ def render_scene(scene_path: str | Path, frames: str | None, out: str | Path | N
                  size: str = DEFAULT_SIZE, camera: str = "overview",
                  video: str | Path | None = None, samples: int = 4, log=None) -> dict:
     """Render a frame range; returns a summary (frames, seconds, paths)."""
+    from realtime.model.frame_range import parse_frame_range
     from realtime.model.scene import load_scene
     from realtime.render.context import standalone_context
     from realtime.render.offscreen import OffscreenTarget, parse_size
@@ -130,7 +112,7 @@ def render_scene(scene_path: str | Path, frames: str | None, out: str | Path | N
             raise RealtimeError(f"--size {size}: an MP4 needs even width and height")
         video_path.parent.mkdir(parents=True, exist_ok=True)
     scene = load_scene(scene_path)
-    frame_range = parse_frames(frames, scene.frame_count)
+    frame_range = parse_frame_range(frames, scene.frame_count)
     out_dir = Path(out) if out is not None else None
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)

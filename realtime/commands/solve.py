@@ -8,6 +8,7 @@ import time
 import numpy as np
 
 from realtime.errors import RealtimeError
+from realtime.model.conventions import KMH
 from realtime.model.motion import Motion
 from realtime.model.scene import load_scene
 
@@ -23,7 +24,7 @@ def summary(motion: Motion) -> list[str]:
     active = ", ".join(f"{k} {v}" for k, v in limits.items()) or "none"
     lines = [
         f"{motion.name}: {motion.frame_count} frames, {motion.distance:.1f} m, "
-        f"top speed {np.max(np.abs(motion.speed)) * 3.6:.1f} km/h",
+        f"top speed {np.max(np.abs(motion.speed)) / KMH:.1f} km/h",
         f"  limits active (frames): {active}",
     ]
     off = np.any(motion.off_terrain, axis=1)

@@ -8,22 +8,19 @@ the resulting :class:`ExportScene`, so they all export exactly the same thing.
 from __future__ import annotations
 
 import dataclasses
-import re
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from realtime.errors import RealtimeError
+from realtime.model.frame_range import parse_frame_range
 from realtime.model.motion import Motion
 
 if TYPE_CHECKING:
     import trimesh
 
     from realtime.model.scene import Scene
-
-FRAME_RANGE = re.compile(r"^\s*(-?\d+)\s*(?:[-:]\s*(-?\d+))?\s*$")
-
 
 @dataclass(frozen=True)
 class VehicleExport:
@@ -120,23 +117,6 @@ def vertex_colors(mesh: Any) -> np.ndarray | None:
     return colors / 255.0
 
 
-def parse_frame_range(text: str | None, frame_count: int) -> tuple[int, int]:
-    """``"A-B"`` (inclusive; ``"A"`` alone for one frame) checked against the take."""
-    last = frame_count - 1
-    if text is None:
-        return 0, last
-    match = FRAME_RANGE.match(text)
-    if not match:
-        raise RealtimeError(f"--frames: expected A-B (e.g. 0-{last}), got {text!r}")
-    a = int(match.group(1))
-    b = int(match.group(2)) if match.group(2) is not None else a
-    if a < 0 or b > last or a > b:
-        raise RealtimeError(
-            f"--frames: {a}-{b} is outside the take's frames 0-{last} (or A > B)"
-        )
-    return a, b
-
-
 def slice_motion(motion: Motion, start: int, stop: int) -> Motion:
     """Frames ``start..stop-1`` of a motion (every per-frame array is cut)."""
     count = motion.frame_count
@@ -166,7 +146,7 @@ def bake_scene(
 
     if not scene.tracks:
         raise RealtimeError(f"{scene.take_path}: nothing to export: the take has no tracks")
-    start, stop = parse_frame_range(frames, scene.frame_count)
+    frame_range = parse_frame_range(frames, scene.frame_count)
     motions = realtime.solve_many(
         scene.rigs, scene.keys, terrain=scene.terrain, fps=scene.fps,
         frames=scene.frame_count, names=[tr.name for tr in scene.tracks],
@@ -183,7 +163,7 @@ def bake_scene(
         model = models[key]
         vehicles.append(
             VehicleExport(
-                motion=slice_motion(motion, start, stop + 1),
+                motion=slice_motion(motion, frame_range.start, frame_range.stop),
                 body=model.body,
                 wheels=tuple(model.wheels),
                 color=tuple(track.color),

@@ -26,7 +26,7 @@ import numpy as np
 from realtime.errors import FileFormatError, RealtimeError
 from realtime.export.bake import ExportScene
 from realtime.export.nodes import NodeTrack, vehicle_nodes, world_transforms
-from realtime.export.target import atomic_folder
+from realtime.model.atomic import atomic_folder
 
 UPS = ("y", "z")
 SPACES = ("local", "world")

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from realtime.model.fields import write_atomic
+from realtime.model.atomic import write_atomic
 from realtime.model.motion import Motion
 from realtime.model.transforms import body_angles
 

@@ -29,7 +29,7 @@ from realtime.export.nodes import (
     points_to_y_up,
     vehicle_nodes,
 )
-from realtime.export.target import atomic_files
+from realtime.model.atomic import atomic_files
 
 FLOAT, UINT32 = 5126, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from realtime.model.geometry import WHEEL_NAMES
+from realtime.model.conventions import WHEEL_NAMES, wrap_angle
 from realtime.model.motion import Motion
 from realtime.model.transforms import compose, rot_x, rot_y, rot_z
 
@@ -141,7 +141,7 @@ def euler_xyz(r: np.ndarray, x_hint: np.ndarray | None = None) -> np.ndarray:
     rx = np.arctan2(r[:, 2, 1], r[:, 2, 2])
     rz = np.arctan2(r[:, 1, 0], r[:, 0, 0])
     if x_hint is not None:
-        rx = x_hint + _wrap(rx - x_hint)
+        rx = x_hint + wrap_angle(rx - x_hint)
     else:
         rx = np.unwrap(rx)
     return np.stack([rx, np.unwrap(ry), np.unwrap(rz)], axis=-1)
@@ -216,7 +216,3 @@ def _snap(values: np.ndarray, eps: float = 1e-10) -> np.ndarray:
     """Round-off noise (1e-16, -0.0) to exact zeros, so files read cleanly."""
     values[np.abs(values) < eps] = 0.0
     return values
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2.0 * np.pi) - np.pi

@@ -14,7 +14,7 @@ import numpy as np
 from realtime.errors import RealtimeError
 from realtime.export.bake import ExportScene
 from realtime.export.csv import csv_text
-from realtime.export.target import atomic_files
+from realtime.model.atomic import atomic_files
 
 
 def write_table_csv(scene: ExportScene, path: str | Path) -> list[Path]:

@@ -28,7 +28,7 @@ from pxr import Gf, Sdf, Tf, Usd, UsdGeom, Vt
 from realtime.errors import RealtimeError
 from realtime.export.bake import ExportScene, vertex_colors
 from realtime.export.nodes import NodeTrack, is_constant, vehicle_nodes
-from realtime.export.target import atomic_files
+from realtime.model.atomic import atomic_files
 
 SUFFIXES = (".usda", ".usdc", ".usd")
 TYRE_COLOR = (0.06, 0.06, 0.06)

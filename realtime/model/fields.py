@@ -1,4 +1,4 @@
-"""Reading and checking fields of user files, and writing files atomically.
+"""Reading and checking fields of user files (writing them: :mod:`realtime.model.atomic`).
 
 Every check raises :class:`FileFormatError` naming the file, the dotted field and what
 is expected, so loaders stay short and their messages stay consistent.
@@ -7,9 +7,6 @@ is expected, so loaders stay short and their messages stay consistent.
 from __future__ import annotations
 
 import math
-import os
-import stat
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -157,38 +154,3 @@ def read_text(path: str | Path) -> str:
         raise FileFormatError(path, None, "is a folder, expected a file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise FileFormatError(path, None, f"cannot read: {exc}") from None
-
-
-def write_atomic(path: str | Path, text: str | bytes) -> None:
-    """Write a file so that readers see the old content or the new, never half of it.
-
-    The new file keeps the old one's permissions (or gets the usual ones for a new
-    file); a file without write permission is refused, even for root, and left as it was.
-    """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise FileFormatError(path, None, f"folder {folder} does not exist")
-    if path.is_dir():
-        raise FileFormatError(path, None, "is a folder; give a file name")
-    mode = None
-    if path.exists():
-        mode = stat.S_IMODE(path.stat().st_mode)
-        if not mode & 0o222:
-            raise FileFormatError(path, None, "file is read-only; nothing was written")
-    if mode is None:
-        umask = os.umask(0)
-        os.umask(umask)
-        mode = 0o666 & ~umask
-    data = text.encode("utf-8") if isinstance(text, str) else text
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

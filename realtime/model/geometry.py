@@ -9,9 +9,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from realtime.model.conventions import WHEEL_NAMES
 from realtime.model.fields import FieldReader
 
-WHEEL_NAMES = ("FL", "FR", "RL", "RR")
 AXES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
 
 

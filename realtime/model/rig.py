@@ -25,10 +25,11 @@ from pathlib import Path
 import tomli_w
 
 from realtime.errors import FileFormatError
-from realtime.model.fields import FORMAT_VERSION, FieldReader, read_text, write_atomic
+from realtime.model.atomic import write_atomic
+from realtime.model.conventions import KMH
+from realtime.model.fields import FORMAT_VERSION, FieldReader, read_text
 from realtime.model.geometry import RigGeometry
 
-KMH = 1.0 / 3.6
 SECONDARY_MODES = ("reference", "timeline")
 
 

@@ -15,7 +15,9 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from realtime.errors import FileFormatError
-from realtime.model.fields import FORMAT_VERSION, FieldReader, read_text, write_atomic
+from realtime.model.atomic import write_atomic
+from realtime.model.conventions import KMH
+from realtime.model.fields import FORMAT_VERSION, FieldReader, read_text
 
 KEY_FIELDS = {"t", "x", "y", "heading_deg", "tan_in", "tan_out", "reverse", "speed_kmh"}
 
@@ -44,7 +46,7 @@ class DriverKey:
 
     @property
     def speed(self) -> float | None:
-        return None if self.speed_kmh is None else self.speed_kmh / 3.6
+        return None if self.speed_kmh is None else self.speed_kmh * KMH
 
     def to_dict(self) -> dict:
         data: dict = {"t": self.t, "x": self.x, "y": self.y, "heading_deg": self.heading_deg}

@@ -21,6 +21,7 @@ import numpy as np
 from numba import njit
 
 from realtime.model.take import DriverKey
+from realtime.solver.angles import wrap_angle
 from realtime.solver.path import (
     K_HEADING,
     K_REVERSE,
@@ -106,7 +107,8 @@ def _prepare(keys: np.ndarray, count: int, coast: float, control: np.ndarray,
 
 @njit(cache=True)
 def _unwrap(previous: float, angle: float) -> float:
-    return previous + (angle - previous + math.pi) % (2.0 * math.pi) - math.pi
+    """``angle`` moved by whole turns to within half a turn of ``previous``."""
+    return previous + wrap_angle(angle - previous)
 
 
 @njit(cache=True)

@@ -27,6 +27,7 @@ from realtime.model.motion import (
     LIMIT_STEER,
     LIMIT_STEER_RATE,
 )
+from realtime.solver.angles import wrap_angle as _wrap
 from realtime.solver.search import bracket
 
 REJOIN_DISTANCE = 1e-3  # m
@@ -53,11 +54,6 @@ def _lookup(table: np.ndarray, n: int, s: float) -> tuple:
     b = table[:, i + 1]
     return (a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t, a[3] + (b[3] - a[3]) * t,
             a[4] + (b[4] - a[4]) * t, a[5] if t < 0.5 else b[5])
-
-
-@njit(cache=True)
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @njit(cache=True)

@@ -8,7 +8,6 @@ import numpy as np
 
 from realtime.model.rig import Rig
 
-WHEELS = ("FL", "FR", "RL", "RR")
 FRONT = np.array([True, True, False, False])
 # +1 for a wheel on the vehicle's right (+X), -1 on the left.
 SIDE = np.array([-1.0, 1.0, -1.0, 1.0])

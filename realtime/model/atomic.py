@@ -1,6 +1,7 @@
-"""Writing export files safely: all or nothing, never half a file.
+"""Writing files safely: all or nothing, never half a file. The one writer of every save
+(rigs, takes) and every export.
 
-Every exporter writes into temporary files beside its targets and renames them into place
+Every writer writes into temporary files beside its targets and renames them into place
 only when everything was written. A target whose folder is missing, or that is a
 read-only file, fails before any work with a message naming the path and the fix.
 Read-only is judged by the file's permission bits as well as by ``os.access``: a
@@ -26,19 +27,19 @@ def check_target(path: str | Path, *, folder: bool = False) -> Path:
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise FileFormatError(
-            path, None, f"folder {parent} does not exist; create it first or choose another --out"
+            path, None, f"folder {parent} does not exist; create it first or choose another path"
         )
     if folder:
         if path.exists() and not path.is_dir():
-            raise FileFormatError(path, None, "is a file; .chan export needs a folder for --out")
+            raise FileFormatError(path, None, "is a file; a folder is expected here")
         if path.is_dir() and not _writable(path):
             raise FileFormatError(path, None, "folder is read-only; nothing was written")
     elif path.is_dir():
-        raise FileFormatError(path, None, "is a folder; give a file name for --out")
+        raise FileFormatError(path, None, "is a folder; give a file name")
     elif path.exists() and not _writable(path):
         raise FileFormatError(
             path, None, "file is read-only; nothing was written (make it writable or choose "
-            "another --out)",
+            "another path)",
         )
     if not os.access(parent, os.W_OK | os.X_OK):
         raise FileFormatError(path, None, f"folder {parent} is not writable; nothing was written")
@@ -78,6 +79,13 @@ def atomic_files(*targets: str | Path) -> Iterator[list[Path]]:
     finally:
         for tmp in temps:
             tmp.unlink(missing_ok=True)
+
+
+def write_atomic(path: str | Path, data: str | bytes) -> None:
+    """Write one file (text as UTF-8) so that readers see the old content or the new, never
+    half of it; the new file keeps the old one's permissions."""
+    with atomic_files(path) as (tmp,):
+        tmp.write_bytes(data.encode("utf-8") if isinstance(data, str) else data)
 
 
 @contextmanager

@@ -1,0 +1,9 @@
+"""Angle helpers compiled for numba kernels; the one copy is ``realtime.model.conventions``."""
+
+from __future__ import annotations
+
+from numba import njit
+
+from realtime.model.conventions import wrap_angle as _wrap_angle
+
+wrap_angle = njit(cache=True)(_wrap_angle)
