@@ -8,6 +8,7 @@ import pytest
 from realtime.model.rig import Rig
 from realtime.model.transforms import body_angles
 from realtime.solver.ground import flat_ground, ground_detect, ground_stage
+from realtime.solver.reference_ground import REFERENCE_METHODS, reference_ground_detect
 from realtime.solver.rigarrays import RigArrays
 from realtime.terrain import HeightField, Terrain
 from realtime.terrain.clearance import wheel_clearance
@@ -15,6 +16,13 @@ from realtime.terrain.procedural import rough_course
 
 SINK = 0.005
 FLOAT = 0.01
+
+
+def stage(arrays, x, y, psi, terrain, method, **options):
+    """The ground stage by ``method``: production (grid, mesh) or a reference finder."""
+    if method in REFERENCE_METHODS:
+        return reference_ground_detect(arrays, x, y, psi, terrain, method=method, **options)[0]
+    return ground_stage(arrays, x, y, psi, terrain, method=method, **options)
 
 
 def rigs() -> RigArrays:
@@ -66,7 +74,7 @@ def test_flat_terrain_changes_nothing():
     flat = flat_ground(arrays, x, y, psi)
     terrain = plane(0.0, 0.0)
     for method in ("grid", "mesh", "sampled", "adaptive"):
-        pose = ground_stage(arrays, x, y, psi - 0.0, terrain, method=method)
+        pose = stage(arrays, x, y, psi - 0.0, terrain, method)
         lifted = flat.wheel_center + np.array([0.0, 0.0, 3.0])
         assert np.abs(pose.wheel_center - lifted).max() < 1e-3, method
         assert np.abs(pose.position - flat.position - [0, 0, 3.0]).max() < 1e-3
@@ -138,7 +146,7 @@ def test_brute_force_sampling_does_sink_into_kerbs(course):
     """The clearance check can fail: a sparse brute-force footprint sinks into kerbs."""
     arrays = rigs()
     x, y, psi = drives(3, 400, 6.0, 52.0, seed=5)
-    pose = ground_stage(arrays, x, y, psi, course, method="sampled", samples=(5, 2))
+    pose = stage(arrays, x, y, psi, course, "sampled", samples=(5, 2))
     sink, _, _ = check_contact(course, arrays, pose, psi)
     assert sink.max() > 2 * SINK
 
@@ -193,7 +201,7 @@ def test_driving_off_the_edge_is_flagged_and_finite():
     x = np.array([[-2.0], [0.0], [9.7]]) + 0.0 * y
     psi = np.zeros_like(y)
     for method in ("grid", "mesh", "sampled", "adaptive"):
-        pose = ground_stage(arrays, x, y, psi, terrain, method=method)
+        pose = stage(arrays, x, y, psi, terrain, method)
         for a in (pose.position, pose.rotation, pose.wheel_center, pose.suspension, pose.contact):
             assert np.all(np.isfinite(a)), method
         off = pose.off_terrain
@@ -229,16 +237,16 @@ def test_held_frames_get_the_same_answer_as_solved_alone(course, method):
 def test_adaptive_refines_only_where_needed_and_beats_its_coarse_pattern(course):
     arrays = rigs()
     x, y, psi = drives(3, 120, 6.0, 52.0, seed=9)
-    coarse, coarse_stats = ground_detect(arrays, x, y, psi, course, method="sampled",
-                                         samples=(9, 3))
-    pose, stats = ground_detect(arrays, x, y, psi, course, method="adaptive")
+    coarse, coarse_stats = reference_ground_detect(arrays, x, y, psi, course, method="sampled",
+                                                   samples=(9, 3))
+    pose, stats = reference_ground_detect(arrays, x, y, psi, course, method="adaptive")
     assert stats.method == "adaptive"
     assert stats.rays < 4 * coarse_stats.rays  # refinement is selective, not dense
     sink, _, _ = check_contact(course, arrays, pose, psi)
     coarse_sink, _, _ = check_contact(course, arrays, coarse, psi)
     assert sink.max() <= coarse_sink.max() + 1e-9
     x, y, psi = drives(3, 40, -10, 10)
-    pose, stats = ground_detect(arrays, x, y, psi, plane(0.0, 0.0), method="adaptive")
+    pose, stats = reference_ground_detect(arrays, x, y, psi, plane(0.0, 0.0), method="adaptive")
     assert stats.embree_calls == stats.rounds  # nothing to refine on a plane
 
 
@@ -276,3 +284,12 @@ def test_mesh_walk_climbs_vertical_kerbs():
     # Standing on the top of each kerb: wheel centre at kerb height plus radius.
     top = pose.wheel_center[..., 2] - arrays.wheel_radius[:, None]
     assert np.isclose(top, 0.12, atol=1e-6).any() and np.isclose(top, 0.2, atol=1e-6).any()
+
+
+def test_production_ground_has_only_the_exact_methods():
+    arrays = rigs()
+    x, y, psi = drives(3, 5, -1, 1)
+    with pytest.raises(ValueError, match="reference_ground"):
+        ground_detect(arrays, x, y, psi, plane(0.0, 0.0), method="sampled")
+    with pytest.raises(ValueError, match="expected one of"):
+        reference_ground_detect(arrays, x, y, psi, plane(0.0, 0.0), method="mesh")

@@ -25,6 +25,7 @@ import numpy as np
 
 from realtime.model.scene import load_scene
 from realtime.solver.ground import ground_detect
+from realtime.solver.reference_ground import REFERENCE_METHODS, reference_ground_detect
 from realtime.solver.rigarrays import RigArrays
 from realtime.terrain import Terrain
 from realtime.terrain.clearance import wheel_clearance
@@ -76,6 +77,14 @@ def _methods(args: argparse.Namespace) -> list[tuple[str, tuple[int, int] | None
         raise SystemExit(f"bench ground: unknown method {unknown[0]!r} in --methods; "
                          f"expected some of {', '.join(dict(METHODS))}")
     return [(m, s) for m, s in METHODS if m in wanted]
+
+
+def detect(arrays, x, y, psi, terrain, method, samples):
+    """The production ground stage for grid and mesh, the reference finders for the rest."""
+    if method in REFERENCE_METHODS:
+        return reference_ground_detect(arrays, x, y, psi, terrain, method=method,
+                                       samples=samples)
+    return ground_detect(arrays, x, y, psi, terrain, method=method, samples=samples)
 
 
 def drives(terrain: Terrain, v: int, f: int, seed: int = 0):
@@ -159,12 +168,11 @@ def run(args: argparse.Namespace) -> int:
         for method, samples in _methods(args):
             if method == "grid" and not base.is_heightfield:
                 continue
-            call = partial(ground_detect, arrays, x, y, psi, terrain, method=method,
-                           samples=samples)
+            call = partial(detect, arrays, x, y, psi, terrain, method, samples)
             _warm(call, args.warmup)
             terrain.batches.clear()
             terrain.recording = True
-            _, stats = ground_detect(arrays, x, y, psi, terrain, method=method, samples=samples)
+            _, stats = detect(arrays, x, y, psi, terrain, method, samples)
             terrain.recording = False
             raw_cast = _raw_cast(base, terrain.batches)
             _warm(raw_cast, args.warmup)
@@ -199,8 +207,8 @@ def _accuracy(args: argparse.Namespace) -> None:
     print(f"{'method':<14}{'ms/call':>10}{'sink mm':>9}{'float mm':>10}")
     forward = np.stack([-np.sin(psi), np.cos(psi)], axis=-1)[:, :, None, :]
     for method, samples in _methods(args):
-        pose, _ = ground_detect(arrays, x, y, psi, terrain, method=method, samples=samples)
-        call = partial(ground_detect, arrays, x, y, psi, terrain, method=method, samples=samples)
+        pose, _ = detect(arrays, x, y, psi, terrain, method, samples)
+        call = partial(detect, arrays, x, y, psi, terrain, method, samples)
         ms = _median_ms(call, max(1, args.repeat // 2))
         sink, gap = wheel_clearance(terrain, pose.wheel_center,
                                     np.broadcast_to(forward, pose.wheel_center.shape[:-1] + (2,)),

@@ -1,8 +1,8 @@
-"""Compiled per-frame kernels of the ground stage: contacts, missing wheels, the ground net.
+"""Compiled per-frame kernels of the ground stage: missing wheels, the ground net, the fit.
 
 :func:`ground_frames` runs the fixed-point loop of :mod:`realtime.solver.ground` for every
-vehicle and frame in one call; ``_contact`` is compiled once per kind of terrain data
-(heightfield cells or a mesh walk).
+vehicle and frame in one call. The wheel contacts it asks for are the terrain's kernels
+(:mod:`realtime.terrain.footprint`: ``gather_wheel``, ``settle``, ``finish_wheel``).
 """
 
 from __future__ import annotations
@@ -11,24 +11,15 @@ import math
 
 import numpy as np
 from numba import njit
-from numba.extending import overload
 
-from realtime.terrain.footprint import (
-    MISS,
-    grid_gather,
-    grid_wheel,
-    listed_wheel,
-    settle,
-    walk_wheel,
-    workspace,
-)
+from realtime.terrain.footprint import MISS, finish_wheel, gather_wheel, settle, workspace
 
 
 @njit(cache=True, error_model="numpy")
 def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, fy, radius,
                   half_width, rest, px, py, hx, hy, travel, fallback, rounds, tolerance,
                   position, rotation, centre, suspension, contact, found, used, mean0):
-    """The fixed point for each frame in ``frames``: contacts (see :func:`_contact`; the
+    """The fixed point for each frame in ``frames``: contacts (see ``gather_wheel``; the
     mesh walk starts from seeds cast at ``wx0, wy0``), ground net, chassis fit, until
     no wheel moves more than ``tolerance``. Frame n is vehicle ``n // per_vehicle``'s, whose
     ``radius``, ``half_width`` (V, 4), ``rest`` (V, 4, 3) and ``travel`` (V,) it uses.
@@ -94,12 +85,12 @@ def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, 
                 best[3] = 0.0
                 ax, ay = fx[n, w], fy[n, w]
                 r, hw = radius[veh, w], half_width[veh, w]
-                mark, m, left = _contact(data, n, w, wx[w], wy[w], ax, ay, r, hw, wx0[n, w],
+                mark, m, left = gather_wheel(data, n, w, wx[w], wy[w], ax, ay, r, hw, wx0[n, w],
                                          wy0[n, w], mark, verts, cand)
                 if m >= 0:
                     settle(verts, cand, m, r, hw, best)
                 if left >= 0:
-                    _finish(data, left, wx[w], wy[w], ax, ay, r, hw, verts, cand, best)
+                    finish_wheel(data, left, wx[w], wy[w], ax, ay, r, hw, verts, cand, best)
                 hit = math.isfinite(best[0])
                 found[n, w] = hit
                 d, u = best[1], best[2]
@@ -180,94 +171,6 @@ def wheel_frames(x, y, psi, wheel_yaw, steered, rest):
                     same = same and fx[i, w] == fx[i - 1, w] and fy[i, w] == fy[i - 1, w]
                 held[i] = same
     return px, py, hx, hy, wx, wy, fx, fy, follows, held
-
-
-def _contact(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
-    """Gather the candidates under wheel ``w`` of frame ``n`` at (x, y) for
-    :func:`~realtime.terrain.footprint.settle`. Returns ``(mark, ready, left)``: the last
-    walk mark used (``mark`` is the one before), how many candidates are ready (-1: none,
-    all is left to :func:`_finish`) and what :func:`_finish` must settle after them (-1:
-    nothing, which is all but always the case). Compiled per kind of ``data``:
-
-    - heightfield ``(heights, x0, y0, dx, dy)``: the cells under the footprint (``left``:
-      the first cell that did not fit in the scratch);
-    - mesh ``(triangles, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached)``: a
-      walk from the wheel's seeds (``seeds[4 * n + w]``), cast at (x0, y0), reaching as far
-      as the wheel has moved since (``left``: how many triangles it listed in ``reached``
-      when they did not fit).
-
-    Inlined, and it calls nothing: the settling is left to the caller, as a call from
-    inlined code that takes arrays makes numba count references to them on every wheel.
-    """
-    raise NotImplementedError("compiled only")
-
-
-@overload(_contact, jit_options={"cache": True, "error_model": "numpy"}, inline="always")
-def _contact_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
-    if len(data) == 5:
-        def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
-            heights, gx, gy, dx, dy = data
-            m, left = grid_gather(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, 0)
-            return mark, m, left
-        return grid
-
-    def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
-        tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached = data
-        reach = math.sqrt((x - x0) * (x - x0) + (y - y0) * (y - y0)) + 1e-3
-        count, m = walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, 4 * n + w, x, y,
-                              fx, fy, r, hw, reach, stamp, stack, reached, mark + 1, verts,
-                              cand)
-        return mark + 1, m, (count if m < 0 else -1)
-    return mesh
-
-
-def _finish(data, left, x, y, fx, fy, r, hw, verts, cand, best):
-    """Settle what :func:`_contact` left over into ``best`` (its scratch overflowed):
-    heightfield cells from the ``left``-th on, or the first ``left`` triangles the mesh
-    walk listed in ``reached``. Not inlined: it is rare, and it takes arrays."""
-    raise NotImplementedError("compiled only")
-
-
-@overload(_finish, jit_options={"cache": True, "error_model": "numpy"})
-def _finish_compiled(data, left, x, y, fx, fy, r, hw, verts, cand, best):
-    if len(data) == 5:
-        def grid(data, left, x, y, fx, fy, r, hw, verts, cand, best):
-            heights, gx, gy, dx, dy = data
-            grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, best, left)
-        return grid
-
-    def mesh(data, left, x, y, fx, fy, r, hw, verts, cand, best):
-        listed_wheel(data[0], data[8], left, x, y, fx, fy, r, hw, verts, cand, best)
-    return mesh
-
-
-@njit(cache=True, error_model="numpy")
-def seed_points(wx, wy, fx, fy, per_vehicle, radius, half_width, along, across, span, ox, oy,
-                out):
-    """The mesh walk's seed rays: per wheel (N, 4) an ``along`` x ``across`` grid over its
-    footprint (``span`` of the radius along, the tyre width across; (V, 4) per vehicle),
-    written as (x - ox, y - oy) into ``out[:, :2]`` (N * 4 * along * across, 3) float32,
-    Embree's frame."""
-    a = np.zeros(along)
-    c = np.zeros(across)
-    for i in range(along if along > 1 else 0):
-        a[i] = span * (2.0 * i / (along - 1) - 1.0)
-    for j in range(across if across > 1 else 0):
-        c[j] = 2.0 * j / (across - 1) - 1.0
-    k = 0
-    for n in range(wx.shape[0]):
-        veh = n // per_vehicle  # once per frame: an integer division is slow
-        for w in range(4):
-            r, hw = radius[veh, w], half_width[veh, w]
-            ax, ay = fx[n, w], fy[n, w]
-            x0, y0 = wx[n, w] - ox, wy[n, w] - oy
-            for i in range(along):
-                d = r * a[i]
-                for j in range(across):
-                    u = hw * c[j]
-                    out[k, 0] = x0 + d * ax + u * ay
-                    out[k, 1] = y0 + d * ay - u * ax
-                    k += 1
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -11,8 +11,10 @@ no sinking into kerbs or sharp bumps.
 
 The triangles under a footprint come from a heightfield's cells (:func:`grid_gather`,
 :func:`grid_wheel`) or a walk across shared edges from seed triangles that Embree hit
-(:func:`walk_wheel`; a list of triangle ids: :func:`listed_wheel`). Each becomes a
-*candidate*, and :func:`settle` gives each an upper bound:
+(:func:`walk_wheel`; a list of triangle ids: :func:`listed_wheel`); the ground stage asks
+for them through :func:`gather_wheel` and :func:`finish_wheel`, which pick the kind of
+terrain data at compile time, and seeds the walk with :func:`seed_points`' rays. Each
+triangle becomes a *candidate*, and :func:`settle` gives each an upper bound:
 its plane over its bounding box clipped to the footprint, where the function separates
 into a concave part in ``d`` and a linear one in ``u`` and so has a closed-form maximum.
 Candidates are then settled branch-and-bound, highest bound first: when the point where a
@@ -39,6 +41,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 MISS = -np.inf
 CANDIDATES = 64  # candidates one wheel's scratch holds (more: settled in parts)
@@ -370,3 +373,94 @@ def grid_wheel(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, verts, cand, best
         m, start = grid_gather(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, verts, cand,
                                start)
         settle(verts, cand, m, r, hw, best)
+
+
+# --- what the ground stage calls: one wheel's contact on either kind of terrain data ----
+
+
+def gather_wheel(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
+    """Gather the candidates under wheel ``w`` of frame ``n`` at (x, y) for :func:`settle`.
+    Returns ``(mark, ready, left)``: the last walk mark used (``mark`` is the one before),
+    how many candidates are ready (-1: none, all is left to :func:`finish_wheel`) and what
+    :func:`finish_wheel` must settle after them (-1: nothing, which is all but always the
+    case). Compiled per kind of ``data``:
+
+    - heightfield ``(heights, x0, y0, dx, dy)``: the cells under the footprint (``left``:
+      the first cell that did not fit in the scratch);
+    - mesh ``(triangles, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached)``: a
+      walk from the wheel's seeds (``seeds[4 * n + w]``), cast at (x0, y0), reaching as far
+      as the wheel has moved since (``left``: how many triangles it listed in ``reached``
+      when they did not fit).
+
+    Inlined, and it calls nothing: the settling is left to the caller, as a call from
+    inlined code that takes arrays makes numba count references to them on every wheel.
+    """
+    raise NotImplementedError("compiled only")
+
+
+@overload(gather_wheel, jit_options={"cache": True, "error_model": "numpy"}, inline="always")
+def _gather_wheel_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
+    if len(data) == 5:
+        def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
+            heights, gx, gy, dx, dy = data
+            m, left = grid_gather(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, 0)
+            return mark, m, left
+        return grid
+
+    def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
+        tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached = data
+        reach = math.sqrt((x - x0) * (x - x0) + (y - y0) * (y - y0)) + 1e-3
+        count, m = walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, 4 * n + w, x, y,
+                              fx, fy, r, hw, reach, stamp, stack, reached, mark + 1, verts,
+                              cand)
+        return mark + 1, m, (count if m < 0 else -1)
+    return mesh
+
+
+def finish_wheel(data, left, x, y, fx, fy, r, hw, verts, cand, best):
+    """Settle what :func:`gather_wheel` left over into ``best`` (its scratch overflowed):
+    heightfield cells from the ``left``-th on, or the first ``left`` triangles the mesh
+    walk listed in ``reached``. Not inlined: it is rare, and it takes arrays."""
+    raise NotImplementedError("compiled only")
+
+
+@overload(finish_wheel, jit_options={"cache": True, "error_model": "numpy"})
+def _finish_wheel_compiled(data, left, x, y, fx, fy, r, hw, verts, cand, best):
+    if len(data) == 5:
+        def grid(data, left, x, y, fx, fy, r, hw, verts, cand, best):
+            heights, gx, gy, dx, dy = data
+            grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, best, left)
+        return grid
+
+    def mesh(data, left, x, y, fx, fy, r, hw, verts, cand, best):
+        listed_wheel(data[0], data[8], left, x, y, fx, fy, r, hw, verts, cand, best)
+    return mesh
+
+
+@njit(cache=True, error_model="numpy")
+def seed_points(wx, wy, fx, fy, per_vehicle, radius, half_width, along, across, span, ox, oy,
+                out):
+    """The mesh walk's seed rays: per wheel (N, 4) an ``along`` x ``across`` grid over its
+    footprint (``span`` of the radius along, the tyre width across; (V, 4) per vehicle),
+    written as (x - ox, y - oy) into ``out[:, :2]`` (N * 4 * along * across, 3) float32,
+    Embree's frame."""
+    a = np.zeros(along)
+    c = np.zeros(across)
+    for i in range(along if along > 1 else 0):
+        a[i] = span * (2.0 * i / (along - 1) - 1.0)
+    for j in range(across if across > 1 else 0):
+        c[j] = 2.0 * j / (across - 1) - 1.0
+    k = 0
+    for n in range(wx.shape[0]):
+        veh = n // per_vehicle  # once per frame: an integer division is slow
+        for w in range(4):
+            r, hw = radius[veh, w], half_width[veh, w]
+            ax, ay = fx[n, w], fy[n, w]
+            x0, y0 = wx[n, w] - ox, wy[n, w] - oy
+            for i in range(along):
+                d = r * a[i]
+                for j in range(across):
+                    u = hw * c[j]
+                    out[k, 0] = x0 + d * ax + u * ay
+                    out[k, 1] = y0 + d * ay - u * ax
+                    k += 1
