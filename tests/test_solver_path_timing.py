@@ -7,7 +7,8 @@ from solver_cases import FREE, GENTLE, THREE_POINT
 
 from realtime.model.take import DriverKey as K
 from realtime.solver import solve
-from realtime.solver.intent import I_SPEED, I_X, I_Y, intent_block, pack_keys
+from realtime.solver.intent import intent_block, pack_keys
+from realtime.solver.layout import I_SPEED, I_X, I_Y
 from realtime.solver.path import TABLE_SAMPLES, build_segments, evaluate, forward, pose_on_segment
 from realtime.solver.timing import build_slopes, evaluate_timing
 

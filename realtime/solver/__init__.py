@@ -16,7 +16,8 @@ from realtime.model.rig import Rig
 from realtime.model.take import DriverKey
 from realtime.solver.assemble import assemble
 from realtime.solver.ground import ground_stage
-from realtime.solver.intent import I_DIRECTION, I_HEADING, I_RUN, I_X, I_Y, intent_block
+from realtime.solver.intent import intent_block
+from realtime.solver.layout import I_DIRECTION, I_HEADING, I_RUN, I_X, I_Y
 from realtime.solver.limits import integrate_zero_rig
 from realtime.solver.report import key_report_kernel
 from realtime.solver.rigarrays import RigArrays

@@ -120,9 +120,8 @@ def ground_detect(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray
     if method == "grid" and not terrain.is_heightfield:
         raise ValueError("ground method 'grid' needs a heightfield terrain")
     v, f = x.shape
-    px, py, hx, hy, wx, wy, fx, fy, follows, held = frame_geometry(rigs, x, y, psi, wheel_yaw)
-    return _compiled(terrain, method, samples, rigs, v, f, px, py, hx, hy, wx, wy, fx, fy,
-                     follows, held, rounds, tolerance)
+    geometry = frame_geometry(rigs, x, y, psi, wheel_yaw)
+    return _compiled(terrain, method, samples, rigs, v, f, geometry, rounds, tolerance)
 
 
 def frame_geometry(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
@@ -136,10 +135,11 @@ def frame_geometry(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarra
                         np.ascontiguousarray(psi), yaw, steered, rigs.wheel_rest)
 
 
-def _compiled(terrain, method, samples, rigs, v, f, px, py, hx, hy, wx, wy, fx, fy, follows,
-              held, rounds, tolerance) -> tuple[GroundPose, GroundStats]:
+def _compiled(terrain, method, samples, rigs, v, f, geometry, rounds,
+              tolerance) -> tuple[GroundPose, GroundStats]:
     """Grid and mesh: the fixed point per frame in :func:`ground_frames`."""
     n = v * f
+    wx, wy, fx, fy = geometry[4:8]
     rays = calls = 0
     radius, half_width = rigs.wheel_radius, rigs.wheel_width / 2
     if method == "mesh":
@@ -157,23 +157,20 @@ def _compiled(terrain, method, samples, rigs, v, f, px, py, hx, hy, wx, wy, fx, 
         hf = terrain.heightfield
         data = (hf.heights, hf.origin[0], hf.origin[1], hf.spacing[0], hf.spacing[1])
         mark = 0
+    rig = (radius, half_width, rigs.wheel_rest, rigs.suspension_travel)
     position, rotation = np.empty((n, 3)), np.empty((n, 3, 3))
     centre, suspension = np.empty((n, 4, 3)), np.empty((n, 4))
     contact, found = np.empty((n, 4, 3)), np.empty((n, 4), dtype=np.bool_)
     used = np.zeros(n, dtype=np.int64)
     mean0 = np.empty(n)
+    out = (position, rotation, centre, suspension, contact, found, used, mean0)
     fallback = np.full(n, np.nan)
-
-    def solve(frames, mark):
-        return ground_frames(frames, f, held, follows, data, mark, wx, wy, fx, fy, radius,
-                             half_width, rigs.wheel_rest, px, py, hx, hy,
-                             rigs.suspension_travel, fallback, rounds, tolerance, position,
-                             rotation, centre, suspension, contact, found, used, mean0)
-
-    mark = solve(np.arange(n), mark)
+    mark = ground_frames(np.arange(n), f, geometry, rig, data, mark, fallback, rounds,
+                         tolerance, out)
     if not used.all():  # no wheel on terrain in the first round: borrow the nearest frame's
         fallback[:] = nearest_mean(mean0, v, f, np.repeat(radius[:, 2], f))
-        solve(np.flatnonzero(used == 0), mark)
+        ground_frames(np.flatnonzero(used == 0), f, geometry, rig, data, mark, fallback,
+                      rounds, tolerance, out)
     pose = GroundPose.from_frames(v, f, position, rotation, centre, suspension, contact, found)
     return pose, GroundStats(method, rays, calls, int(used.max()))
 

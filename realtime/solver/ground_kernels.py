@@ -12,130 +12,197 @@ import math
 import numpy as np
 from numba import njit
 
+from realtime.solver.layout import (
+    B_ACROSS,
+    B_ALONG,
+    B_CONTACT_Z,
+    B_HEIGHT,
+    BEST_SLOTS,
+    S_BEST,
+    S_CENTRE,
+    S_FILL,
+    S_FIT,
+    S_POSITION,
+    S_REST,
+    S_ROTATION,
+    S_SUSPENSION,
+    S_WANT,
+    S_WHEEL_X,
+    S_WHEEL_Y,
+    SCRATCH_FLOATS,
+)
 from realtime.terrain.footprint import MISS, finish_wheel, gather_wheel, settle, workspace
 
 
 @njit(cache=True, error_model="numpy")
-def ground_frames(frames, per_vehicle, held, follows, data, mark, wx0, wy0, fx, fy, radius,
-                  half_width, rest, px, py, hx, hy, travel, fallback, rounds, tolerance,
-                  position, rotation, centre, suspension, contact, found, used, mean0):
+def ground_frames(frames, per_vehicle, geometry, rig, data, mark, fallback, rounds, tolerance,
+                  out):
     """The fixed point for each frame in ``frames``: contacts (see ``gather_wheel``; the
-    mesh walk starts from seeds cast at ``wx0, wy0``), ground net, chassis fit, until
-    no wheel moves more than ``tolerance``. Frame n is vehicle ``n // per_vehicle``'s, whose
-    ``radius``, ``half_width`` (V, 4), ``rest`` (V, 4, 3) and ``travel`` (V,) it uses.
-    Writes the outputs (N, ...) of those frames (a wheel with nothing under it gets the
-    contact point right below its centre),
-    ``used`` (rounds taken) and ``mean0`` (first-round mean rear-centre height, NaN when no
-    wheel touched). A frame with no wheel on terrain in its first round needs a
-    ``fallback`` from other frames: where that is NaN the frame is left with ``used == 0``.
-    A ``held`` frame (posed exactly as frame n - 1, which comes first in ``frames``) copies
-    that frame's answer. Where frame n ``follows`` frame n - 1 of the same vehicle and that
-    one is solved, the first round starts from the wheels' offsets off the zero rig
-    predicted from the frames before (see :func:`_predict`), so most frames need one round.
+    mesh walk starts from seeds cast at the wheels' rest positions), ground net, chassis
+    fit, until no wheel moves more than ``tolerance``. Returns the last walk mark used.
+
+    ``geometry``: :func:`wheel_frames`' ten arrays, flattened to N frames. ``rig``:
+    ``(radius, half_width (V, 4), rest (V, 4, 3), travel (V,))``; frame n is vehicle
+    ``n // per_vehicle``'s. ``out``: ``(position (N, 3), rotation (N, 3, 3), centre,
+    (N, 4, 3), suspension (N, 4), contact (N, 4, 3), found (N, 4), used (N,), mean0
+    (N,))``, written for those frames: a wheel with nothing under it gets the contact
+    point right below its centre, ``used`` the rounds taken and ``mean0`` the first-round
+    mean rear-centre height (NaN when no wheel touched). A frame with no wheel on terrain
+    in its first round needs a ``fallback`` from other frames: where that is NaN the frame
+    is left with ``used == 0``. A ``held`` frame (posed exactly as frame n - 1, which comes
+    first in ``frames``) copies that frame's answer. Where frame n ``follows`` frame n - 1
+    of the same vehicle and that one is solved, the first round starts from the wheels'
+    offsets off the zero rig predicted from the frames before (see :func:`_predict`), so
+    most frames need one round.
     """
-    # The frame's small scratch in one allocation. ``rest_v`` is the vehicle's rest, copied
-    # per frame: a view of ``rest`` would count references on every use.
+    px, py, hx, hy, wx0, wy0, fx, fy, follows, held = geometry
+    radius, half_width, rest, travel = rig
+    position, rotation, centre, suspension, contact, found, used, mean0 = out
+    # The frame's small scratch in one allocation, in named slots (solver/layout.py).
+    # ``rest_v`` is the vehicle's rest, copied per frame: a view of ``rest`` would count
+    # references on every use.
     verts, cand = workspace()
-    block = np.empty(84)
-    best = block[0:4]
-    wx = block[4:8]
-    wy = block[8:12]
-    susp = block[12:16]
-    q = block[16:20]
-    pos = block[20:23]
-    rot = block[24:33].reshape(3, 3)
-    want = block[36:48].reshape(4, 3)
-    wheel = block[48:60].reshape(4, 3)
-    scratch = block[60:72].reshape(4, 3)
-    rest_v = block[72:84].reshape(4, 3)
+    block = np.empty(SCRATCH_FLOATS)
+    best = block[S_BEST:S_BEST + BEST_SLOTS]
+    wx = block[S_WHEEL_X:S_WHEEL_X + 4]
+    wy = block[S_WHEEL_Y:S_WHEEL_Y + 4]
+    susp = block[S_SUSPENSION:S_SUSPENSION + 4]
+    q = block[S_FILL:S_FILL + 4]
+    pos = block[S_POSITION:S_POSITION + 3]
+    rot = block[S_ROTATION:S_ROTATION + 9].reshape(3, 3)
+    want = block[S_WANT:S_WANT + 12].reshape(4, 3)
+    wheel = block[S_CENTRE:S_CENTRE + 12].reshape(4, 3)
+    scratch = block[S_FIT:S_FIT + 12].reshape(4, 3)
+    rest_v = block[S_REST:S_REST + 12].reshape(4, 3)
+    tolerance2 = tolerance * tolerance  # shifts are compared squared: libm's hypot is slow
     for n in frames:
         veh = n // per_vehicle
         if held[n] and (fallback[n] == fallback[n - 1]
                         or (math.isnan(fallback[n]) and math.isnan(fallback[n - 1]))):
-            used[n] = used[n - 1]
-            mean0[n] = mean0[n - 1]
-            if used[n] > 0:
-                for i in range(3):
-                    position[n, i] = position[n - 1, i]
-                    for j in range(3):
-                        rotation[n, i, j] = rotation[n - 1, i, j]
-                for w in range(4):
-                    suspension[n, w] = suspension[n - 1, w]
-                    found[n, w] = found[n - 1, w]
-                    for i in range(3):
-                        centre[n, w, i] = centre[n - 1, w, i]
-                        contact[n, w, i] = contact[n - 1, w, i]
+            _copy_previous(n, position, rotation, centre, suspension, contact, found, used,
+                           mean0)
             continue
-        for w in range(4):
-            wx[w] = wx0[n, w]
-            wy[w] = wy0[n, w]
-            for i in range(3):
-                rest_v[w, i] = rest[veh, w, i]
-        if follows[n] and used[n - 1] > 0:
-            _predict(n, follows[n - 1] and used[n - 2] > 0, wx0, wy0, hx, hy, centre, wx, wy)
+        _start_frame(n, veh, wx0, wy0, hx, hy, rest, follows, used, centre, wx, wy, rest_v)
         fb = fallback[n]
         used[n] = 0
         for rnd in range(rounds):
+            # Contacts: each wheel where it stands this round.
             count = 0
             qsum = 0.0
             for w in range(4):
-                best[0] = MISS
-                best[1] = 0.0
-                best[2] = 0.0
-                best[3] = 0.0
+                best[B_HEIGHT] = MISS
+                best[B_ALONG] = 0.0
+                best[B_ACROSS] = 0.0
+                best[B_CONTACT_Z] = 0.0
                 ax, ay = fx[n, w], fy[n, w]
                 r, hw = radius[veh, w], half_width[veh, w]
-                mark, m, left = gather_wheel(data, n, w, wx[w], wy[w], ax, ay, r, hw, wx0[n, w],
-                                         wy0[n, w], mark, verts, cand)
+                mark, m, left = gather_wheel(data, n, w, wx[w], wy[w], ax, ay, r, hw,
+                                             wx0[n, w], wy0[n, w], mark, verts, cand)
                 if m >= 0:
                     settle(verts, cand, m, r, hw, best)
                 if left >= 0:
                     finish_wheel(data, left, wx[w], wy[w], ax, ay, r, hw, verts, cand, best)
-                hit = math.isfinite(best[0])
-                found[n, w] = hit
-                d, u = best[1], best[2]
-                contact[n, w, 0] = wx[w] + d * ax + u * ay
-                contact[n, w, 1] = wy[w] + d * ay - u * ax
-                contact[n, w, 2] = best[3]
-                want[w, 0] = wx[w]
-                want[w, 1] = wy[w]
-                want[w, 2] = best[0] if hit else 0.0
-                if hit:
+                if _record_contact(n, w, wx[w], wy[w], ax, ay, best, found, contact, want):
                     count += 1
-                    qsum += want[w, 2] - rest[veh, w, 2]
+                    qsum += want[w, 2] - rest_v[w, 2]
             if rnd == 0:
                 mean0[n] = qsum / count if count > 0 else np.nan
                 if math.isnan(fb):
                     fb = mean0[n]
                 if math.isnan(fb):
                     break  # needs the nearest frame's height: solved in a second pass
+            # The ground net and the chassis on it; the wheels move with the chassis.
             if count < 4:
                 _fill_frame(want, found, n, count, qsum, rest_v, fb, q)
             _fit_frame(want, px[n], py[n], hx[n], hy[n], rest_v, travel[veh], pos, rot,
                        susp, wheel, scratch)
-            shift2 = 0.0  # squared: libm's hypot is slow
-            for w in range(4):
-                ex, ey = wheel[w, 0] - wx[w], wheel[w, 1] - wy[w]
-                shift2 = max(shift2, ex * ex + ey * ey)
-                wx[w] = wheel[w, 0]
-                wy[w] = wheel[w, 1]
             used[n] = rnd + 1
-            if shift2 <= tolerance * tolerance:
+            if _move_wheels(wheel, wx, wy) <= tolerance2:
                 break
         if used[n] > 0:
-            for i in range(3):
-                position[n, i] = pos[i]
-                for j in range(3):
-                    rotation[n, i, j] = rot[i, j]
-            for w in range(4):
-                suspension[n, w] = susp[w]
-                for i in range(3):
-                    centre[n, w, i] = wheel[w, i]
-                if not found[n, w]:
-                    contact[n, w, 0] = wheel[w, 0]
-                    contact[n, w, 1] = wheel[w, 1]
-                    contact[n, w, 2] = wheel[w, 2] - radius[veh, w]
+            _store_frame(n, veh, pos, rot, susp, wheel, radius, position, rotation, centre,
+                         suspension, contact, found)
     return mark
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _copy_previous(n, position, rotation, centre, suspension, contact, found, used, mean0):
+    """A held frame: frame n - 1's answer (nothing when that one is not solved yet)."""
+    used[n] = used[n - 1]
+    mean0[n] = mean0[n - 1]
+    if used[n] > 0:
+        for i in range(3):
+            position[n, i] = position[n - 1, i]
+            for j in range(3):
+                rotation[n, i, j] = rotation[n - 1, i, j]
+        for w in range(4):
+            suspension[n, w] = suspension[n - 1, w]
+            found[n, w] = found[n - 1, w]
+            for i in range(3):
+                centre[n, w, i] = centre[n - 1, w, i]
+                contact[n, w, i] = contact[n - 1, w, i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _start_frame(n, veh, wx0, wy0, hx, hy, rest, follows, used, centre, wx, wy, rest_v):
+    """Frame n's first guess of where its wheels stand (at rest on the zero rig, or as
+    :func:`_predict` says when it follows a solved frame) and its vehicle's wheel rest."""
+    for w in range(4):
+        wx[w] = wx0[n, w]
+        wy[w] = wy0[n, w]
+        for i in range(3):
+            rest_v[w, i] = rest[veh, w, i]
+    if follows[n] and used[n - 1] > 0:
+        _predict(n, follows[n - 1] and used[n - 2] > 0, wx0, wy0, hx, hy, centre, wx, wy)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _record_contact(n, w, x, y, fx, fy, best, found, contact, want):
+    """Wheel w's settled contact ``best`` at (x, y) rolling along (fx, fy): into ``found``,
+    ``contact`` (world) and ``want`` (the centre it asks for; height 0 when nothing is
+    under it). Returns whether it found terrain."""
+    hit = math.isfinite(best[B_HEIGHT])
+    found[n, w] = hit
+    d, u = best[B_ALONG], best[B_ACROSS]
+    contact[n, w, 0] = x + d * fx + u * fy
+    contact[n, w, 1] = y + d * fy - u * fx
+    contact[n, w, 2] = best[B_CONTACT_Z]
+    want[w, 0] = x
+    want[w, 1] = y
+    want[w, 2] = best[B_HEIGHT] if hit else 0.0
+    return hit
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _move_wheels(wheel, wx, wy):
+    """The wheels to where the fitted chassis holds them; returns the largest squared
+    horizontal shift."""
+    shift2 = 0.0
+    for w in range(4):
+        ex, ey = wheel[w, 0] - wx[w], wheel[w, 1] - wy[w]
+        shift2 = max(shift2, ex * ex + ey * ey)
+        wx[w] = wheel[w, 0]
+        wy[w] = wheel[w, 1]
+    return shift2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _store_frame(n, veh, pos, rot, susp, wheel, radius, position, rotation, centre,
+                 suspension, contact, found):
+    """Frame n's fitted chassis into the outputs; a wheel with nothing under it gets the
+    contact point right below its centre."""
+    for i in range(3):
+        position[n, i] = pos[i]
+        for j in range(3):
+            rotation[n, i, j] = rot[i, j]
+    for w in range(4):
+        suspension[n, w] = susp[w]
+        for i in range(3):
+            centre[n, w, i] = wheel[w, i]
+        if not found[n, w]:
+            contact[n, w, 0] = wheel[w, 0]
+            contact[n, w, 1] = wheel[w, 1]
+            contact[n, w, 2] = wheel[w, 2] - radius[veh, w]
 
 
 @njit(cache=True, error_model="numpy")
@@ -192,8 +259,10 @@ def _predict(n, linear, wx0, wy0, hx, hy, centre, wx, wy):
 
 @njit(cache=True, error_model="numpy")
 def _fill_frame(want, found, n, count, qsum, rest, fallback, q):
-    """:func:`_fill_missing` for frame ``n`` (``found[n]``: the wheels with terrain under
-    them, ``count`` of them, ``qsum`` their sum; ``q`` (4,) scratch)."""
+    """Heights for frame ``n``'s wheels with no terrain under them, from the others
+    (``found[n]``: those with terrain, ``count`` of them, ``qsum`` the sum of their heights
+    off rest): three left, the plane through them; fewer, their mean; none, ``fallback``.
+    ``q`` (4,) scratch."""
     for w in range(4):
         q[w] = want[w, 2] - rest[w, 2]
     for w in range(4):
@@ -209,7 +278,10 @@ def _fill_frame(want, found, n, count, qsum, rest, fallback, q):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _fit_frame(want, x, y, hx, hy, rest, travel, position, rotation, suspension, wheel, q):
-    """:func:`_fit_chassis` for one frame (``q`` (4, 3) scratch)."""
+    """The chassis fit for one frame (``q`` (4, 3) scratch): the ground net's normal is the
+    up axis, forward is the heading projected onto it, the origin sits where the
+    suspension offsets average zero, clamped to ``travel`` (reference: ``fit_chassis`` in
+    solver/reference_ground.py)."""
     for w in range(4):
         q[w, 0] = want[w, 0]
         q[w, 1] = want[w, 1]

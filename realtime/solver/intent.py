@@ -22,7 +22,16 @@ from numba import njit
 
 from realtime.model.take import DriverKey
 from realtime.solver.angles import wrap_angle
-from realtime.solver.path import (
+from realtime.solver.layout import (
+    FRAME_ROWS,
+    I_CURVATURE,
+    I_DIRECTION,
+    I_DISTANCE,
+    I_HEADING,
+    I_RUN,
+    I_SPEED,
+    I_X,
+    I_Y,
     K_HEADING,
     K_REVERSE,
     K_SPEED,
@@ -30,18 +39,16 @@ from realtime.solver.path import (
     K_X,
     K_Y,
     KEY_COLUMNS,
-    TABLE_SAMPLES,
-    build_segments,
-    param_at,
-    pose_on_segment,
+    T_CURVATURE,
+    T_DIRECTION,
+    T_DISTANCE,
+    T_HEADING,
+    T_X,
+    T_Y,
+    TABLE_ROWS,
 )
+from realtime.solver.path import TABLE_SAMPLES, build_segments, param_at, pose_on_segment
 from realtime.solver.timing import build_slopes, hermite
-
-# Rows of the per-frame intent block (V, FRAME_ROWS, F).
-I_X, I_Y, I_HEADING, I_CURVATURE, I_SPEED, I_DISTANCE, I_DIRECTION, I_RUN = range(8)
-FRAME_ROWS = 8
-# Rows of the distance table (V, 6, N).
-TABLE_ROWS = 6
 
 
 @dataclass(frozen=True)
@@ -50,8 +57,8 @@ class IntentBlock:
 
     keys: np.ndarray  # (V, K, KEY_COLUMNS) packed keys, SI units
     key_input_count: np.ndarray  # (V,) keys given (a lone key counts as two: it holds)
-    frames: np.ndarray  # (V, FRAME_ROWS, F)
-    table: np.ndarray  # (V, 6, N): distance, x, y, heading, curvature, direction
+    frames: np.ndarray  # (V, FRAME_ROWS, F): rows I_* (solver/layout.py)
+    table: np.ndarray  # (V, TABLE_ROWS, N): rows T_* distance, x, y, heading, curvature, dir
     table_count: np.ndarray  # (V,)
     key_distance: np.ndarray  # (V, K)
     key_slope: np.ndarray  # (V, K)
@@ -167,9 +174,10 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
             heading = _unwrap(prev_heading, heading)
             prev_heading = heading
             out = frames[v]
-            out[0, f], out[1, f], out[2, f], out[3, f] = x, y, heading, curvature
-            out[4, f] = ds * direction[seg_t]
-            out[5, f], out[6, f], out[7, f] = s, direction[seg_t], run
+            out[I_X, f], out[I_Y, f], out[I_HEADING, f] = x, y, heading
+            out[I_CURVATURE, f] = curvature
+            out[I_SPEED, f] = ds * direction[seg_t]
+            out[I_DISTANCE, f], out[I_DIRECTION, f], out[I_RUN, f] = s, direction[seg_t], run
         # The path at its table points, for lookups off the intent.
         m = 0
         prev_heading = kv[0, K_HEADING]
@@ -181,9 +189,10 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
                 heading = _unwrap(prev_heading, heading)
                 prev_heading = heading
                 tv = table[v]
-                tv[0, m] = start[seg] + (0.0 if hold else table_s[seg, j])
-                tv[1, m], tv[2, m], tv[3, m], tv[4, m] = x, y, heading, curvature
-                tv[5, m] = direction[seg]
+                tv[T_DISTANCE, m] = start[seg] + (0.0 if hold else table_s[seg, j])
+                tv[T_X, m], tv[T_Y, m], tv[T_HEADING, m] = x, y, heading
+                tv[T_CURVATURE, m] = curvature
+                tv[T_DIRECTION, m] = direction[seg]
                 m += 1
         table_count[v] = m
         for row in range(TABLE_ROWS):

@@ -17,13 +17,10 @@ import math
 import numpy as np
 from numba import njit
 
+from realtime.solver.layout import K_HEADING, K_REVERSE, K_TAN_IN, K_TAN_OUT, K_X, K_Y
 from realtime.solver.search import bracket
 
 TABLE_SAMPLES = 65  # per segment, uniform in the Bezier parameter
-
-# Columns of a packed key array (K, KEY_COLUMNS); NaN handle or speed = automatic.
-K_T, K_X, K_Y, K_HEADING, K_TAN_IN, K_TAN_OUT, K_REVERSE, K_SPEED = range(8)
-KEY_COLUMNS = 8
 
 
 def forward(psi: np.ndarray) -> np.ndarray:

@@ -7,6 +7,8 @@ import math
 import numpy as np
 from numba import njit
 
+from realtime.solver.layout import K_T, K_X, K_Y
+
 REACHED = 0.01  # m along the path: a key counts as reached this close
 
 
@@ -35,7 +37,7 @@ def key_report_kernel(time: np.ndarray, progress: np.ndarray, x: np.ndarray, y: 
                 if best >= target:
                     j_hit = j
                     break
-            kx, ky = keys[v, k, 1], keys[v, k, 2]
+            kx, ky = keys[v, k, K_X], keys[v, k, K_Y]
             if j_hit < n_f:
                 t_hit = time[j_hit]
                 if j_hit > 0 and progress[v, j_hit] > progress[v, j_hit - 1]:
@@ -43,7 +45,7 @@ def key_report_kernel(time: np.ndarray, progress: np.ndarray, x: np.ndarray, y: 
                         progress[v, j_hit] - progress[v, j_hit - 1])
                     frac = min(1.0, max(0.0, frac))
                     t_hit = time[j_hit - 1] + frac * (time[j_hit] - time[j_hit - 1])
-                lateness[v, k] = max(0.0, t_hit - keys[v, k, 0])
+                lateness[v, k] = max(0.0, t_hit - keys[v, k, K_T])
                 lo, hi = max(0, j_hit - window), min(n_f - 1, j_hit + window)
             else:
                 lo, hi = max(0, n_f - 1 - window), n_f - 1

@@ -20,6 +20,9 @@ from realtime.terrain.heightfield import HeightField
 
 METHODS = ("auto", "mesh", "grid")
 _MARK_LIMIT = int(np.iinfo(np.int32).max)  # walk marks are int32 stamps
+# Columns of Terrain.triangles (M, TRIANGLE_COLUMNS): x, y, z of each corner, then slopes
+TRI_SLOPE_X, TRI_SLOPE_Y = 9, 10
+TRIANGLE_COLUMNS = 11
 
 
 @dataclass(frozen=True)
@@ -70,8 +73,9 @@ class Terrain:
 
     @cached_property
     def triangles(self) -> np.ndarray:
-        """(M, 11) float64 for the contact kernels: each triangle's three vertices, then its
-        plane's slopes dz/dx and dz/dy (NaN for a wall, seen edge-on from above)."""
+        """(M, TRIANGLE_COLUMNS) float64 for the contact kernels: each triangle's three
+        vertices, then its plane's slopes dz/dx and dz/dy (``TRI_SLOPE_X, TRI_SLOPE_Y``; NaN
+        for a wall, seen edge-on from above)."""
         corners = self.vertices[self.faces]  # (M, 3, 3)
         e1 = corners[:, 1] - corners[:, 0]
         e2 = corners[:, 2] - corners[:, 0]

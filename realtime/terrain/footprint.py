@@ -43,8 +43,20 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
+from realtime.terrain.core import TRI_SLOPE_X, TRI_SLOPE_Y
+
 MISS = -np.inf
 CANDIDATES = 64  # candidates one wheel's scratch holds (more: settled in parts)
+
+# One wheel's contact, ``best`` (BEST_SLOTS,): the centre height (MISS: nothing under the
+# wheel) and where it touches: along and across in the wheel's frame, and its world height.
+B_HEIGHT, B_ALONG, B_ACROSS, B_CONTACT_Z = range(4)
+BEST_SLOTS = 4
+# One candidate triangle, a row of ``cand`` (CANDIDATES, CAND_COLUMNS): its upper bound,
+# where it is reached (along, across, height), the footprint side its plane rises towards,
+# and the plane's slopes along and across.
+C_BOUND, C_ALONG, C_ACROSS, C_HEIGHT, C_SIDE, C_SLOPE_ALONG, C_SLOPE_ACROSS = range(7)
+CAND_COLUMNS = 7
 
 
 @njit(cache=True, error_model="numpy")
@@ -52,7 +64,7 @@ def workspace(room: int = CANDIDATES) -> tuple[np.ndarray, np.ndarray]:
     """Scratch for one wheel: ``room`` candidate triangles in the wheel frame (``verts``)
     and their bounds (``cand``: bound, d, u, h, side, then the plane's slopes along and
     across, see :func:`_bound`)."""
-    return np.empty((room, 3, 3)), np.empty((room, 7))
+    return np.empty((room, 3, 3)), np.empty((room, CAND_COLUMNS))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -73,30 +85,30 @@ def _load(verts, m, x0, y0, z0, x1, y1, z1, x2, y2, z2, wx, wy, fx, fy):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _bound(verts, cand, m, r, hw):
-    """``cand[m, :5] = (bound, d, u, h, side)``: the upper bound of ``h + sqrt(r^2 - d^2)``
+    """``cand[m]``'s bound, d, u, h and side: the upper bound of ``h + sqrt(r^2 - d^2)``
     over triangle ``verts[m]`` inside the footprint (its plane over its bounding box
     clipped to the footprint), where it is reached, and the side of the footprint its
-    plane rises towards (+1 or -1). The plane's slopes along and across are ``cand[m, 5:7]``;
+    plane rises towards (+1 or -1). The plane's slopes along and across are already there;
     a triangle seen edge-on from above (a wall, NaN slopes) gets bound +inf, side 0.
     """
-    b, c = cand[m, 5], cand[m, 6]
+    b, c = cand[m, C_SLOPE_ALONG], cand[m, C_SLOPE_ACROSS]
     d0, u0, h0 = verts[m, 0, 0], verts[m, 0, 1], verts[m, 0, 2]
     d1, u1 = verts[m, 1, 0], verts[m, 1, 1]
     d2, u2 = verts[m, 2, 0], verts[m, 2, 1]
     dmin, dmax = min(d0, min(d1, d2)), max(d0, max(d1, d2))
     umin, umax = min(u0, min(u1, u2)), max(u0, max(u1, u2))
     if math.isnan(b):
-        cand[m, 0] = np.inf
-        cand[m, 4] = 0.0
+        cand[m, C_BOUND] = np.inf
+        cand[m, C_SIDE] = 0.0
         return
     d = min(max(b * r / math.sqrt(1.0 + b * b), max(dmin, -r)), min(dmax, r))
     u = min(umax, hw) if c > 0.0 else max(umin, -hw)
     h = h0 + b * (d - d0) + c * (u - u0)
-    cand[m, 0] = h + math.sqrt(max(r * r - d * d, 0.0))
-    cand[m, 1] = d
-    cand[m, 2] = u
-    cand[m, 3] = h
-    cand[m, 4] = 1.0 if c >= 0.0 else -1.0
+    cand[m, C_BOUND] = h + math.sqrt(max(r * r - d * d, 0.0))
+    cand[m, C_ALONG] = d
+    cand[m, C_ACROSS] = u
+    cand[m, C_HEIGHT] = h
+    cand[m, C_SIDE] = 1.0 if c >= 0.0 else -1.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -207,22 +219,23 @@ def settle(verts, cand, m, r, hw, best):
         _bound(verts, cand, k, r, hw)
     while True:
         k = -1
-        top = best[0]
+        top = best[B_HEIGHT]
         for i in range(m):
-            if cand[i, 0] > top:
-                top = cand[i, 0]
+            if cand[i, C_BOUND] > top:
+                top = cand[i, C_BOUND]
                 k = i
         if k < 0:
             return
-        cand[k, 0] = MISS  # settled
-        if top < np.inf and _inside(verts, k, cand[k, 1], cand[k, 2]):
-            best[0], best[1], best[2], best[3] = top, cand[k, 1], cand[k, 2], cand[k, 3]
+        cand[k, C_BOUND] = MISS  # settled
+        if top < np.inf and _inside(verts, k, cand[k, C_ALONG], cand[k, C_ACROSS]):
+            best[B_HEIGHT], best[B_ALONG] = top, cand[k, C_ALONG]
+            best[B_ACROSS], best[B_CONTACT_Z] = cand[k, C_ACROSS], cand[k, C_HEIGHT]
         else:
             got = _exact(verts[k, 0, 0], verts[k, 0, 1], verts[k, 0, 2], verts[k, 1, 0],
                          verts[k, 1, 1], verts[k, 1, 2], verts[k, 2, 0], verts[k, 2, 1],
-                         verts[k, 2, 2], r, hw, cand[k, 4], best[0])
-            if got[0] > best[0]:
-                best[0], best[1], best[2], best[3] = got
+                         verts[k, 2, 2], r, hw, cand[k, C_SIDE], best[B_HEIGHT])
+            if got[0] > best[B_HEIGHT]:
+                best[B_HEIGHT], best[B_ALONG], best[B_ACROSS], best[B_CONTACT_Z] = got
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -231,8 +244,8 @@ def _gather(verts, cand, m, sx, sy, fx, fy, dmin, dmax, umin, umax, r, hw):
     if it reaches into the footprint; returns the candidate count."""
     if dmax < -r or dmin > r or umax < -hw or umin > hw:
         return m
-    cand[m, 5] = sx * fx + sy * fy
-    cand[m, 6] = sx * fy - sy * fx
+    cand[m, C_SLOPE_ALONG] = sx * fx + sy * fy
+    cand[m, C_SLOPE_ACROSS] = sx * fy - sy * fx
     return m + 1
 
 
@@ -281,8 +294,8 @@ def walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, row, wx, wy, fx, fy
         count += 1
         slot = m
         if m < room - 1:  # the last slot is where the next triangle loads
-            m = _gather(verts, cand, m, tri[t, 9], tri[t, 10], fx, fy, dmin, dmax, umin, umax,
-                        r, hw)
+            m = _gather(verts, cand, m, tri[t, TRI_SLOPE_X], tri[t, TRI_SLOPE_Y], fx, fy, dmin,
+                        dmax, umin, umax, r, hw)
         for e in range(3):
             nb = nbr3[t, e]
             if nb == -1:
@@ -320,8 +333,8 @@ def listed_wheel(tri, ids, count, wx, wy, fx, fy, r, hw, verts, cand, best):
             dmin, dmax, umin, umax = _load(verts, m, tri[t, 0], tri[t, 1], tri[t, 2],
                                            tri[t, 3], tri[t, 4], tri[t, 5], tri[t, 6],
                                            tri[t, 7], tri[t, 8], wx, wy, fx, fy)
-            m = _gather(verts, cand, m, tri[t, 9], tri[t, 10], fx, fy, dmin, dmax, umin, umax,
-                        r, hw)
+            m = _gather(verts, cand, m, tri[t, TRI_SLOPE_X], tri[t, TRI_SLOPE_Y], fx, fy, dmin,
+                        dmax, umin, umax, r, hw)
         settle(verts, cand, m, r, hw, best)
 
 

@@ -1,0 +1,68 @@
+"""Named rows, columns and slots of every packed array the solver's kernels share.
+
+The kernels pass struct-of-arrays blocks of floats; these names say what each index holds,
+so no kernel indexes one by a bare number. They are plain integers: numba folds them into
+the compiled code, so a name costs nothing over the number it stands for.
+"""
+
+from __future__ import annotations
+
+# -- driver keys, packed per vehicle: (V, K, KEY_COLUMNS), SI units; NaN handle or speed
+#    means automatic (solver/path.py, intent.py, report.py)
+K_T, K_X, K_Y, K_HEADING, K_TAN_IN, K_TAN_OUT, K_REVERSE, K_SPEED = range(8)
+KEY_COLUMNS = 8
+
+# -- the intent per frame: (V, FRAME_ROWS, F) (intent.py)
+I_X, I_Y, I_HEADING, I_CURVATURE, I_SPEED, I_DISTANCE, I_DIRECTION, I_RUN = range(8)
+FRAME_ROWS = 8
+
+# -- the intent's distance table, the path at its table points: (V, TABLE_ROWS, N)
+T_DISTANCE, T_X, T_Y, T_HEADING, T_CURVATURE, T_DIRECTION = range(6)
+TABLE_ROWS = 6
+
+# -- the zero rig's limits per vehicle: (V, LIMIT_COLUMNS), "no limit" as a huge number
+L_WHEELBASE, L_MAX_SPEED, L_MAX_STEER, L_MAX_STEER_RATE, L_MAX_ACCEL, L_MAX_BRAKE = range(6)
+LIMIT_COLUMNS = 6
+
+# -- the zero rig per frame: (V, ZERO_ROWS, F); progress is the distance along the path
+Z_X, Z_Y, Z_HEADING, Z_SPEED, Z_STEER, Z_PROGRESS = range(6)
+ZERO_ROWS = 6
+
+# -- one wheel's contact ``best`` (B_*) and its candidate triangles ``cand`` (C_*) are
+#    named beside the kernels that fill them, in terrain/footprint.py (the terrain layer
+#    does not import the solver); listed here so that every layout reads in one place
+from realtime.terrain.footprint import (  # noqa: E402
+    B_ACROSS,
+    B_ALONG,
+    B_CONTACT_Z,
+    B_HEIGHT,
+    BEST_SLOTS,
+    C_ACROSS,
+    C_ALONG,
+    C_BOUND,
+    C_HEIGHT,
+    C_SIDE,
+    C_SLOPE_ACROSS,
+    C_SLOPE_ALONG,
+    CAND_COLUMNS,
+)
+
+__all__ = [
+    "B_ACROSS", "B_ALONG", "B_CONTACT_Z", "B_HEIGHT", "BEST_SLOTS", "C_ACROSS", "C_ALONG",
+    "C_BOUND", "C_HEIGHT", "C_SIDE", "C_SLOPE_ACROSS", "C_SLOPE_ALONG", "CAND_COLUMNS",
+]
+
+# -- the ground fixed point's per-frame scratch (solver/ground_kernels.py): one block of
+#    SCRATCH_FLOATS, each slot a view of (start, size)
+S_BEST = 0  # (4,) the wheel being settled: BEST_SLOTS
+S_WHEEL_X = 4  # (4,) where each wheel stands this round
+S_WHEEL_Y = 8  # (4,)
+S_SUSPENSION = 12  # (4,) the fit's suspension offsets
+S_FILL = 16  # (4,) scratch for the missing-wheel fill
+S_POSITION = 20  # (3,) the fit's vehicle origin
+S_ROTATION = 24  # (9,) the fit's chassis axes, 3 x 3
+S_WANT = 36  # (12,) wanted wheel centres, 4 x 3
+S_CENTRE = 48  # (12,) the fit's wheel centres, 4 x 3
+S_FIT = 60  # (12,) scratch for the fit, 4 x 3
+S_REST = 72  # (12,) the vehicle's wheel rest, 4 x 3
+SCRATCH_FLOATS = 84
