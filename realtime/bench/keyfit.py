@@ -25,9 +25,11 @@ from realtime.capture import scripted
 from realtime.capture.fitreport import fit_report
 from realtime.capture.keyfit import FitSettings, KeyFitter, Samples, fit_keys
 from realtime.capture.recording import FIT_SAMPLES_PER_FRAME
-from realtime.model.rig import KMH, Rig, load_rig
+from realtime.model.conventions import KMH
+from realtime.model.rig import Rig, load_rig
 from realtime.model.take import DriverKey
-from realtime.solver.intent import I_X, I_Y, intent_block
+from realtime.solver.intent import intent_block
+from realtime.solver.layout import I_X, I_Y
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
 RIG = SCENES / "default" / "rigs" / "sedan.rig.toml"

@@ -24,8 +24,8 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from realtime.model.rig import KMH, Rig
-from realtime.solver.motion import (
+from realtime.model.conventions import KMH
+from realtime.model.motion import (
     LIMIT_ACCEL,
     LIMIT_BRAKE,
     LIMIT_SPEED,
@@ -33,9 +33,10 @@ from realtime.solver.motion import (
     LIMIT_STEER_RATE,
     Motion,
 )
+from realtime.model.rig import Rig
+from realtime.model.transforms import rot_x
 from realtime.solver.rigarrays import RigArrays
 from realtime.solver.secondary import channel_scales, spring_advance, spring_matrix
-from realtime.solver.transforms import rot_x
 
 if TYPE_CHECKING:
     from realtime.terrain import Terrain

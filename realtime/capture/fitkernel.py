@@ -21,14 +21,15 @@ import math
 import numpy as np
 from numba import njit
 
-from realtime.solver.motion import (
+from realtime.model.motion import (
     LIMIT_ACCEL,
     LIMIT_BRAKE,
     LIMIT_SPEED,
     LIMIT_STEER,
     LIMIT_STEER_RATE,
 )
-from realtime.solver.path import (
+from realtime.solver.angles import wrap_angle
+from realtime.solver.layout import (
     K_HEADING,
     K_REVERSE,
     K_SPEED,
@@ -38,17 +39,17 @@ from realtime.solver.path import (
     K_X,
     K_Y,
     KEY_COLUMNS,
-    TABLE_SAMPLES,
-    build_segments,
-    evaluate,
-    param_at,
-    pose_on_segment,
+    L_MAX_ACCEL,
+    L_MAX_BRAKE,
+    L_MAX_SPEED,
+    L_MAX_STEER,
+    L_MAX_STEER_RATE,
+    L_WHEELBASE,
 )
+from realtime.solver.path import TABLE_SAMPLES, build_segments, evaluate, param_at, pose_on_segment
 from realtime.solver.timing import build_slopes, hermite
 
-# Slots of the limits array handed to the kernel (inf = no limit).
-L_WHEELBASE, L_SPEED, L_STEER, L_STEER_RATE, L_ACCEL, L_BRAKE = range(6)
-LIMIT_SLOTS = 6
+# The limits array handed to the kernel has the zero rig's layout (inf = no limit).
 # Slots of a segment's result.
 (R_OK, R_TAN_OUT, R_TAN_IN, R_POSITION, R_HEADING, R_WORST, R_STEER_START, R_STEER_END,
  R_RATE_START, R_RATE_END, R_REASON) = range(11)
@@ -62,11 +63,6 @@ FEASIBLE_MARGIN = 1.0 - 1e-6  # fitted rates stay this fraction inside each limi
 # zero rig then clips it, as it clipped the drive): a cubic cannot hold a limit exactly.
 AT_LIMIT_SLACK = np.array([1.002, 1.002, 1.6, 1.1, 1.1])  # speed, steer, rate, accel, brake
 REFINE_ROUNDS = 4
-
-
-@njit(cache=True)
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @njit(cache=True)
@@ -371,20 +367,20 @@ def _check(t, x, y, psi, speed, at_limit, a, b, direction, alpha, beta, limits, 
         if err > worst_pos:
             worst_pos, worst = err, k
         if abs(speed[k]) > moving:
-            herr = abs(_wrap(heading - psi[k]))
+            herr = abs(wrap_angle(heading - psi[k]))
             if herr > worst_head:
                 worst_head = herr
                 if herr > heading_tolerance and err <= tolerance:
                     worst = k
         steer = math.atan(wb * curvature)
         bits = at_limit[k]
-        if abs(steer) > limits[L_STEER] * _allow(bits, LIMIT_STEER, 1):
+        if abs(steer) > limits[L_MAX_STEER] * _allow(bits, LIMIT_STEER, 1):
             reason = reason or FAIL_STEER
-        if v > limits[L_SPEED] * _allow(bits, LIMIT_SPEED, 0):
+        if v > limits[L_MAX_SPEED] * _allow(bits, LIMIT_SPEED, 0):
             reason = reason or FAIL_SPEED
-        if acc > limits[L_ACCEL] * _allow(bits, LIMIT_ACCEL, 3):
+        if acc > limits[L_MAX_ACCEL] * _allow(bits, LIMIT_ACCEL, 3):
             reason = reason or FAIL_ACCEL
-        if -acc > limits[L_BRAKE] * _allow(bits, LIMIT_BRAKE, 4):
+        if -acc > limits[L_MAX_BRAKE] * _allow(bits, LIMIT_BRAKE, 4):
             reason = reason or FAIL_BRAKE
         if k == a:
             first_steer = steer
@@ -392,12 +388,12 @@ def _check(t, x, y, psi, speed, at_limit, a, b, direction, alpha, beta, limits, 
             rate_now = (steer - prev_steer) / (t[k] - prev_t)
             if k == a + 1:
                 first_rate = rate_now
-            if abs(rate_now) > limits[L_STEER_RATE] * _allow(bits, LIMIT_STEER_RATE, 2):
+            if abs(rate_now) > limits[L_MAX_STEER_RATE] * _allow(bits, LIMIT_STEER_RATE, 2):
                 reason = reason or FAIL_STEER_RATE
         prev_steer, prev_t = steer, t[k]
     if not math.isnan(steer_before):
         step = abs(first_steer - steer_before)
-        budget = limits[L_STEER_RATE] * _allow(at_limit[a], LIMIT_STEER_RATE, 2) * junction_time
+        budget = limits[L_MAX_STEER_RATE] * _allow(at_limit[a], LIMIT_STEER_RATE, 2) * junction_time
         if not hold:  # the frame across the key also turns at the rates either side
             budget -= max(abs(rate_before), abs(first_rate)) * junction_time
         if step > budget:

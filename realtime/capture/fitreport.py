@@ -8,10 +8,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from realtime.capture.keyfit import AT_LIMIT_WIDEN, Samples
+from realtime.model.motion import Motion
 from realtime.model.rig import Rig
 from realtime.model.take import DriverKey
 from realtime.solver import solve
-from realtime.solver.motion import Motion
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,6 @@ import numpy as np
 from realtime.capture.fitkernel import (
     FAIL_HANDLES,
     FAIL_PINNED,
-    LIMIT_SLOTS,
     R_HEADING,
     R_OK,
     R_POSITION,
@@ -40,8 +39,10 @@ from realtime.capture.fitkernel import (
     RESULT_SLOTS,
     fit_segment,
 )
-from realtime.model.rig import KMH, Rig
+from realtime.model.conventions import KMH
+from realtime.model.rig import Rig
 from realtime.model.take import DriverKey
+from realtime.solver.layout import L_WHEELBASE, LIMIT_COLUMNS
 from realtime.solver.rigarrays import RigArrays
 
 AT_LIMIT_WIDEN = 0.25  # s: a limit the drive was at counts this long before and after
@@ -131,7 +132,7 @@ def path_speed(time: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray) 
 def rig_limits(rig: Rig) -> np.ndarray:
     """The rig's limits as the kernel reads them (inf where the rig sets none)."""
     arrays = RigArrays.from_rigs([rig])
-    limits = np.empty(LIMIT_SLOTS)
+    limits = np.empty(LIMIT_COLUMNS)
     limits[:] = [arrays.wheelbase[0], arrays.max_speed[0], arrays.max_steer[0],
                  arrays.max_steer_rate[0], arrays.max_accel[0], arrays.max_brake[0]]
     return limits
@@ -173,7 +174,7 @@ class KeyFitter:
         s = self.settings
         self._heading_tol = math.radians(s.heading_tolerance_deg)
         self._frame = 1.0 / s.fps
-        self._wheelbase = float(self.limits[0])
+        self._wheelbase = float(self.limits[L_WHEELBASE])
         self._last_steer, self._last_rate = math.nan, 0.0
         self._buf = np.empty((5, 1024))
         self._flags = np.zeros(1024, dtype=np.int64)  # limits the drive was at, widened

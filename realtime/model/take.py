@@ -21,8 +21,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from realtime.errors import FileFormatError
-from realtime.model.fields import FORMAT_VERSION, FieldReader, read_text, write_atomic
-from realtime.model.rig import KMH
+from realtime.model.atomic import write_atomic
+from realtime.model.conventions import KMH
+from realtime.model.fields import FORMAT_VERSION, FieldReader, read_text
 
 KEY_FIELDS = {"t", "x", "y", "heading_deg", "tan_in", "tan_out", "reverse", "speed_kmh"}
 TAKE_SOURCES = ("hand", "drive", "keyfit", "punch-in", "recovered")

@@ -11,8 +11,10 @@ no sinking into kerbs or sharp bumps.
 
 The triangles under a footprint come from a heightfield's cells (:func:`grid_gather`,
 :func:`grid_wheel`) or a walk across shared edges from seed triangles that Embree hit
-(:func:`walk_wheel`; a list of triangle ids: :func:`listed_wheel`). Each becomes a
-*candidate*, and :func:`settle` gives each an upper bound:
+(:func:`walk_wheel`; a list of triangle ids: :func:`listed_wheel`); the ground stage asks
+for them through :func:`gather_wheel` and :func:`finish_wheel`, which pick the kind of
+terrain data at compile time, and seeds the walk with :func:`seed_points`' rays. Each
+triangle becomes a *candidate*, and :func:`settle` gives each an upper bound:
 its plane over its bounding box clipped to the footprint, where the function separates
 into a concave part in ``d`` and a linear one in ``u`` and so has a closed-form maximum.
 Candidates are then settled branch-and-bound, highest bound first: when the point where a
@@ -39,9 +41,22 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
+
+from realtime.terrain.core import TRI_SLOPE_X, TRI_SLOPE_Y
 
 MISS = -np.inf
 CANDIDATES = 64  # candidates one wheel's scratch holds (more: settled in parts)
+
+# One wheel's contact, ``best`` (BEST_SLOTS,): the centre height (MISS: nothing under the
+# wheel) and where it touches: along and across in the wheel's frame, and its world height.
+B_HEIGHT, B_ALONG, B_ACROSS, B_CONTACT_Z = range(4)
+BEST_SLOTS = 4
+# One candidate triangle, a row of ``cand`` (CANDIDATES, CAND_COLUMNS): its upper bound,
+# where it is reached (along, across, height), the footprint side its plane rises towards,
+# and the plane's slopes along and across.
+C_BOUND, C_ALONG, C_ACROSS, C_HEIGHT, C_SIDE, C_SLOPE_ALONG, C_SLOPE_ACROSS = range(7)
+CAND_COLUMNS = 7
 
 
 @njit(cache=True, error_model="numpy")
@@ -49,7 +64,7 @@ def workspace(room: int = CANDIDATES) -> tuple[np.ndarray, np.ndarray]:
     """Scratch for one wheel: ``room`` candidate triangles in the wheel frame (``verts``)
     and their bounds (``cand``: bound, d, u, h, side, then the plane's slopes along and
     across, see :func:`_bound`)."""
-    return np.empty((room, 3, 3)), np.empty((room, 7))
+    return np.empty((room, 3, 3)), np.empty((room, CAND_COLUMNS))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -70,30 +85,30 @@ def _load(verts, m, x0, y0, z0, x1, y1, z1, x2, y2, z2, wx, wy, fx, fy):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _bound(verts, cand, m, r, hw):
-    """``cand[m, :5] = (bound, d, u, h, side)``: the upper bound of ``h + sqrt(r^2 - d^2)``
+    """``cand[m]``'s bound, d, u, h and side: the upper bound of ``h + sqrt(r^2 - d^2)``
     over triangle ``verts[m]`` inside the footprint (its plane over its bounding box
     clipped to the footprint), where it is reached, and the side of the footprint its
-    plane rises towards (+1 or -1). The plane's slopes along and across are ``cand[m, 5:7]``;
+    plane rises towards (+1 or -1). The plane's slopes along and across are already there;
     a triangle seen edge-on from above (a wall, NaN slopes) gets bound +inf, side 0.
     """
-    b, c = cand[m, 5], cand[m, 6]
+    b, c = cand[m, C_SLOPE_ALONG], cand[m, C_SLOPE_ACROSS]
     d0, u0, h0 = verts[m, 0, 0], verts[m, 0, 1], verts[m, 0, 2]
     d1, u1 = verts[m, 1, 0], verts[m, 1, 1]
     d2, u2 = verts[m, 2, 0], verts[m, 2, 1]
     dmin, dmax = min(d0, min(d1, d2)), max(d0, max(d1, d2))
     umin, umax = min(u0, min(u1, u2)), max(u0, max(u1, u2))
     if math.isnan(b):
-        cand[m, 0] = np.inf
-        cand[m, 4] = 0.0
+        cand[m, C_BOUND] = np.inf
+        cand[m, C_SIDE] = 0.0
         return
     d = min(max(b * r / math.sqrt(1.0 + b * b), max(dmin, -r)), min(dmax, r))
     u = min(umax, hw) if c > 0.0 else max(umin, -hw)
     h = h0 + b * (d - d0) + c * (u - u0)
-    cand[m, 0] = h + math.sqrt(max(r * r - d * d, 0.0))
-    cand[m, 1] = d
-    cand[m, 2] = u
-    cand[m, 3] = h
-    cand[m, 4] = 1.0 if c >= 0.0 else -1.0
+    cand[m, C_BOUND] = h + math.sqrt(max(r * r - d * d, 0.0))
+    cand[m, C_ALONG] = d
+    cand[m, C_ACROSS] = u
+    cand[m, C_HEIGHT] = h
+    cand[m, C_SIDE] = 1.0 if c >= 0.0 else -1.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -204,22 +219,23 @@ def settle(verts, cand, m, r, hw, best):
         _bound(verts, cand, k, r, hw)
     while True:
         k = -1
-        top = best[0]
+        top = best[B_HEIGHT]
         for i in range(m):
-            if cand[i, 0] > top:
-                top = cand[i, 0]
+            if cand[i, C_BOUND] > top:
+                top = cand[i, C_BOUND]
                 k = i
         if k < 0:
             return
-        cand[k, 0] = MISS  # settled
-        if top < np.inf and _inside(verts, k, cand[k, 1], cand[k, 2]):
-            best[0], best[1], best[2], best[3] = top, cand[k, 1], cand[k, 2], cand[k, 3]
+        cand[k, C_BOUND] = MISS  # settled
+        if top < np.inf and _inside(verts, k, cand[k, C_ALONG], cand[k, C_ACROSS]):
+            best[B_HEIGHT], best[B_ALONG] = top, cand[k, C_ALONG]
+            best[B_ACROSS], best[B_CONTACT_Z] = cand[k, C_ACROSS], cand[k, C_HEIGHT]
         else:
             got = _exact(verts[k, 0, 0], verts[k, 0, 1], verts[k, 0, 2], verts[k, 1, 0],
                          verts[k, 1, 1], verts[k, 1, 2], verts[k, 2, 0], verts[k, 2, 1],
-                         verts[k, 2, 2], r, hw, cand[k, 4], best[0])
-            if got[0] > best[0]:
-                best[0], best[1], best[2], best[3] = got
+                         verts[k, 2, 2], r, hw, cand[k, C_SIDE], best[B_HEIGHT])
+            if got[0] > best[B_HEIGHT]:
+                best[B_HEIGHT], best[B_ALONG], best[B_ACROSS], best[B_CONTACT_Z] = got
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -228,8 +244,8 @@ def _gather(verts, cand, m, sx, sy, fx, fy, dmin, dmax, umin, umax, r, hw):
     if it reaches into the footprint; returns the candidate count."""
     if dmax < -r or dmin > r or umax < -hw or umin > hw:
         return m
-    cand[m, 5] = sx * fx + sy * fy
-    cand[m, 6] = sx * fy - sy * fx
+    cand[m, C_SLOPE_ALONG] = sx * fx + sy * fy
+    cand[m, C_SLOPE_ACROSS] = sx * fy - sy * fx
     return m + 1
 
 
@@ -278,8 +294,8 @@ def walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, row, wx, wy, fx, fy
         count += 1
         slot = m
         if m < room - 1:  # the last slot is where the next triangle loads
-            m = _gather(verts, cand, m, tri[t, 9], tri[t, 10], fx, fy, dmin, dmax, umin, umax,
-                        r, hw)
+            m = _gather(verts, cand, m, tri[t, TRI_SLOPE_X], tri[t, TRI_SLOPE_Y], fx, fy, dmin,
+                        dmax, umin, umax, r, hw)
         for e in range(3):
             nb = nbr3[t, e]
             if nb == -1:
@@ -317,8 +333,8 @@ def listed_wheel(tri, ids, count, wx, wy, fx, fy, r, hw, verts, cand, best):
             dmin, dmax, umin, umax = _load(verts, m, tri[t, 0], tri[t, 1], tri[t, 2],
                                            tri[t, 3], tri[t, 4], tri[t, 5], tri[t, 6],
                                            tri[t, 7], tri[t, 8], wx, wy, fx, fy)
-            m = _gather(verts, cand, m, tri[t, 9], tri[t, 10], fx, fy, dmin, dmax, umin, umax,
-                        r, hw)
+            m = _gather(verts, cand, m, tri[t, TRI_SLOPE_X], tri[t, TRI_SLOPE_Y], fx, fy, dmin,
+                        dmax, umin, umax, r, hw)
         settle(verts, cand, m, r, hw, best)
 
 
@@ -370,3 +386,94 @@ def grid_wheel(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, verts, cand, best
         m, start = grid_gather(heights, x0, y0, dx, dy, wx, wy, fx, fy, r, hw, verts, cand,
                                start)
         settle(verts, cand, m, r, hw, best)
+
+
+# --- what the ground stage calls: one wheel's contact on either kind of terrain data ----
+
+
+def gather_wheel(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
+    """Gather the candidates under wheel ``w`` of frame ``n`` at (x, y) for :func:`settle`.
+    Returns ``(mark, ready, left)``: the last walk mark used (``mark`` is the one before),
+    how many candidates are ready (-1: none, all is left to :func:`finish_wheel`) and what
+    :func:`finish_wheel` must settle after them (-1: nothing, which is all but always the
+    case). Compiled per kind of ``data``:
+
+    - heightfield ``(heights, x0, y0, dx, dy)``: the cells under the footprint (``left``:
+      the first cell that did not fit in the scratch);
+    - mesh ``(triangles, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached)``: a
+      walk from the wheel's seeds (``seeds[4 * n + w]``), cast at (x0, y0), reaching as far
+      as the wheel has moved since (``left``: how many triangles it listed in ``reached``
+      when they did not fit).
+
+    Inlined, and it calls nothing: the settling is left to the caller, as a call from
+    inlined code that takes arrays makes numba count references to them on every wheel.
+    """
+    raise NotImplementedError("compiled only")
+
+
+@overload(gather_wheel, jit_options={"cache": True, "error_model": "numpy"}, inline="always")
+def _gather_wheel_compiled(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
+    if len(data) == 5:
+        def grid(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
+            heights, gx, gy, dx, dy = data
+            m, left = grid_gather(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, 0)
+            return mark, m, left
+        return grid
+
+    def mesh(data, n, w, x, y, fx, fy, r, hw, x0, y0, mark, verts, cand):
+        tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, stamp, stack, reached = data
+        reach = math.sqrt((x - x0) * (x - x0) + (y - y0) * (y - y0)) + 1e-3
+        count, m = walk_wheel(tri, nbr3, nbr_ptr, nbr_idx, nbr_edge, seeds, 4 * n + w, x, y,
+                              fx, fy, r, hw, reach, stamp, stack, reached, mark + 1, verts,
+                              cand)
+        return mark + 1, m, (count if m < 0 else -1)
+    return mesh
+
+
+def finish_wheel(data, left, x, y, fx, fy, r, hw, verts, cand, best):
+    """Settle what :func:`gather_wheel` left over into ``best`` (its scratch overflowed):
+    heightfield cells from the ``left``-th on, or the first ``left`` triangles the mesh
+    walk listed in ``reached``. Not inlined: it is rare, and it takes arrays."""
+    raise NotImplementedError("compiled only")
+
+
+@overload(finish_wheel, jit_options={"cache": True, "error_model": "numpy"})
+def _finish_wheel_compiled(data, left, x, y, fx, fy, r, hw, verts, cand, best):
+    if len(data) == 5:
+        def grid(data, left, x, y, fx, fy, r, hw, verts, cand, best):
+            heights, gx, gy, dx, dy = data
+            grid_wheel(heights, gx, gy, dx, dy, x, y, fx, fy, r, hw, verts, cand, best, left)
+        return grid
+
+    def mesh(data, left, x, y, fx, fy, r, hw, verts, cand, best):
+        listed_wheel(data[0], data[8], left, x, y, fx, fy, r, hw, verts, cand, best)
+    return mesh
+
+
+@njit(cache=True, error_model="numpy")
+def seed_points(wx, wy, fx, fy, per_vehicle, radius, half_width, along, across, span, ox, oy,
+                out):
+    """The mesh walk's seed rays: per wheel (N, 4) an ``along`` x ``across`` grid over its
+    footprint (``span`` of the radius along, the tyre width across; (V, 4) per vehicle),
+    written as (x - ox, y - oy) into ``out[:, :2]`` (N * 4 * along * across, 3) float32,
+    Embree's frame."""
+    a = np.zeros(along)
+    c = np.zeros(across)
+    for i in range(along if along > 1 else 0):
+        a[i] = span * (2.0 * i / (along - 1) - 1.0)
+    for j in range(across if across > 1 else 0):
+        c[j] = 2.0 * j / (across - 1) - 1.0
+    k = 0
+    for n in range(wx.shape[0]):
+        veh = n // per_vehicle  # once per frame: an integer division is slow
+        for w in range(4):
+            r, hw = radius[veh, w], half_width[veh, w]
+            ax, ay = fx[n, w], fy[n, w]
+            x0, y0 = wx[n, w] - ox, wy[n, w] - oy
+            for i in range(along):
+                d = r * a[i]
+                for j in range(across):
+                    u = hw * c[j]
+                    out[k, 0] = x0 + d * ax + u * ay
+                    out[k, 1] = y0 + d * ay - u * ax
+                    k += 1
