@@ -8,7 +8,7 @@ from dataclasses import replace
 from realtime.model.rig import Dimensions, Limits, Rig, Secondary
 from realtime.model.take import DriverKey as K
 
-FREE = Rig(name="free", limits=Limits())  # no limit binds
+FREE = Rig(name="free", limits=Limits(max_steer_deg=89.0))  # no limit binds
 ROOMY = Rig(  # real limits, generous enough for GENTLE
     name="roomy",
     limits=Limits(max_speed_kmh=150, turning_circle=10.0, max_steer_rate_deg=200,

@@ -11,7 +11,7 @@ import pytest
 
 from realtime.app.input import Controls, ControlScript
 from realtime.capture.drive import DriveLimits, DriveSettings, LiveVehicle
-from realtime.model.rig import KMH, Limits, Rig, load_rig
+from realtime.model.rig import DEFAULT_MAX_STEER_DEG, KMH, Limits, Rig, load_rig
 from realtime.model.scene import load_scene
 from realtime.solver import pose_from_trajectory, solve
 from realtime.solver.motion import LIMIT_SPEED, LIMIT_STEER_RATE
@@ -198,7 +198,8 @@ def test_rig_without_limits_gets_live_driving_defaults():
     lim = DriveLimits.resolve(Rig(), s)
     assert lim.max_speed == pytest.approx(s.default_max_speed_kmh * KMH)
     assert lim.accel == s.default_accel and lim.brake == s.default_brake
-    assert lim.max_steer == pytest.approx(math.radians(s.default_max_steer_deg))
+    assert lim.max_steer == pytest.approx(math.radians(DEFAULT_MAX_STEER_DEG))
+    assert lim.max_steer == Rig().max_steer  # one steering default for driving and solving
     assert lim.steer_rate == pytest.approx(2 * lim.max_steer / s.lock_to_lock_s)
     turning = replace(Rig(), limits=Limits(turning_circle=11.0))
     assert DriveLimits.resolve(turning, s).max_steer == pytest.approx(turning.max_steer)
@@ -341,4 +342,8 @@ def test_live_car_follows_the_terrain_like_the_solver():
     assert live.position[0, 2] > ground_z + 0.5 * rig.dimensions.wheel_radius_rear
     forward = live.chassis[0, :3, 1]
     uphill = forward[2] / np.hypot(forward[0], forward[1])
-    assert uphill == pytest.approx(slope * np.cos(car.psi), rel=0.2)
+    fwd, _ = forward_left(car.psi)
+    wb = rig.dimensions.wheelbase
+    axles = terrain.height(np.array([car.x, car.x + wb * fwd[0]]),
+                           np.array([car.y, car.y + wb * fwd[1]]))
+    assert uphill == pytest.approx((axles[1] - axles[0]) / wb, rel=0.2)

@@ -1,11 +1,13 @@
 """Live driving: a kinematic bicycle driven by per-frame controls under its rig's limits.
 
 :class:`LiveVehicle` is what the user drives in the window. Each :meth:`LiveVehicle.step`
-advances the zero rig (rear-axle reference, no lateral slip, exact circular arc per step)
-from a controls snapshot, keeping ``|v| <= max_speed``, acceleration within ``max_accel``,
-braking within ``max_brake``, ``|steer| <= max_steer`` and the steering rate within
-``max_steer_rate``. It records every sample (time, x, y, heading, speed, steer, pedals,
-gear, active limits) so the capture step can fit driver keys to the drive.
+advances the zero rig (rear-axle reference, no lateral slip, exact circular arc per step,
+all from :mod:`realtime.solver.kinematics`, the solver's own) from a controls snapshot and
+the slope of the terrain under the car, keeping ``|v| <= max_speed``, acceleration
+within ``max_accel``, braking within ``max_brake``, ``|steer| <= max_steer`` and the
+steering rate within ``max_steer_rate``. It records every sample (time, x, y, heading,
+speed, steer, pedals, gear, active limits) so the capture step can fit driver keys to the
+drive.
 :meth:`LiveVehicle.motion` runs the solver's ground, secondary and wheel stages on the
 last seconds of that record and returns the current frame as a one-frame Motion, so the
 live car follows the terrain and pitches and rolls like a solved one.
@@ -24,14 +26,8 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from realtime.model.rig import KMH, Rig
-from realtime.solver.motion import (
-    LIMIT_ACCEL,
-    LIMIT_BRAKE,
-    LIMIT_SPEED,
-    LIMIT_STEER,
-    LIMIT_STEER_RATE,
-    Motion,
-)
+from realtime.solver.kinematics import NO_LIMIT, advance, clamp_speed, clamp_steer, slope_accel
+from realtime.solver.motion import Motion
 from realtime.solver.rigarrays import RigArrays
 from realtime.solver.transforms import rot_x
 
@@ -57,7 +53,6 @@ class DriveSettings:
     default_max_speed_kmh: float = 180.0
     default_accel: float = 3.5  # m/s^2, about 0-100 km/h in 8 s
     default_brake: float = 8.0  # m/s^2, a firm stop on dry tarmac
-    default_max_steer_deg: float = 35.0  # when the rig has neither max_steer nor turning circle
     lock_to_lock_s: float = 0.8  # steering rate when the rig sets none: full left to full right
     reverse_max_speed_kmh: float = 30.0  # reverse gear tops out here (or at max_speed if lower)
     rolling_resistance: float = 0.15  # m/s^2 while rolling: coast-down
@@ -90,12 +85,8 @@ class DriveLimits:
     @staticmethod
     def resolve(rig: Rig, settings: DriveSettings) -> DriveLimits:
         s = settings
-        lim = rig.limits
         max_speed = rig.max_speed if math.isfinite(rig.max_speed) else s.default_max_speed_kmh * KMH
-        if lim.max_steer_deg is None and lim.turning_circle is None:
-            max_steer = math.radians(s.default_max_steer_deg)
-        else:
-            max_steer = rig.max_steer
+        max_steer = rig.max_steer  # one steering default for driving and solving
         rate = rig.max_steer_rate
         if not math.isfinite(rate):
             rate = 2.0 * max_steer / s.lock_to_lock_s
@@ -175,6 +166,7 @@ class LiveVehicle:
         spin = np.zeros(4) if wheel_spin is None else np.asarray(wheel_spin, float).copy()
         self._start = (x, y, psi, float(speed), steer, float(time), spin.copy())
         self._buf = np.empty((1024, _COLUMNS))
+        self._probe_x, self._probe_y = np.zeros(2), np.zeros(2)
         self.reset()
 
     @classmethod
@@ -211,86 +203,86 @@ class LiveVehicle:
     # -- stepping ---------------------------------------------------------------------
 
     def step(self, controls: DriverControls, dt: float) -> None:
-        """Advance by ``dt`` seconds under ``controls`` (use a fixed ``dt``, e.g. 1/120)."""
+        """Advance by ``dt`` seconds under ``controls`` (use a fixed ``dt``, e.g. 1/120).
+
+        Steering and speed go through the clamps of :mod:`realtime.solver.kinematics` and
+        the pose through its exact arc step, the same functions the zero rig uses.
+        """
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"LiveVehicle.step: dt must be a finite time > 0 s, got {dt!r}")
         if controls.reset:
             self.reset()
             return
-        lim, s = self.limits, self.settings
+        lim = self.limits
         throttle = min(max(float(controls.throttle), 0.0), 1.0)
         brake = min(max(float(controls.brake), 0.0), 1.0)
-        flags = 0
-
-        # Steering: speed-sensitive target, then the rig's rate limit.
-        v0 = self.speed
-        allowed = lim.max_steer
-        if math.isfinite(s.lateral_grip) and v0 != 0.0:
-            allowed = min(allowed, math.atan(lim.wheelbase * s.lateral_grip / (v0 * v0)))
-        request = min(max(float(controls.steer), -1.0), 1.0)
-        target = request * allowed
-        if abs(request) >= 1.0 and allowed >= lim.max_steer:
-            flags |= LIMIT_STEER
-        change = target - self.steer
-        max_change = lim.steer_rate * dt
-        steer0 = self.steer
-        if abs(change) > max_change:
-            self.steer += math.copysign(max_change, change)
-            flags |= LIMIT_STEER_RATE
-        else:
-            self.steer = target
-        self.steer = min(max(self.steer, -lim.max_steer), lim.max_steer)
-
-        # Longitudinal: engine pushes towards the gear, everything else resists motion.
-        gear = -1.0 if controls.reverse else 1.0
-        engine = 0.0 if controls.handbrake else gear * throttle * lim.accel
-        v = v0 + engine * dt
-        moving = abs(v0) > s.standstill or throttle > 0.0
-        resist = brake * lim.brake
-        if controls.handbrake:
-            resist += s.handbrake_fraction * lim.brake
-        resist = min(resist, lim.brake)
-        if moving:
-            resist += s.rolling_resistance + s.drag * v0 * v0
-        else:
-            v = 0.0
-        v = math.copysign(max(abs(v) - resist * dt, 0.0), v)
-        # The car's own limits on the change of speed and on speed.
-        direction = math.copysign(1.0, v0 if v0 != 0.0 else v)
-        along = (v - v0) * direction
-        if along > lim.accel * dt:
-            v = v0 + direction * lim.accel * dt
-        elif along < -lim.brake * dt:
-            v = v0 - direction * lim.brake * dt
-        if engine and throttle >= 1.0 and engine * direction > 0:
-            flags |= LIMIT_ACCEL
-        if brake >= 1.0 and abs(v0) > s.standstill:
-            flags |= LIMIT_BRAKE
-        top = lim.max_speed if v >= 0 else lim.max_reverse_speed
-        if abs(v) > top:
-            v = math.copysign(max(top, abs(v0) - lim.brake * dt), v)
-            flags |= LIMIT_SPEED
-
-        # Exact arc at the mean speed and steering of the step: no lateral slip.
-        distance = 0.5 * (v0 + v) * dt
-        kappa = math.tan(0.5 * (steer0 + self.steer)) / lim.wheelbase
-        dpsi = distance * kappa
-        half = 0.5 * dpsi
-        chord = distance * (math.sin(half) / half if abs(half) > 1e-9 else 1.0)
-        heading = self.psi + half
-        self.x -= math.sin(heading) * chord
-        self.y += math.cos(heading) * chord
-        self.psi += dpsi
-        self.speed = v
+        v0, steer0 = self.speed, self.steer
+        steer, steer_bits = clamp_steer(self._steer_target(controls, v0), steer0,
+                                        lim.max_steer, lim.steer_rate, dt)
+        v, speed_bits = self._next_speed(controls, throttle, brake, dt)
+        self.x, self.y, self.psi, distance, kappa = advance(
+            self.x, self.y, self.psi, v0, v, steer0, steer, lim.wheelbase, dt)
+        self.speed, self.steer = v, steer
         self.time += dt
         self.reverse = bool(controls.reverse)
-        self.limit_flags = flags
+        self.limit_flags = steer_bits | speed_bits
         # Each wheel rolls the distance its own contact travels (rigid body, yaw kappa*ds).
         spin = self.wheel_spin
         for w, ((wx, wy), r) in enumerate(zip(self._wheel_xy, self._wheel_radius, strict=True)):
             along_w = 1.0 + kappa * wx
             spin[w] += distance * math.copysign(math.hypot(along_w, kappa * wy), along_w) / r
         self._record(throttle, brake, bool(controls.handbrake))
+
+    def _steer_target(self, controls: DriverControls, speed: float) -> float:
+        """The angle the driver asks for: the stick times full lock, less at speed where the
+        tyres could not hold the turn (``lateral_grip``)."""
+        lim, s = self.limits, self.settings
+        allowed = lim.max_steer
+        if math.isfinite(s.lateral_grip) and speed != 0.0:
+            allowed = min(allowed, math.atan(lim.wheelbase * s.lateral_grip / (speed * speed)))
+        return min(max(float(controls.steer), -1.0), 1.0) * allowed
+
+    def _next_speed(self, controls: DriverControls, throttle: float, brake: float,
+                    dt: float) -> tuple[float, int]:
+        """Signed speed after ``dt`` and the bits of the speed limits it lies on.
+
+        The engine pushes towards the selected gear; brakes, handbrake, rolling resistance
+        and drag resist the motion; gravity along the slope under the car slows it
+        climbing and speeds it up descending, but never rolls a stopped car. The result is
+        then clamped to the car's speed, acceleration and braking limits.
+        """
+        lim, s = self.limits, self.settings
+        v0 = self.speed
+        if abs(v0) <= s.standstill and throttle <= 0.0:
+            return 0.0, 0
+        gear = -1.0 if controls.reverse else 1.0
+        engine = 0.0 if controls.handbrake else gear * throttle * lim.accel
+        pushed = v0 + engine * dt
+        direction = math.copysign(1.0, pushed if pushed != 0.0 else (v0 if v0 != 0 else gear))
+        resist = brake * lim.brake
+        if controls.handbrake:
+            resist += s.handbrake_fraction * lim.brake
+        resist = min(resist, lim.brake) + s.rolling_resistance + s.drag * v0 * v0
+        along = self._slope_accel() * direction - resist
+        wanted = max(abs(pushed) + along * dt, 0.0)
+        if v0 != 0.0 and direction * v0 < 0.0:
+            # The gear is against the motion: brake to a stop first, then pull away.
+            stopped, bits = clamp_speed(abs(v0), 0.0, NO_LIMIT, lim.accel, lim.brake, dt)
+            return math.copysign(stopped, v0), bits
+        top = lim.max_speed if direction > 0 else lim.max_reverse_speed
+        speed, bits = clamp_speed(abs(v0), wanted, top, lim.accel, lim.brake, dt)
+        return direction * speed, bits
+
+    def _slope_accel(self) -> float:
+        """Gravity along the heading (m/s^2) from the terrain's height at the two axles."""
+        if self.terrain is None:
+            return 0.0
+        wb = self.limits.wheelbase
+        fx, fy = -math.sin(self.psi), math.cos(self.psi)
+        self._probe_x[0], self._probe_y[0] = self.x + fx * wb, self.y + fy * wb
+        self._probe_x[1], self._probe_y[1] = self.x, self.y
+        ahead, behind = self.terrain.height(self._probe_x, self._probe_y)
+        return slope_accel(float(ahead), float(behind), wb)
 
     def _record(self, throttle: float, brake: float, handbrake: bool) -> None:
         if self._count == len(self._buf):

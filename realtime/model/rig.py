@@ -12,7 +12,8 @@ The thesis's rig template (``.arg``) as a TOML file (``*.rig.toml``)::
     [geometry]     optional model binding, see :mod:`realtime.model.geometry`
 
 Omitted dimensions take the template's defaults (a mid-size sedan); omitted limits mean
-"no limit". Internally everything is SI and radians.
+"no limit" (infinity), except the steering angle, which defaults to
+``DEFAULT_MAX_STEER_DEG``. Internally everything is SI and radians.
 """
 
 from __future__ import annotations
@@ -45,6 +46,13 @@ class Dimensions:
     wheel_width_rear: float = 0.225
     ride_height: float = 0.25
     suspension_travel: float = 0.12
+
+
+# The one steering limit of a rig that sets neither max_steer_deg nor turning_circle, for
+# the solver and the live car alike: a typical car's full lock. (A steering angle cannot
+# be unlimited: at 90 degrees the bicycle turns on the spot, and a driver's full lock has
+# to mean some angle.)
+DEFAULT_MAX_STEER_DEG = 35.0
 
 
 @dataclass(frozen=True)
@@ -103,7 +111,7 @@ class Rig:
             return math.radians(self.limits.max_steer_deg)
         if self.limits.turning_circle is not None:
             return steer_from_turning_circle(self.dimensions, self.limits.turning_circle)
-        return math.radians(89.0)
+        return math.radians(DEFAULT_MAX_STEER_DEG)
 
     @property
     def max_steer_rate(self) -> float:

@@ -64,7 +64,6 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
     v = len(rigs)
     limits = np.stack([arrays.wheelbase, arrays.max_speed, arrays.max_steer,
                        arrays.max_steer_rate, arrays.max_accel, arrays.max_brake], axis=1)
-    limits = np.where(np.isfinite(limits), limits, 1e300)
     out = np.zeros((v, 6, frames))
     flags = np.zeros((v, frames), dtype=np.int64)
     integrate_zero_rig(

@@ -20,6 +20,7 @@ import math
 import numpy as np
 from numba import njit
 
+from realtime.solver.kinematics import NO_LIMIT, advance, clamp_speed, clamp_steer, stopping_speed
 from realtime.solver.motion import (
     LIMIT_ACCEL,
     LIMIT_BRAKE,
@@ -58,16 +59,6 @@ def _lookup(table: np.ndarray, n: int, s: float) -> tuple:
 @njit(cache=True)
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-@njit(cache=True)
-def _stoppable(distance: float, brake: float, dt: float) -> float:
-    """Highest speed from which braking at ``brake`` in steps of dt stops within distance
-    (one step covers speed * dt, so the discrete stopping distance applies)."""
-    if brake >= 1e30:
-        return distance / dt
-    bdt = brake * dt
-    return bdt * (math.sqrt(0.25 + 2.0 * max(distance, 0.0) / (bdt * dt)) - 0.5)
 
 
 @njit(cache=True)
@@ -131,7 +122,7 @@ def integrate_zero_rig(
                 # Anticipate: can it still stop where its run ends? (The intent moves
                 # continuously, so the continuous stopping distance applies.)
                 r = intent_run[v, j]
-                if run_rests[v, r] > 0 and bmax < 1e30:
+                if run_rests[v, r] > 0 and bmax < NO_LIMIT:
                     to_stop = max(stops[v, r + 1] - intent[v, 5, j], 0.0)
                     if sp_ref > math.sqrt(2.0 * bmax * to_stop) + 1e-6:
                         bits |= LIMIT_BRAKE
@@ -164,26 +155,16 @@ def integrate_zero_rig(
             # Closing speed that brakes gently onto the intent in finite time (a geometric
             # approach would never quite arrive), and no faster than the catch-up gain.
             gentle = min(bmax, CATCH_UP_BRAKE)
-            settle = _stoppable(abs(lag), gentle, dt)
+            settle = stopping_speed(abs(lag), gentle)
             settle = min(settle, max(CATCH_UP_GAIN * abs(lag), gentle * dt))
             target = abs(intent[v, 4, j]) + (settle if lag >= 0 else -settle)
             target = max(0.0, target)
             # Never pass the intent, and be able to stop where the run ends.
-            brake_to = bmax if run_rests[v, run] > 0 else 1e300
-            cap = min(max(lag, 0.0) / dt, _stoppable(hi - prog, brake_to, dt))
-            if target > vmax:
-                target = vmax
-                bits |= LIMIT_SPEED
-            if target > cap:
-                target = cap
-            dv = target - sp
-            if dv > amax * dt:
-                dv = amax * dt
-                bits |= LIMIT_ACCEL
-            elif dv < -bmax * dt:
-                dv = -bmax * dt
-                bits |= LIMIT_BRAKE
-            sp_new = sp + dv
+            brake_to = bmax if run_rests[v, run] > 0 else NO_LIMIT
+            cap = min(max(2.0 * max(lag, 0.0) / dt - sp, 0.0), stopping_speed(hi - prog, brake_to))
+            target = min(target, cap)
+            sp_new, speed_bits = clamp_speed(sp, target, vmax, amax, bmax, dt)
+            bits |= speed_bits
             # Steering: curvature feed-forward with critically damped error feedback.
             ey = -(x - px) * math.cos(ph) - (y - py) * math.sin(ph)
             epsi = _wrap(psi - ph)
@@ -203,32 +184,14 @@ def integrate_zero_rig(
                     kcmd = cdir * 2.0 * math.sin(alpha) / dist
                 else:
                     kcmd = pk
-            dcmd = math.atan(wb * kcmd)
-            if dcmd > dmax:
-                dcmd = dmax
-                bits |= LIMIT_STEER
-            elif dcmd < -dmax:
-                dcmd = -dmax
-                bits |= LIMIT_STEER
-            if dcmd - delta > rate * dt:
-                dcmd = delta + rate * dt
-                bits |= LIMIT_STEER_RATE
-            elif dcmd - delta < -rate * dt:
-                dcmd = delta - rate * dt
-                bits |= LIMIT_STEER_RATE
-            delta = dcmd
-            kappa = math.tan(delta) / wb
-            # Exact circular-arc step of the rear axle.
-            travel = cdir * sp_new * dt
-            dpsi = travel * kappa
-            half = 0.5 * dpsi
-            chord = travel * (math.sin(half) / half if abs(half) > 1e-9 else 1.0)
-            mid = psi + half
-            x += -math.sin(mid) * chord
-            y += math.cos(mid) * chord
-            psi += dpsi
+            delta_new, steer_bits = clamp_steer(math.atan(wb * kcmd), delta, dmax, rate, dt)
+            bits |= steer_bits
+            # Exact circular-arc step of the rear axle (the live car's own).
+            x, y, psi, _, _ = advance(x, y, psi, cdir * sp, cdir * sp_new, delta, delta_new,
+                                      wb, dt)
+            delta = delta_new
             speed = cdir * sp_new
-            prog = min(hi, prog + sp_new * dt)
+            prog = min(hi, prog + 0.5 * (sp + sp_new) * dt)
             # Rejoin the intent once indistinguishable from it.
             ix, iy, ipsi = intent[v, 0, j], intent[v, 1, j], intent[v, 2, j]
             dref = math.atan(wb * intent[v, 3, j])
