@@ -140,7 +140,7 @@ def test_a_drive_and_the_solve_of_its_trajectory_agree():
     keys = [DriverKey(t=float(t.time[i]), x=float(t.x[i]), y=float(t.y[i]),
                       heading_deg=math.degrees(t.psi[i]), speed_kmh=float(t.speed[i]) * 3.6)
             for i in range(0, len(t), every)]
-    m = solve(SEDAN, keys, fps=24)
+    m = solve(SEDAN, keys, fps=24, frames=int(t.time[-1] * 24) + 1)
     drive_x = np.interp(m.time, t.time, t.x)
     drive_y = np.interp(m.time, t.time, t.y)
     intent_err = np.hypot(m.intent_xy[:, 0] - drive_x, m.intent_xy[:, 1] - drive_y)

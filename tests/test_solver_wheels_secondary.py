@@ -19,7 +19,7 @@ def _local(m, frames):
 
 
 def test_ackermann_front_axles_meet_at_the_turning_centre() -> None:
-    m = solve(SEDAN, LEFT_CIRCLE)
+    m = solve(SEDAN, LEFT_CIRCLE, frames=int(LEFT_CIRCLE[-1].t * 24) + 1)  # the circle only
     frames = np.flatnonzero(np.abs(m.steer) > np.radians(1))
     assert len(frames) > 50
     local = _local(m, frames)
@@ -95,7 +95,7 @@ def test_secondary_spring_lags_and_settles() -> None:
             K(12, 0, 180, 0, speed_kmh=72))
     rig = with_secondary(SEDAN, damping=0.7, frequency=1.5)
     rig = replace(rig, limits=replace(rig.limits, max_accel=20.0))
-    m = solve(rig, keys)
+    m = solve(rig, keys, frames=12 * 24 + 1)  # up to the last key, still at 72 km/h
     pitch = m.secondary[:, 0]
     start = int(np.argmax(m.accel > 0.5))
     assert pitch[start] < pitch[start + 6]  # builds up over several frames

@@ -8,6 +8,7 @@ Pipeline (DESIGN "The solver pipeline"): intent path and timing (Bezier rig) -> 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -15,36 +16,42 @@ from realtime.model.rig import Rig
 from realtime.model.take import DriverKey
 from realtime.solver.assemble import assemble
 from realtime.solver.ground import ground_stage
-from realtime.solver.intent import I_DIRECTION, I_HEADING, I_RUN, I_X, I_Y, intent_block
-from realtime.solver.limits import integrate_zero_rig
+from realtime.solver.intent import I_HEADING, I_X, I_Y, IntentBlock, intent_block
+from realtime.solver.limits import OUT_ROWS, integrate_zero_rig, limit_rows
 from realtime.solver.motion import KeyReport, Motion
+from realtime.solver.preview import reference_table
 from realtime.solver.report import key_report_kernel
 from realtime.solver.rigarrays import RigArrays
 from realtime.solver.secondary import secondary_angles
 from realtime.solver.wheels import ackermann
 
-__all__ = ["Motion", "pose_from_trajectory", "solve", "solve_many"]
+__all__ = ["Motion", "pose_from_trajectory", "settle_report", "solve", "solve_many"]
 
 Keys = Sequence[DriverKey]
 COAST_DECEL = 3.0  # m/s^2: a track that ends moving rolls to a stop this gently
+SETTLE_CAP = 30.0  # s after the latest key: the default range ends here at the latest
 
 
 def frame_count_for(keys_list: Sequence[Keys], fps: float) -> int:
+    """Frames 0..N-1 that cover every key of every track."""
     last = max((keys[-1].t for keys in keys_list if len(keys)), default=0.0)
     return int(np.floor(last * fps + 1e-9)) + 1
 
 
 def solve(rig: Rig, keys: Keys, terrain: object | None = None, fps: float = 24.0,
           frames: int | None = None) -> Motion:
-    """Solve one vehicle: frames 0..frames-1 at ``fps`` (default: up to its last key)."""
+    """Solve one vehicle: frames 0..frames-1 at ``fps`` (default: see :func:`solve_many`)."""
     return solve_many([rig], [keys], terrain=terrain, fps=fps, frames=frames)[0]
 
 
 def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object | None = None,
                fps: float = 24.0, frames: int | None = None,
                names: Sequence[str] | None = None) -> list[Motion]:
-    """Solve every vehicle on one shared timeline (default: up to the latest key).
+    """Solve every vehicle on one shared timeline.
 
+    Default ``frames``: up to the latest key, and on until every vehicle has come to rest
+    at its last key (a late vehicle is never cut off mid-manoeuvre), at most
+    ``SETTLE_CAP`` seconds after the latest key (:func:`settle_report` says which).
     Vehicles hold their first key's pose before it and their last key's after it.
     """
     if len(rigs) != len(keys_list):
@@ -53,24 +60,24 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
         return []
     if fps <= 0:
         raise ValueError(f"fps must be positive, got {fps}")
-    frames = frame_count_for(keys_list, fps) if frames is None else int(frames)
-    if frames < 1:
+    if frames is not None and int(frames) < 1:
         raise ValueError(f"frames must be at least 1, got {frames}")
     names = list(names) if names is not None else [r.name for r in rigs]
-    time = np.arange(frames) / fps
-    dt = 1.0 / fps
     arrays = RigArrays.from_rigs(list(rigs))
-    block = intent_block(keys_list, time, np.minimum(COAST_DECEL, arrays.max_brake))
+    limits = limit_rows(arrays.wheelbase, arrays.max_speed, arrays.max_steer,
+                        arrays.max_steer_rate, arrays.max_accel, arrays.max_brake)
+    if frames is None:
+        count = frame_count_for(keys_list, fps)
+        time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, count)
+        if settled.max() >= count:  # someone is still on the way: run on, then trim
+            cap = count + int(np.ceil(SETTLE_CAP * fps))
+            time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, cap)
+            end = min(int(settled.max()) + 1, cap)
+            time, out, flags = time[:end], out[..., :end], flags[:, :end]
+            block = _cut(block, end)
+    else:
+        time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, int(frames))
     v = len(rigs)
-    limits = np.stack([arrays.wheelbase, arrays.max_speed, arrays.max_steer,
-                       arrays.max_steer_rate, arrays.max_accel, arrays.max_brake], axis=1)
-    out = np.zeros((v, 6, frames))
-    flags = np.zeros((v, frames), dtype=np.int64)
-    integrate_zero_rig(
-        dt, block.frames, block.frames[:, I_DIRECTION].copy(), block.table, block.table_count,
-        block.run_start, block.run_direction, block.run_rests,
-        block.frames[:, I_RUN].astype(np.int64), limits, out, flags,
-    )
     x, y, psi, speed, steer, progress = (out[:, i] for i in range(6))
     pose = _pose(list(rigs), arrays, time, x, y, psi, speed, steer, terrain)
     lateness, miss = key_report_kernel(time, progress, x, y, block.key_distance, block.keys,
@@ -83,6 +90,45 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
         motions.append(_motion(names[i], fps, time, pose, i, intent_xy,
                                block.frames[i, I_HEADING], flags[i], report))
     return motions
+
+
+def settle_report(motions: Sequence[Motion], keys_list: Sequence[Keys]) -> list[str]:
+    """Lines about vehicles that ran past the latest key to come to rest (or never did)."""
+    if not motions:
+        return []
+    fps = motions[0].fps
+    last_key = max(keys[-1].t for keys in keys_list)
+    lines = []
+    for m, keys in zip(motions, keys_list, strict=True):
+        at_end = np.hypot(*(m.zero_xy[-1] - (keys[-1].x, keys[-1].y)))
+        resting = abs(m.speed[-1]) < 1e-9 and at_end < 0.05
+        over = m.time[-1] - last_key
+        if not resting:
+            lines.append(f"{m.name}: still moving {at_end:.2f} m from its last key at the end "
+                         f"of the range ({m.time[-1]:.2f} s)")
+        elif over > 0.5 / fps and m.key_report and m.key_report[-1].lateness > 0:
+            lines.append(f"{m.name}: comes to rest at its last key "
+                         f"{m.key_report[-1].lateness:.2f} s late")
+    return lines
+
+
+def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, fps: float,
+              frames: int) -> tuple:
+    time = np.arange(frames) / fps
+    dt = 1.0 / fps
+    block = intent_block(keys_list, time, np.minimum(COAST_DECEL, arrays.max_brake))
+    v = len(keys_list)
+    out = np.zeros((v, OUT_ROWS, frames))
+    flags = np.zeros((v, frames), dtype=np.int64)
+    settled = np.zeros(v, dtype=np.int64)
+    reference = reference_table(block, limits, dt)
+    integrate_zero_rig(dt, block.frames, reference, block.table_count, block.run_start,
+                       block.run_direction, block.run_rests, limits, out, flags, settled)
+    return time, block, out, flags, settled
+
+
+def _cut(block: IntentBlock, frames: int) -> IntentBlock:
+    return replace(block, frames=block.frames[..., :frames])
 
 
 def pose_from_trajectory(rig: Rig, time: np.ndarray, x: np.ndarray, y: np.ndarray,

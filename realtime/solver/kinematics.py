@@ -48,6 +48,7 @@ __all__ = [
     "curvature",
     "slope_accel",
     "stopping_speed",
+    "stopping_speed_after",
 ]
 
 NO_LIMIT = math.inf
@@ -142,6 +143,20 @@ def stopping_speed(distance: float, max_brake: float) -> float:
     if max_brake >= NO_LIMIT:
         return NO_LIMIT
     return math.sqrt(2.0 * max_brake * max(distance, 0.0))
+
+
+@njit(cache=True)
+def stopping_speed_after(distance: float, speed0: float, max_brake: float, dt: float) -> float:
+    """Highest speed at the end of a step of ``dt`` that starts at ``speed0`` from which
+    braking at ``max_brake`` still stops within ``distance`` of the step's start (the step
+    itself drives the mean speed, as in :func:`advance`)."""
+    if max_brake >= NO_LIMIT:
+        return max(2.0 * distance / dt - speed0, 0.0) if distance > 0 else 0.0
+    bdt = max_brake * dt
+    disc = bdt * bdt - 4.0 * (bdt * speed0 - 2.0 * max_brake * max(distance, 0.0))
+    if disc <= 0.0:
+        return 0.0
+    return max(0.5 * (math.sqrt(disc) - bdt), 0.0)
 
 
 @njit(cache=True)

@@ -1,16 +1,31 @@
 """The zero rig: the motion a real vehicle can make while chasing the intent.
 
-A kinematic bicycle (rear-axle reference, no lateral slip) steps through the frames.
-While the intent is feasible it is copied exactly (so the zero rig equals the Bezier rig
-wherever no limit binds). When a limit would be broken the vehicle leaves the intent and
-drives under the limits: steering clipped to its angle and rate, speed to its maximum and
-to a braking envelope that lets it stop where the keys stop, acceleration and braking
-clipped. A path-following law (curvature feed-forward plus critically damped feedback on
-lateral and heading error) and a timing law (intent speed plus catch-up) bring it back;
-once within a millimetre, a hundredth of a degree and 2 cm/s of the intent it rejoins.
+A kinematic bicycle (rear-axle reference, no lateral slip; :mod:`realtime.solver.kinematics`,
+the live car's own) steps through the frames. While the intent is feasible it is copied
+exactly, so the zero rig equals the Bezier rig wherever no limit binds. Where it is not,
+the vehicle drives under its limits along a *reference*: the intent path, bent outwards
+only as far as the steering limits force and ahead of time (:mod:`realtime.solver.preview`),
+so the car turns in early and swings out before a hairpin as well as after it. Each frame
+off the intent is a chain of small steps:
 
-Time-stepping is inherent here, so the loop is compiled with numba and runs every
-vehicle in one call.
+- ``_intent_breaks``: would copying the intent's next frame break a limit, or does the
+  reference leave the intent there (anticipation)? Then the car leaves the intent.
+- ``_next_run`` / ``_project``: which run (stretch between stops) the car is on and its
+  progress along it, found by a local projection that can never jump to a far leg.
+- ``_timing``: the intent's speed plus catch-up on the lag *in progress along the path*
+  (so a car that is off the path never stalls), within the braking envelope that lands
+  it at the run's stop.
+- ``_steering``: curvature feed-forward of the reference plus critically damped feedback
+  on lateral and heading error (pure pursuit when far off).
+- the arc step (:func:`~realtime.solver.kinematics.advance`), then ``_rejoins``: once
+  within a millimetre, a hundredth of a degree and 2 cm/s of a feasible intent, copy it.
+
+Flags come from the state (:func:`_state_bits`): a limit is flagged on a frame only when
+the vehicle's speed, steering angle, steering rate, acceleration or braking is at it.
+
+Time-stepping is inherent here, so the loop is compiled with numba and runs every vehicle
+in one call. Array layouts are named below (rows of ``limits``, ``out`` and the reference
+table, slots of the per-vehicle state).
 """
 
 from __future__ import annotations
@@ -20,7 +35,24 @@ import math
 import numpy as np
 from numba import njit
 
-from realtime.solver.kinematics import NO_LIMIT, advance, clamp_speed, clamp_steer, stopping_speed
+from realtime.solver.intent import (
+    I_CURVATURE,
+    I_DIRECTION,
+    I_DISTANCE,
+    I_HEADING,
+    I_RUN,
+    I_SPEED,
+    I_X,
+    I_Y,
+)
+from realtime.solver.kinematics import (
+    NO_LIMIT,
+    advance,
+    clamp_speed,
+    clamp_steer,
+    stopping_speed,
+    stopping_speed_after,
+)
 from realtime.solver.motion import (
     LIMIT_ACCEL,
     LIMIT_BRAKE,
@@ -30,18 +62,50 @@ from realtime.solver.motion import (
 )
 from realtime.solver.search import bracket
 
-REJOIN_DISTANCE = 1e-3  # m
+# Rows of the per-vehicle limits (V, LIMIT_ROWS), SI units, NO_LIMIT where none.
+L_WHEELBASE, L_MAX_SPEED, L_MAX_STEER, L_STEER_RATE, L_ACCEL, L_BRAKE = range(6)
+LIMIT_ROWS = 6
+# Rows of the zero rig's output (V, OUT_ROWS, F).
+Z_X, Z_Y, Z_HEADING, Z_SPEED, Z_STEER, Z_PROGRESS = range(6)
+OUT_ROWS = 6
+# Rows of the reference table (V, REF_ROWS, N): the intent's table (distance, x, y,
+# heading, curvature, direction) with the pose bent by the preview, plus its lateral
+# offset from the intent, its stretch (reference length per unit of intent distance) and
+# the top speed at which the steering rate can follow its curvature (braking included).
+(R_DISTANCE, R_X, R_Y, R_HEADING, R_CURVATURE, R_DIRECTION, R_OFFSET, R_STRETCH,
+ R_TOP_SPEED) = range(9)
+REF_ROWS = 9
+# Slots of one vehicle's running state (STATE_SLOTS,).
+S_X, S_Y, S_HEADING, S_SPEED, S_STEER, S_PROGRESS, S_DIRECTION, S_RUN = range(8)
+STATE_SLOTS = 8
+
+REJOIN_DISTANCE = 5e-4  # m
 REJOIN_HEADING = 1.5e-4  # rad (0.0086 deg)
 REJOIN_SPEED = 0.02  # m/s
 CATCH_UP_GAIN = 1.5  # 1/s, how fast lateness is made up
 CATCH_UP_BRAKE = 3.0  # m/s^2, gentlest deceleration used to settle onto the intent
+AHEAD_TIME = 0.5  # s: a car ahead of the intent by this much of its speed waits for it
+PREVIEW_CAP = 0.6  # s: the steering feed-forward looks at most this far ahead
+AT_STOP = 0.02  # m: progress this close to a run's end counts as arrived at its stop
+OFFSET_EPS = 1e-6  # m: reference offsets below this are the intent itself
 EPS = 1e-7
+AT_LIMIT = 1e-6  # relative: a state within this of a limit is at it
+
+
+@njit(cache=True)
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
+def _at(value: float, limit: float) -> bool:
+    return limit < NO_LIMIT and value >= limit * (1.0 - AT_LIMIT) - 1e-12
 
 
 @njit(cache=True)
 def _lookup(table: np.ndarray, n: int, s: float) -> tuple:
-    """Interpolate the distance table (rows: s, x, y, heading, curvature, direction) at s."""
-    dist = table[0]
+    """The reference at distance s: x, y, heading, curvature, offset, stretch, top speed."""
+    dist = table[R_DISTANCE]
     if s <= dist[0]:
         i, t = 0, 0.0
     elif s >= dist[n - 1]:
@@ -52,162 +116,281 @@ def _lookup(table: np.ndarray, n: int, s: float) -> tuple:
         t = (s - dist[i]) / span if span > 0 else 0.0
     a = table[:, i]
     b = table[:, i + 1]
-    return (a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t, a[3] + (b[3] - a[3]) * t,
-            a[4] + (b[4] - a[4]) * t, a[5] if t < 0.5 else b[5])
+    return (a[R_X] + (b[R_X] - a[R_X]) * t, a[R_Y] + (b[R_Y] - a[R_Y]) * t,
+            a[R_HEADING] + (b[R_HEADING] - a[R_HEADING]) * t,
+            a[R_CURVATURE] + (b[R_CURVATURE] - a[R_CURVATURE]) * t,
+            a[R_OFFSET] + (b[R_OFFSET] - a[R_OFFSET]) * t,
+            a[R_STRETCH] + (b[R_STRETCH] - a[R_STRETCH]) * t,
+            min(a[R_TOP_SPEED], b[R_TOP_SPEED]))
 
 
 @njit(cache=True)
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+def _state_bits(speed0: float, speed1: float, steer0: float, steer1: float,
+                lim: np.ndarray, dt: float) -> int:
+    """The limits the step ``(speed0, steer0) -> (speed1, steer1)`` lies on."""
+    bits = 0
+    if _at(abs(speed1), lim[L_MAX_SPEED]):
+        bits |= LIMIT_SPEED
+    if _at(abs(steer1), lim[L_MAX_STEER]):
+        bits |= LIMIT_STEER
+    if _at(abs(steer1 - steer0), lim[L_STEER_RATE] * dt):
+        bits |= LIMIT_STEER_RATE
+    if speed0 * speed1 >= 0.0:
+        change = abs(speed1) - abs(speed0)
+        if change > 0 and _at(change, lim[L_ACCEL] * dt):
+            bits |= LIMIT_ACCEL
+        if change < 0 and _at(-change, lim[L_BRAKE] * dt):
+            bits |= LIMIT_BRAKE
+    elif _at(abs(speed0), lim[L_BRAKE] * dt) or _at(abs(speed1), lim[L_ACCEL] * dt):
+        bits |= LIMIT_BRAKE if abs(speed0) >= abs(speed1) else LIMIT_ACCEL
+    return bits
+
+
+@njit(cache=True)
+def _intent_breaks(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
+                   table: np.ndarray, n: int, stops: np.ndarray, run_rests: np.ndarray,
+                   dt: float) -> bool:
+    """Copying intent frame j from the current state would break a limit, or the
+    reference leaves the intent there (the preview saw a limit coming)."""
+    wb = lim[L_WHEELBASE]
+    dref = math.atan(wb * intent[I_CURVATURE, j])
+    if abs(dref) > lim[L_MAX_STEER] + EPS:
+        return True
+    if abs(dref - state[S_STEER]) > lim[L_STEER_RATE] * dt + EPS:
+        return True
+    sp_ref, sp = abs(intent[I_SPEED, j]), abs(state[S_SPEED])
+    if sp_ref > lim[L_MAX_SPEED] + EPS:
+        return True
+    if intent[I_DIRECTION, j] == state[S_DIRECTION]:
+        if sp_ref - sp > lim[L_ACCEL] * dt + EPS or sp - sp_ref > lim[L_BRAKE] * dt + EPS:
+            return True
+    elif sp > lim[L_BRAKE] * dt + EPS or sp_ref > lim[L_ACCEL] * dt + EPS:
+        return True  # crossing a cusp between frames: stop, then pull away
+    # Anticipate: can it still stop where its run ends? (The intent moves continuously,
+    # so the continuous stopping distance applies.)
+    r = int(intent[I_RUN, j])
+    if run_rests[r] > 0 and lim[L_BRAKE] < NO_LIMIT:
+        to_stop = max(stops[r + 1] - intent[I_DISTANCE, j], 0.0)
+        if sp_ref > stopping_speed(to_stop, lim[L_BRAKE]) + 1e-6:
+            return True
+    _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j])
+    return abs(offset) > OFFSET_EPS
+
+
+@njit(cache=True)
+def _copy_intent(intent: np.ndarray, j: int, state: np.ndarray, wb: float) -> None:
+    state[S_X], state[S_Y], state[S_HEADING] = intent[I_X, j], intent[I_Y, j], intent[I_HEADING, j]
+    state[S_SPEED], state[S_STEER] = intent[I_SPEED, j], math.atan(wb * intent[I_CURVATURE, j])
+    state[S_PROGRESS], state[S_DIRECTION] = intent[I_DISTANCE, j], intent[I_DIRECTION, j]
+    state[S_RUN] = intent[I_RUN, j]
+
+
+@njit(cache=True)
+def _next_run(intent: np.ndarray, j: int, state: np.ndarray, stops: np.ndarray,
+              run_dir: np.ndarray) -> None:
+    """At rest at the end of its run while the intent has gone on: take the next run."""
+    run = int(state[S_RUN])
+    if (abs(state[S_SPEED]) < 1e-9 and state[S_PROGRESS] >= stops[run + 1] - AT_STOP
+            and intent[I_RUN, j] > run):
+        state[S_RUN] = run + 1
+        state[S_DIRECTION] = run_dir[run + 1]
+        state[S_PROGRESS] = stops[run + 1]
+
+
+@njit(cache=True)
+def _project(state: np.ndarray, table: np.ndarray, n: int, lo: float, hi: float,
+             dt: float) -> None:
+    """Progress: the nearest reference point, searched only near the last progress (at
+    most a few frames' travel away), so a car off the path never jumps to another leg."""
+    reach = 3.0 * max(abs(state[S_SPEED]), 1.0) * dt
+    start = state[S_PROGRESS]
+    prog = start
+    cdir = state[S_DIRECTION]
+    for _ in range(3):
+        px, py, ph, pk, _, stretch, _ = _lookup(table, n, prog)
+        tx, ty = -math.sin(ph) * cdir, math.cos(ph) * cdir
+        along = (state[S_X] - px) * tx + (state[S_Y] - py) * ty
+        ey = -(state[S_X] - px) * math.cos(ph) - (state[S_Y] - py) * math.sin(ph)
+        shrink = max(1.0 - pk * ey, 0.2) * stretch  # progress is slower outside a turn
+        prog = min(max(prog + along / shrink, start - reach), start + reach)
+        prog = min(max(prog, lo), hi)
+    state[S_PROGRESS] = prog
+
+
+@njit(cache=True)
+def _timing(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray, table: np.ndarray,
+            n: int, hi: float, rests: bool, dt: float) -> float:
+    """The speed magnitude for this step: the intent's plus catch-up on the lag along the
+    path, no faster than lets it stop at the run's end; within the speed limits."""
+    run = int(state[S_RUN])
+    same_run = int(intent[I_RUN, j]) == run
+    v_ref = abs(intent[I_SPEED, j]) if same_run else 0.0
+    # Lag after the step, were the car to drive at the intent's speed through it.
+    ahead = state[S_PROGRESS] + 0.5 * (abs(state[S_SPEED]) + v_ref) * dt
+    lag = intent[I_DISTANCE, j] - ahead if same_run else hi - ahead
+    gentle = min(lim[L_BRAKE], CATCH_UP_BRAKE)
+    if not same_run:  # the intent has gone on past this run's stop: get there
+        target = stopping_speed_after(hi - state[S_PROGRESS], abs(state[S_SPEED]), gentle, dt)
+    elif lag >= 0.0:
+        settle = min(stopping_speed(lag, gentle), max(CATCH_UP_GAIN * lag, gentle * dt))
+        target = v_ref + settle
+    else:  # ahead of the intent: ease off, down to a wait when far ahead
+        target = v_ref * max(0.0, 1.0 + lag / max(v_ref * AHEAD_TIME, 1e-9))
+    _, _, _, _, _, _, top = _lookup(table, n, state[S_PROGRESS])
+    target = min(target, top)  # slow enough for the steering to follow the reference
+    if rests:
+        target = min(target, stopping_speed_after(hi - state[S_PROGRESS], abs(state[S_SPEED]),
+                                                  lim[L_BRAKE], dt))
+    sp, _ = clamp_speed(abs(state[S_SPEED]), target, lim[L_MAX_SPEED], lim[L_ACCEL],
+                        lim[L_BRAKE], dt)
+    return sp
+
+
+@njit(cache=True)
+def _steering(state: np.ndarray, speed: float, lim: np.ndarray, table: np.ndarray, n: int,
+              hi: float, dt: float) -> float:
+    """Steering angle for this step: the reference's curvature a step ahead plus
+    critically damped feedback on lateral and heading error; pure pursuit when far off."""
+    wb = lim[L_WHEELBASE]
+    cdir = state[S_DIRECTION]
+    x, y, psi = state[S_X], state[S_Y], state[S_HEADING]
+    prog = state[S_PROGRESS]
+    px, py, ph, _, _, stretch, _ = _lookup(table, n, prog)
+    # Feed-forward from a little ahead: half the time the steering needs to get to the
+    # curvature there (rate-limited steering then meets the curve in the middle).
+    ahead = 0.5 * speed * dt
+    pk = 0.0
+    for _ in range(3):
+        _, _, _, pk, _, _, _ = _lookup(table, n, min(hi, prog + ahead / stretch))
+        need = abs(math.atan(wb * pk) - state[S_STEER]) / lim[L_STEER_RATE]
+        ahead = speed * (0.5 * dt + min(0.5 * need, PREVIEW_CAP))
+    ey = -(x - px) * math.cos(ph) - (y - py) * math.sin(ph)
+    epsi = _wrap(psi - ph)
+    reach = max(wb, 0.6 * speed)
+    if abs(epsi) < 0.5 and abs(ey) < reach:
+        kcmd = pk - ey / (reach * reach) - 2.0 * cdir * epsi / reach
+    else:
+        look = min(hi, prog + reach + abs(ey))
+        gx, gy, _, _, _, _, _ = _lookup(table, n, look)
+        dx, dy = gx - x, gy - y
+        dist = math.hypot(dx, dy)
+        kcmd = pk
+        if dist > 1e-6:
+            fx, fy = -math.sin(psi) * cdir, math.cos(psi) * cdir
+            alpha = math.atan2(fx * dy - fy * dx, fx * dx + fy * dy)
+            kcmd = cdir * 2.0 * math.sin(alpha) / dist
+    steer, _ = clamp_steer(math.atan(wb * kcmd), state[S_STEER], lim[L_MAX_STEER],
+                           lim[L_STEER_RATE], dt)
+    return steer
+
+
+@njit(cache=True)
+def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
+             table: np.ndarray, n: int, dt: float) -> bool:
+    """Indistinguishable from a feasible intent at frame j (and the reference is on it)."""
+    dref = math.atan(lim[L_WHEELBASE] * intent[I_CURVATURE, j])
+    _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j])
+    return (
+        math.hypot(state[S_X] - intent[I_X, j], state[S_Y] - intent[I_Y, j]) < REJOIN_DISTANCE
+        and abs(_wrap(state[S_HEADING] - intent[I_HEADING, j])) < REJOIN_HEADING
+        and abs(state[S_SPEED] - intent[I_SPEED, j]) < REJOIN_SPEED
+        and intent[I_DIRECTION, j] == state[S_DIRECTION]
+        and abs(dref) <= lim[L_MAX_STEER]
+        and abs(dref - state[S_STEER]) <= lim[L_STEER_RATE] * dt
+        and abs(offset) <= OFFSET_EPS
+    )
+
+
+@njit(cache=True)
+def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
+                table: np.ndarray, n: int, stops: np.ndarray, run_dir: np.ndarray,
+                run_rests: np.ndarray, dt: float) -> None:
+    """One frame off the intent: run, progress, timing, steering, arc step."""
+    _next_run(intent, j, state, stops, run_dir)
+    run = int(state[S_RUN])
+    lo, hi = stops[run], stops[run + 1]
+    _project(state, table, n, lo, hi, dt)
+    sp0, steer0 = abs(state[S_SPEED]), state[S_STEER]
+    sp1 = _timing(intent, j, state, lim, table, n, hi, run_rests[run] > 0, dt)
+    steer1 = _steering(state, sp1, lim, table, n, hi, dt)
+    cdir = state[S_DIRECTION]
+    x, y, psi, _, _ = advance(state[S_X], state[S_Y], state[S_HEADING], cdir * sp0, cdir * sp1,
+                              steer0, steer1, lim[L_WHEELBASE], dt)
+    state[S_X], state[S_Y], state[S_HEADING] = x, y, intent[I_HEADING, j] + _wrap(
+        psi - intent[I_HEADING, j])
+    state[S_SPEED], state[S_STEER] = cdir * sp1, steer1
+    _, _, _, _, _, stretch, _ = _lookup(table, n, state[S_PROGRESS])
+    state[S_PROGRESS] = min(hi, state[S_PROGRESS] + 0.5 * (sp0 + sp1) * dt / stretch)
+
+
+@njit(cache=True)
+def _write(out: np.ndarray, j: int, state: np.ndarray) -> None:
+    out[Z_X, j], out[Z_Y, j], out[Z_HEADING, j] = state[S_X], state[S_Y], state[S_HEADING]
+    out[Z_SPEED, j], out[Z_STEER, j] = state[S_SPEED], state[S_STEER]
+    out[Z_PROGRESS, j] = state[S_PROGRESS]
 
 
 @njit(cache=True)
 def integrate_zero_rig(
     dt: float,
-    intent: np.ndarray,  # (V, >=6, F): x, y, heading, curvature, speed, distance, ...
-    intent_dir: np.ndarray,  # (V, F)
-    tables: np.ndarray,  # (V, 6, N): distance, x, y, heading, curvature, direction
+    intent: np.ndarray,  # (V, FRAME_ROWS, F): the intent block's frames (I_* rows)
+    reference: np.ndarray,  # (V, REF_ROWS, N): the path the car follows when off the intent
     table_n: np.ndarray,  # (V,)
     stops: np.ndarray,  # (V, R + 1) distance where each run starts (and the last ends)
     run_dir: np.ndarray,  # (V, R) direction of each run (runs are split at stops)
     run_rests: np.ndarray,  # (V, R) 1 where the run ends at rest, 0 where the path ends moving
-    intent_run: np.ndarray,  # (V, F) run the intent is on at each frame
-    limits: np.ndarray,  # (V, 6): wheelbase, max speed, steer, steer rate, accel, brake
-    out: np.ndarray,  # (V, 6, F): x, y, heading, speed, steer, progress
-    flags: np.ndarray,  # (V, F) int
+    limits: np.ndarray,  # (V, LIMIT_ROWS)
+    out: np.ndarray,  # (V, OUT_ROWS, F)
+    flags: np.ndarray,  # (V, F) int: LIMIT_* bits of the state on each frame
+    settled: np.ndarray,  # (V,) int: first frame from which the vehicle rests at its end
 ) -> None:
     n_vehicles = intent.shape[0]
     frames = intent.shape[2]
+    state = np.empty(STATE_SLOTS)
     for v in range(n_vehicles):
-        wb, vmax, dmax, rate, amax, bmax = limits[v]
-        table = tables[v]
-        n = table_n[v]
-        x, y, psi = intent[v, 0, 0], intent[v, 1, 0], intent[v, 2, 0]
-        speed = intent[v, 4, 0]
-        delta = math.atan(wb * intent[v, 3, 0])
-        prog = intent[v, 5, 0]
-        cdir = intent_dir[v, 0]
-        run = intent_run[v, 0]
-        locked = True
-        if abs(delta) > dmax:  # the first key already asks too much: start at the limit
-            delta = max(-dmax, min(dmax, delta))
-            flags[v, 0] |= LIMIT_STEER
-            locked = False
-        if abs(speed) > vmax:
-            speed = vmax if speed > 0 else -vmax
-            flags[v, 0] |= LIMIT_SPEED
-            locked = False
-        out[v, 0, 0], out[v, 1, 0], out[v, 2, 0] = x, y, psi
-        out[v, 3, 0], out[v, 4, 0], out[v, 5, 0] = speed, delta, prog
+        lim, frm, table, n = limits[v], intent[v], reference[v], table_n[v]
+        _copy_intent(frm, 0, state, lim[L_WHEELBASE])
+        # The first key may already ask too much: start at the limit.
+        state[S_STEER] = max(-lim[L_MAX_STEER], min(lim[L_MAX_STEER], state[S_STEER]))
+        sp = min(abs(state[S_SPEED]), lim[L_MAX_SPEED])
+        state[S_SPEED] = sp if state[S_SPEED] >= 0 else -sp
+        locked = (state[S_STEER] == math.atan(lim[L_WHEELBASE] * frm[I_CURVATURE, 0])
+                  and state[S_SPEED] == frm[I_SPEED, 0])
+        _write(out[v], 0, state)
+        flags[v, 0] = _state_bits(state[S_SPEED], state[S_SPEED], state[S_STEER],
+                                  state[S_STEER], lim, dt)
+        last_run = int(frm[I_RUN, frames - 1])
+        end = stops[v, last_run + 1]
+        settled[v] = frames
         for j in range(1, frames):
-            bits = 0
-            if locked:
-                dref = math.atan(wb * intent[v, 3, j])
-                sp_ref = abs(intent[v, 4, j])
-                sp = abs(speed)
-                if intent_dir[v, j] == cdir:
-                    acc, dec = (sp_ref - sp) / dt, 0.0
-                else:  # crossing a cusp between frames: stop, then pull away
-                    acc, dec = sp_ref / dt, -sp / dt
-                if abs(dref) > dmax + EPS:
-                    bits |= LIMIT_STEER
-                if abs(dref - delta) > rate * dt + EPS:
-                    bits |= LIMIT_STEER_RATE
-                if sp_ref > vmax + EPS:
-                    bits |= LIMIT_SPEED
-                if acc > amax + EPS:
-                    bits |= LIMIT_ACCEL
-                if -min(acc, dec) > bmax + EPS:
-                    bits |= LIMIT_BRAKE
-                # Anticipate: can it still stop where its run ends? (The intent moves
-                # continuously, so the continuous stopping distance applies.)
-                r = intent_run[v, j]
-                if run_rests[v, r] > 0 and bmax < NO_LIMIT:
-                    to_stop = max(stops[v, r + 1] - intent[v, 5, j], 0.0)
-                    if sp_ref > math.sqrt(2.0 * bmax * to_stop) + 1e-6:
-                        bits |= LIMIT_BRAKE
-                if bits == 0:
-                    x, y, psi = intent[v, 0, j], intent[v, 1, j], intent[v, 2, j]
-                    speed, delta, prog = intent[v, 4, j], dref, intent[v, 5, j]
-                    cdir = intent_dir[v, j]
-                    run = intent_run[v, j]
-                    out[v, 0, j], out[v, 1, j], out[v, 2, j] = x, y, psi
-                    out[v, 3, j], out[v, 4, j], out[v, 5, j] = speed, delta, prog
-                    continue
+            sp0, steer0 = state[S_SPEED], state[S_STEER]
+            if locked and _intent_breaks(frm, j, state, lim, table, n, stops[v], run_rests[v],
+                                         dt):
                 locked = False
-                bits = 0
-            # Off the intent. A run ends at a stop (a hold or a change of gear); move to the
-            # next one once stopped there and the intent has gone on.
-            sp = abs(speed)
-            lo, hi = stops[v, run], stops[v, run + 1]
-            if sp < 1e-9 and prog >= hi - 1e-6 and intent_run[v, j] > run:
-                run += 1
-                cdir = run_dir[v, run]
-                lo, hi = stops[v, run], stops[v, run + 1]
-            # Where along the run are we?
-            for _ in range(2):
-                px, py, ph, pk, _ = _lookup(table, n, prog)
-                tx, ty = -math.sin(ph) * cdir, math.cos(ph) * cdir
-                prog = max(lo, min(hi, prog + (x - px) * tx + (y - py) * ty))
-            px, py, ph, pk, _ = _lookup(table, n, prog)
-            # Timing: follow the intent's speed and make up lateness, never pass it.
-            lag = intent[v, 5, j] - prog
-            # Closing speed that brakes gently onto the intent in finite time (a geometric
-            # approach would never quite arrive), and no faster than the catch-up gain.
-            gentle = min(bmax, CATCH_UP_BRAKE)
-            settle = stopping_speed(abs(lag), gentle)
-            settle = min(settle, max(CATCH_UP_GAIN * abs(lag), gentle * dt))
-            target = abs(intent[v, 4, j]) + (settle if lag >= 0 else -settle)
-            target = max(0.0, target)
-            # Never pass the intent, and be able to stop where the run ends.
-            brake_to = bmax if run_rests[v, run] > 0 else NO_LIMIT
-            cap = min(max(2.0 * max(lag, 0.0) / dt - sp, 0.0), stopping_speed(hi - prog, brake_to))
-            target = min(target, cap)
-            sp_new, speed_bits = clamp_speed(sp, target, vmax, amax, bmax, dt)
-            bits |= speed_bits
-            # Steering: curvature feed-forward with critically damped error feedback.
-            ey = -(x - px) * math.cos(ph) - (y - py) * math.sin(ph)
-            epsi = _wrap(psi - ph)
-            reach = max(wb, 0.6 * sp_new)
-            if abs(epsi) < 0.5 and abs(ey) < reach:
-                kcmd = pk - ey / (reach * reach) - 2.0 * cdir * epsi / reach
+            if locked:
+                _copy_intent(frm, j, state, lim[L_WHEELBASE])
             else:
-                # Far off: pure pursuit of a point ahead on the run, robust to any error.
-                look = min(hi, prog + reach + abs(ey))
-                gx, gy, _, _, _ = _lookup(table, n, look)
-                dx, dy = gx - x, gy - y
-                dist = math.hypot(dx, dy)
-                if dist > 1e-6:
-                    # angle from the direction of travel to the goal, CCW positive
-                    fx, fy = -math.sin(psi) * cdir, math.cos(psi) * cdir
-                    alpha = math.atan2(fx * dy - fy * dx, fx * dx + fy * dy)
-                    kcmd = cdir * 2.0 * math.sin(alpha) / dist
-                else:
-                    kcmd = pk
-            delta_new, steer_bits = clamp_steer(math.atan(wb * kcmd), delta, dmax, rate, dt)
-            bits |= steer_bits
-            # Exact circular-arc step of the rear axle (the live car's own).
-            x, y, psi, _, _ = advance(x, y, psi, cdir * sp, cdir * sp_new, delta, delta_new,
-                                      wb, dt)
-            delta = delta_new
-            speed = cdir * sp_new
-            prog = min(hi, prog + 0.5 * (sp + sp_new) * dt)
-            # Rejoin the intent once indistinguishable from it.
-            ix, iy, ipsi = intent[v, 0, j], intent[v, 1, j], intent[v, 2, j]
-            dref = math.atan(wb * intent[v, 3, j])
-            if (
-                math.hypot(x - ix, y - iy) < REJOIN_DISTANCE
-                and abs(_wrap(psi - ipsi)) < REJOIN_HEADING
-                and abs(speed - intent[v, 4, j]) < REJOIN_SPEED
-                and intent_dir[v, j] == cdir
-                and abs(dref) <= dmax
-                and abs(dref - delta) <= rate * dt
-            ):
-                locked = True
-                x, y, psi, speed, delta, prog = ix, iy, ipsi, intent[v, 4, j], dref, intent[v, 5, j]
-            else:
-                # keep heading continuous with the intent's unwrapped heading
-                psi = ipsi + _wrap(psi - ipsi)
-            out[v, 0, j], out[v, 1, j], out[v, 2, j] = x, y, psi
-            out[v, 3, j], out[v, 4, j], out[v, 5, j] = speed, delta, prog
-            flags[v, j] = bits
+                _drive_step(frm, j, state, lim, table, n, stops[v], run_dir[v], run_rests[v], dt)
+                if _rejoins(frm, j, state, lim, table, n, dt):
+                    locked = True
+                    _copy_intent(frm, j, state, lim[L_WHEELBASE])
+            _write(out[v], j, state)
+            flags[v, j] = _state_bits(sp0, state[S_SPEED], steer0, state[S_STEER], lim, dt)
+            at_rest = (abs(state[S_SPEED]) < 1e-9 and int(state[S_RUN]) >= last_run
+                       and state[S_PROGRESS] >= end - AT_STOP)
+            if not at_rest:
+                settled[v] = frames
+            elif settled[v] == frames:
+                settled[v] = j
+        if frames == 1:
+            settled[v] = 0
+
+
+def limit_rows(wheelbase: np.ndarray, max_speed: np.ndarray, max_steer: np.ndarray,
+               steer_rate: np.ndarray, accel: np.ndarray, brake: np.ndarray) -> np.ndarray:
+    """The (V, LIMIT_ROWS) limits array from per-vehicle values (NO_LIMIT where none)."""
+    rows = np.empty((len(wheelbase), LIMIT_ROWS))
+    rows[:, L_WHEELBASE], rows[:, L_MAX_SPEED], rows[:, L_MAX_STEER] = (
+        wheelbase, max_speed, max_steer)
+    rows[:, L_STEER_RATE], rows[:, L_ACCEL], rows[:, L_BRAKE] = steer_rate, accel, brake
+    return rows
