@@ -25,7 +25,8 @@ DEFAULT_SIZE = "1280x720"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", help="scene folder (or its scene.toml)")
     parser.add_argument("--frames", default=None,
-                        help="frame range A-B (inclusive) or one frame N; default: the whole take")
+                        help="frame range A-B (inclusive) or one frame N; default: the whole "
+                        "take, on until every vehicle rests at its last key")
     parser.add_argument("--out", default=None, help="folder for PNG frames (frame_NNNNN.png)")
     parser.add_argument("--size", default=DEFAULT_SIZE,
                         help=f"WIDTHxHEIGHT (default {DEFAULT_SIZE})")
@@ -37,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def parse_frames(text: str | None, frame_count: int) -> range:
-    """``"A-B"`` or ``"N"`` -> frames, checked against the take's 0..frame_count-1."""
+    """``"A-B"`` or ``"N"`` -> frames, checked against the solved 0..frame_count-1."""
     last = frame_count - 1
     if text is None:
         return range(0, frame_count)
@@ -115,7 +116,7 @@ def render_scene(scene_path: str | Path, frames: str | None, out: str | Path | N
     from realtime.model.scene import load_scene
     from realtime.render.context import standalone_context
     from realtime.render.offscreen import OffscreenTarget, parse_size
-    from realtime.render.sceneview import SceneView
+    from realtime.render.sceneview import SceneView, solve_scene
 
     width, height = parse_size(size)
     if out is None and video is None:
@@ -129,12 +130,13 @@ def render_scene(scene_path: str | Path, frames: str | None, out: str | Path | N
             raise RealtimeError(f"--size {size}: an MP4 needs even width and height")
         video_path.parent.mkdir(parents=True, exist_ok=True)
     scene = load_scene(scene_path)
-    frame_range = parse_frames(frames, scene.frame_count)
+    motions = solve_scene(scene)  # by default on until every vehicle rests at its last key
+    frame_range = parse_frames(frames, max(m.frame_count for m in motions))
     out_dir = Path(out) if out is not None else None
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
     ctx = standalone_context()
-    view = SceneView(ctx, scene)
+    view = SceneView(ctx, scene, motions)
     view.camera(camera, frame_range.start, width / height)  # fail early on a bad name
     target = OffscreenTarget(ctx, width, height, samples=samples)
     writer = _Writer(out_dir, video_path, (width, height), scene.fps)

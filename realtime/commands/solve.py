@@ -1,4 +1,6 @@
-"""``run.py solve SCENE [--out motion.csv]``: solve a scene, summarise each vehicle."""
+"""``run.py solve SCENE [--frames A-B] [--out motion.csv]``: solve a scene, summarise each
+vehicle. By default the range runs on past the last key until every vehicle rests at its
+last key (at most 30 s more, reported); ``--frames`` fixes it."""
 
 from __future__ import annotations
 
@@ -16,6 +18,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", help="scene folder or its scene.toml")
     parser.add_argument("--out", help="write per-frame channels to this CSV file")
     parser.add_argument("--fps", type=float, help="override the take's frame rate")
+    parser.add_argument("--frames", metavar="A-B",
+                        help="frame range (inclusive); default: until every vehicle rests at "
+                        "its last key")
 
 
 def summary(motion: Motion) -> list[str]:
@@ -36,8 +41,9 @@ def summary(motion: Motion) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from realtime.export.bake import parse_frame_range, slice_motion
     from realtime.export.csv import write_csv
-    from realtime.solver import solve_many
+    from realtime.solver import settle_report, solve_many
 
     scene = load_scene(args.scene)
     fps = args.fps or scene.fps
@@ -47,6 +53,11 @@ def run(args: argparse.Namespace) -> int:
     motions = solve_many(scene.rigs, scene.keys, terrain=scene.terrain, fps=fps,
                          names=[t.name for t in scene.tracks])
     elapsed = time.perf_counter() - start
+    first, last = parse_frame_range(args.frames, motions[0].frame_count)
+    if args.frames is None:
+        for line in settle_report(motions, scene.keys):
+            print(line)
+    motions = [slice_motion(m, first, last + 1) for m in motions]
     print(f"scene {scene.name}: {len(motions)} vehicles at {fps:g} fps, solved in "
           f"{elapsed * 1000:.1f} ms")
     for m in motions:

@@ -166,11 +166,12 @@ def bake_scene(
 
     if not scene.tracks:
         raise RealtimeError(f"{scene.take_path}: nothing to export: the take has no tracks")
-    start, stop = parse_frame_range(frames, scene.frame_count)
+    # By default on until every vehicle rests at its last key; --frames cuts it.
     motions = realtime.solve_many(
         scene.rigs, scene.keys, terrain=scene.terrain, fps=scene.fps,
-        frames=scene.frame_count, names=[tr.name for tr in scene.tracks],
+        names=[tr.name for tr in scene.tracks],
     )
+    start, stop = parse_frame_range(frames, motions[0].frame_count)
     models: dict[tuple[int, str | None, bool], Any] = {}
     vehicles = []
     for track, motion in zip(scene.tracks, motions, strict=True):

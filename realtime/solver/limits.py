@@ -85,6 +85,8 @@ REJOIN_SPEED = 0.02  # m/s
 CATCH_UP_GAIN = 1.5  # 1/s, how fast lateness is made up
 CATCH_UP_BRAKE = 3.0  # m/s^2, gentlest deceleration used to settle onto the intent
 AHEAD_TIME = 0.5  # s: a car ahead of the intent by this much of its speed waits for it
+LANDING_REACH = 0.5  # wheelbases: the tightest feedback length, on the way into a stop
+LANDING_SPAN = 3.0  # feedback lengths of path left before a stop, at most
 PREVIEW_CAP = 0.6  # s: the steering feed-forward looks at most this far ahead
 AT_STOP = 0.02  # m: progress this close to a run's end counts as arrived at its stop
 OFFSET_EPS = 1e-6  # m: reference offsets below this are the intent itself
@@ -229,9 +231,12 @@ def _timing(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray, tabl
     ahead = state[S_PROGRESS] + 0.5 * (abs(state[S_SPEED]) + v_ref) * dt
     lag = intent[I_DISTANCE, j] - ahead if same_run else hi - ahead
     gentle = min(lim[L_BRAKE], CATCH_UP_BRAKE)
-    if not same_run:  # the intent has gone on past this run's stop: get there
+    if not same_run or (v_ref == 0.0 and intent[I_DISTANCE, j] >= hi - 1e-9):
+        # The intent waits at (or has gone on past) this run's stop: get there.
         target = stopping_speed_after(hi - state[S_PROGRESS], abs(state[S_SPEED]), gentle, dt)
     elif lag >= 0.0:
+        # Brake gently onto the intent in finite time (a proportional approach would never
+        # quite arrive), no faster than the catch-up gain once far behind.
         settle = min(stopping_speed(lag, gentle), max(CATCH_UP_GAIN * lag, gentle * dt))
         target = v_ref + settle
     else:  # ahead of the intent: ease off, down to a wait when far ahead
@@ -248,7 +253,7 @@ def _timing(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray, tabl
 
 @njit(cache=True)
 def _steering(state: np.ndarray, speed: float, lim: np.ndarray, table: np.ndarray, n: int,
-              hi: float, dt: float) -> float:
+              hi: float, run_rests: bool, dt: float) -> float:
     """Steering angle for this step: the reference's curvature a step ahead plus
     critically damped feedback on lateral and heading error; pure pursuit when far off."""
     wb = lim[L_WHEELBASE]
@@ -267,6 +272,8 @@ def _steering(state: np.ndarray, speed: float, lim: np.ndarray, table: np.ndarra
     ey = -(x - px) * math.cos(ph) - (y - py) * math.sin(ph)
     epsi = _wrap(psi - ph)
     reach = max(wb, 0.6 * speed)
+    if run_rests:  # close the errors before the stop: tighter as it comes up
+        reach = max(LANDING_REACH * wb, min(reach, (hi - prog) * stretch / LANDING_SPAN))
     if abs(epsi) < 0.5 and abs(ey) < reach:
         kcmd = pk - ey / (reach * reach) - 2.0 * cdir * epsi / reach
     else:
@@ -312,7 +319,7 @@ def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
     _project(state, table, n, lo, hi, dt)
     sp0, steer0 = abs(state[S_SPEED]), state[S_STEER]
     sp1 = _timing(intent, j, state, lim, table, n, hi, run_rests[run] > 0, dt)
-    steer1 = _steering(state, sp1, lim, table, n, hi, dt)
+    steer1 = _steering(state, sp1, lim, table, n, hi, run_rests[run] > 0, dt)
     cdir = state[S_DIRECTION]
     x, y, psi, _, _ = advance(state[S_X], state[S_Y], state[S_HEADING], cdir * sp0, cdir * sp1,
                               steer0, steer1, lim[L_WHEELBASE], dt)

@@ -49,7 +49,7 @@ from realtime.solver.limits import (
 from realtime.solver.search import bracket
 
 CURVATURE_MARGIN = 0.95  # the reference keeps this fraction of the steering limit
-RATE_MARGIN = 3.0  # and this multiple of its steering rate (a soft cap)
+RATE_MARGIN = 2.0  # and this multiple of its steering rate (a soft cap)
 BRAKE_MARGIN = 0.8  # and brakes for it at this fraction of the braking limit
 MIN_TOP_SPEED = 6.0  # m/s: never slower than this for the steering's sake
 RATE_BASELINE = 1.5  # m of reference over which its curvature rate is measured
