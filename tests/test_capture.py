@@ -248,3 +248,38 @@ def test_samples_from_a_live_drive_match_its_trajectory():
     samples = Samples.from_trajectory(traj)
     assert np.array_equal(samples.x, traj.x) and np.array_equal(samples.limit_flags,
                                                                 traj.limit_flags)
+
+
+def test_record_session_counts_down_then_records_a_new_take(tmp_path):
+    from realtime.capture.session import Phase, RecordSession, Target
+
+    rig = load_rig(RIG)
+    keys = (DriverKey(0, 0, 0), DriverKey(6, 0, 60, speed_kmh=36), DriverKey(10, 0, 90))
+    take_path = write_take(tmp_path, keys)
+    take = load_take(take_path)
+    motion = solve(rig, keys, fps=24)
+    session = RecordSession(take_path, RecordSettings(countdown=2.0, time_scale=0.5))
+    jump = session.arm(Target("sedan", rig, take.tracks[0].rig, motion), 3.0)
+    assert jump == pytest.approx(1.0) and session.phase is Phase.COUNTDOWN
+    playhead = jump
+    started_at = None
+    while playhead < 3.0 + 4.0:
+        if session.update(playhead):
+            started_at = playhead
+            assert session.car.speed == pytest.approx(motion.speed[72])
+        assert "REC sedan" in session.status(playhead)
+        for _ in range(2):  # two fixed steps per drawn frame, slowed down
+            session.step(DriverInput(throttle=0.3), scripted.STEP * session.time_scale)
+            playhead += scripted.STEP * session.time_scale
+        session.frame()
+    assert started_at == pytest.approx(3.0, abs=0.01)
+    assert journal_path(take_path).exists()
+    result = session.stop(take)
+    save_take(result, take_path)
+    session.saved()
+    assert not journal_path(take_path).exists()
+    track = load_take(take_path).tracks[0]
+    assert track.active_take == 2 and track.takes[0].keys == keys
+    # Keys land at true take time: 4 s of take time were recorded after the start.
+    assert track.keys[0] == keys[0] and track.keys[-1].t == pytest.approx(7.0, abs=0.02)
+    assert session.stop(take) is None  # idle: nothing to stop
