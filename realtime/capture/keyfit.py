@@ -90,14 +90,14 @@ class Samples:
             object.__setattr__(self, "limit_flags", np.zeros(n, dtype=np.int64))
         if self.steer is None:
             object.__setattr__(self, "steer", np.full(n, np.nan))
+        if n and np.any(np.diff(self.time) <= 0):
+            raise ValueError("Samples.time must be strictly increasing")
         for name in ("time", "x", "y", "psi", "speed", "limit_flags"):
             a = getattr(self, name)
             if a.shape != (n,):
                 raise ValueError(f"Samples.{name} must have shape ({n},), got {a.shape}")
             if not np.all(np.isfinite(a)):
                 raise ValueError(f"Samples.{name} holds NaN or infinite values")
-        if n and np.any(np.diff(self.time) <= 0):
-            raise ValueError("Samples.time must be strictly increasing")
 
     def __len__(self) -> int:
         return len(self.time)
@@ -107,6 +107,8 @@ class Samples:
         """Samples from arrays; without ``speed`` it is taken from the positions along
         the heading (forwards positive)."""
         time, x, y, psi = (np.asarray(a, dtype=float) for a in (time, x, y, psi))
+        if len(time) > 1 and not np.all(np.diff(time) > 0):
+            raise ValueError("Samples.time must be strictly increasing")
         if speed is None:
             speed = path_speed(time, x, y, psi)
         flags = None if limit_flags is None else np.asarray(limit_flags, dtype=np.int64)
