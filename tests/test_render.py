@@ -94,8 +94,13 @@ def test_moving_the_vehicle_moves_it_in_the_image(gl, view):
 
 
 def test_every_program_compiles_and_every_uniform_is_set(gl, view):
-    render(gl, view, 10)
+    from realtime.render.quality import FULL, TIERS
+
     renderer = view.renderer
+    for tier in TIERS:  # the tiers between them use every program
+        renderer.apply_tier(tier)
+        render(gl, view, 10)
+    renderer.apply_tier(FULL)
     for name in PROGRAMS:
         used = active_uniforms(renderer.shaders.get(name))
         assert used, f"program {name} has no uniforms?"

@@ -221,6 +221,7 @@ class App:
         self.view.renderer.render(self.cameras.view(), self.ctx.screen, size)
         if self.ui is not None and self.state.show_ui:
             self.ui.draw()
+        self.view.renderer.timer.lap("panels")
 
     def screenshot(self, path: str | Path) -> str:
         from PIL import Image
@@ -248,7 +249,9 @@ class App:
         drawn = 0
         shot = None
         started = last
+        timer = self.view.renderer.timer  # per-pass laps; no-ops unless a benchmark asks
         while not self.window.should_close() and not self.state.quit:
+            timer.start()
             now = self.clock()
             frame_dt = fixed_frame_dt if fixed_frame_dt is not None else now - last
             last = now
@@ -258,6 +261,7 @@ class App:
             while accumulator >= FIXED_DT - 1e-12:
                 self.update(FIXED_DT, controls)
                 accumulator -= FIXED_DT
+            timer.lap("update")
             self.upload()
             self.draw()
             drawn += 1
@@ -268,6 +272,7 @@ class App:
                 self.window.swap()
                 break
             self.window.swap()
+            timer.lap("present")
         elapsed = self.clock() - started
         return RunResult(frames=drawn, sim_time=self.sim_time,
                          fps=drawn / elapsed if elapsed > 0 else 0.0,

@@ -257,12 +257,15 @@ class TerrainMesh:
         return [(f, n) for f, n in merged]
 
     def draw(self, planes: np.ndarray | None = None, eye: np.ndarray | None = None,
-             fov_deg: float = 50.0, height_px: int = 720) -> tuple[int, int]:
-        """Draw what the camera sees; returns (triangles drawn, draw calls)."""
+             fov_deg: float = 50.0, height_px: int = 720,
+             vao: moderngl.VertexArray | None = None) -> tuple[int, int]:
+        """Draw what the camera sees (through ``vao``, another program on this mesh's
+        buffers, if given); returns (triangles drawn, draw calls)."""
         ids, levels = self.select(planes, eye, fov_deg, height_px)
+        vao = vao or self.vao
         triangles, calls = 0, 0
         for first, count in self.ranges(ids, levels):
-            self.vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+            vao.render(moderngl.TRIANGLES, vertices=count, first=first)
             triangles += count // 3
             calls += 1
         return triangles, calls

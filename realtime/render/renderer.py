@@ -53,9 +53,11 @@ from realtime.render.meshes import (
     mesh_key,
 )
 from realtime.render.overlays import VERTEX_FLOATS, LineLevels, line_levels
+from realtime.render.profile import PassTimer
+from realtime.render.quality import FULL, Tier
 from realtime.render.shaders import ShaderRegistry, set_uniforms
 
-PROGRAMS = ("mesh", "depth", "terrain", "line", "sky")
+PROGRAMS = ("mesh", "depth", "terrain", "terrain_fast", "line", "sky")
 STAT_NAMES = ("vehicle_triangles", "shadow_triangles", "terrain_triangles", "draw_calls",
               "instances", "instances_drawn", "line_segments", "line_chunks",
               "line_chunks_drawn")
@@ -211,12 +213,14 @@ class SceneRenderer:
         self.shaders = registry or ShaderRegistry(ctx)
         for name in PROGRAMS:
             self.shaders.get(name)
-        self.shadow_size = int(shadow_size)
-        self.shadow_map = ctx.depth_texture((self.shadow_size, self.shadow_size))
-        self.shadow_map.compare_func = "<="
-        self.shadow_map.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        self.shadow_map.repeat_x = self.shadow_map.repeat_y = False
-        self.shadow_fbo = ctx.framebuffer(depth_attachment=self.shadow_map)
+        self.shadow_map = self.shadow_fbo = None
+        self._set_shadow_size(int(shadow_size))
+        self.full_shadow_size = self.shadow_size
+        # Quality (``apply_tier``): terrain shading "full" or "fast" (per-vertex light), and a
+        # level-of-detail factor (1 = full detail). The defaults are full quality.
+        self.terrain_shading = "full"
+        self.detail = 1.0
+        self.terrain_fast_vao: moderngl.VertexArray | None = None
         self.sky_vao = ctx.vertex_array(self.shaders.get("sky"), [])
         self.terrain: TerrainMesh | None = None
         self.groups: list[_Group] = []
@@ -229,7 +233,33 @@ class SceneRenderer:
         self.draw_vehicles = True  # False: terrain and overlays only (tests, ground views)
         self.stats: dict[str, int] = dict.fromkeys(STAT_NAMES, 0)  # of the last render
         self.road_texture: moderngl.Texture | None = None
+        self.timer = PassTimer(ctx)  # off unless a benchmark turns it on
         self.set_terrain(None)
+
+    # -- quality ----------------------------------------------------------------------
+
+    def _set_shadow_size(self, size: int) -> None:
+        if self.shadow_fbo is not None:
+            self.shadow_fbo.release()
+            self.shadow_map.release()
+        self.shadow_size = int(size)
+        self.shadow_map = self.ctx.depth_texture((self.shadow_size, self.shadow_size))
+        self.shadow_map.compare_func = "<="
+        self.shadow_map.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.shadow_map.repeat_x = self.shadow_map.repeat_y = False
+        self.shadow_fbo = self.ctx.framebuffer(depth_attachment=self.shadow_map)
+
+    def apply_tier(self, tier: Tier) -> None:
+        """Draw at a quality tier's shadow size, terrain shading and level of detail.
+
+        The full tier restores what the renderer was built with (``shadow_size``).
+        """
+        size = self.full_shadow_size if tier is FULL else min(tier.shadow_size,
+                                                               self.full_shadow_size)
+        if size != self.shadow_size:
+            self._set_shadow_size(size)
+        self.terrain_shading = tier.terrain
+        self.detail = float(tier.detail)
 
     # -- content ----------------------------------------------------------------------
 
@@ -246,6 +276,9 @@ class SceneRenderer:
         self.terrain = TerrainMesh(self.ctx, verts, faces, self.shaders.get("terrain"),
                                    grid_shape=shape)
         self._set_road(getattr(field, "road", None), field)
+        if self.terrain_fast_vao is not None:
+            self.terrain_fast_vao.release()
+        self.terrain_fast_vao = self.terrain._vao(self.shaders.get("terrain_fast"))
 
     def _set_road(self, cover: np.ndarray | None, field: object | None) -> None:
         """The road cover texture (heightfield vertex grid; a 1 x 1 zero texture for none)."""
@@ -308,6 +341,8 @@ class SceneRenderer:
                     level.rebind(color_prog, depth_prog)
             if self.terrain is not None:
                 self.terrain.rebind(self.shaders.get("terrain"))
+                self.terrain_fast_vao.release()
+                self.terrain_fast_vao = self.terrain._vao(self.shaders.get("terrain_fast"))
             for batch, _ in self.line_layers.values():
                 batch.rebind(self.shaders.get("line"))
             self.sky_vao.release()
@@ -398,7 +433,12 @@ class SceneRenderer:
         ctx = self.ctx
         stats = self.stats = dict.fromkeys(STAT_NAMES, 0)
         camera_planes = frustum_planes(view_proj)
-        self._sort_instances(eye, view.fov_deg, height, camera_planes, frustum_planes(light_vp))
+        # Level of detail judges errors against the height scaled by the tier's detail.
+        lod_height = max(int(round(height * self.detail)), 1)
+        self._sort_instances(eye, view.fov_deg, lod_height, camera_planes,
+                             frustum_planes(light_vp))
+        timer = self.timer
+        timer.lap("upload")
         # 1. shadow pass
         self.shadow_fbo.use()
         ctx.viewport = (0, 0, self.shadow_size, self.shadow_size)
@@ -410,6 +450,7 @@ class SceneRenderer:
                 drawn = level.draw(depth_only=True)
                 stats["shadow_triangles"] += drawn
                 stats["draw_calls"] += drawn > 0
+        timer.lap("shadow")
         # 2. colour pass, opaque front to back: vehicles, terrain, then the sky behind all
         fbo.use()
         ctx.viewport = (0, 0, width, height)
@@ -422,14 +463,26 @@ class SceneRenderer:
                 drawn = level.draw()
                 stats["vehicle_triangles"] += drawn
                 stats["draw_calls"] += drawn > 0
+        timer.lap("vehicles")
+        vao = None
         self.road_texture.use(location=1)
-        self._set("terrain", **common, u_ground_color=look.ground, u_slope_color=look.slope,
-                  u_grid_color=look.grid, u_grid_strength=look.grid_strength, u_road=1,
-                  u_road_origin=self.road_origin, u_road_extent=self.road_extent,
-                  u_road_color=look.road, u_road_edge_color=look.road_edge)
-        triangles, calls = self.terrain.draw(camera_planes, eye, view.fov_deg, height)
+        if self.terrain_shading == "fast":
+            self._set("terrain_fast", **common, u_ground_color=look.ground,
+                      u_slope_color=look.slope, u_road=1, u_road_origin=self.road_origin,
+                      u_road_extent=self.road_extent, u_road_linear=_linear(look.road),
+                      u_road_edge_linear=_linear(look.road_edge),
+                      u_grid_linear=_linear(look.grid), u_grid_strength=look.grid_strength)
+            vao = self.terrain_fast_vao
+        else:
+            self._set("terrain", **common, u_ground_color=look.ground, u_slope_color=look.slope,
+                      u_grid_color=look.grid, u_grid_strength=look.grid_strength, u_road=1,
+                      u_road_origin=self.road_origin, u_road_extent=self.road_extent,
+                      u_road_color=look.road, u_road_edge_color=look.road_edge)
+        triangles, calls = self.terrain.draw(camera_planes, eye, view.fov_deg, lod_height,
+                                             vao=vao)
         stats["terrain_triangles"] += triangles
         stats["draw_calls"] += calls
+        timer.lap("terrain")
         # The sky lies at depth 0.9999: drawn where the depth is still the cleared 1.0.
         ctx.depth_func = "<="
         fbo.depth_mask = False
@@ -438,6 +491,7 @@ class SceneRenderer:
         self.sky_vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.depth_func = "<"
         stats["draw_calls"] += 1
+        timer.lap("sky")
         # 3. overlays
         ctx.enable_only(moderngl.DEPTH_TEST | moderngl.BLEND)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
@@ -452,6 +506,7 @@ class SceneRenderer:
                 stats["draw_calls"] += 1
         fbo.depth_mask = True
         ctx.enable_only(moderngl.NOTHING)
+        timer.lap("overlays")
 
     def _set(self, name: str, **values: object) -> None:
         program = self.shaders.get(name)
@@ -466,12 +521,19 @@ class SceneRenderer:
             self.terrain.release()
         if self.road_texture is not None:
             self.road_texture.release()
+        if self.terrain_fast_vao is not None:
+            self.terrain_fast_vao.release()
         for batch, _ in self.line_layers.values():
             batch.release()
         self.sky_vao.release()
         self.shadow_fbo.release()
         self.shadow_map.release()
         self.shaders.release()
+
+
+def _linear(color: tuple[float, float, float]) -> tuple[float, float, float]:
+    """A display colour in linear light (gamma 2.2), as the shaders compute with it."""
+    return tuple(float(c) ** 2.2 for c in color)
 
 
 def active_uniforms(program: moderngl.Program) -> set[str]:

@@ -1,0 +1,187 @@
+"""Quality tiers and the scaled 3D target the window draws its scene into.
+
+A :class:`Tier` names what a frame may cost: anti-aliasing (MSAA samples or a post
+FXAA), the shadow map's size, the terrain's shading (``full`` per pixel, or ``fast``:
+colour, light, road cover and fog per vertex) and a level-of-detail factor. ``TIERS`` runs
+from the best to the cheapest; :func:`start_tier` picks the one a GL renderer string
+suggests (a software rasteriser starts in ``software``). Headless renders use
+``TIERS[0]`` at full resolution, so ``run.py render`` keeps full quality.
+
+:class:`ViewTarget` is the window's 3D view at an internal resolution below the
+window's: the scene is drawn into its framebuffer, then :meth:`ViewTarget.present`
+scales it up into the window (bilinear, or FXAA where the tier asks), and the panels are
+drawn on top at the window's own resolution.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import moderngl
+
+from realtime.render.shaders import ShaderRegistry, set_uniforms
+
+SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software rasterizer", "swiftshader",
+                      "lavapipe", "microsoft basic render", "gdi generic")
+
+
+@dataclass(frozen=True)
+class Tier:
+    """What one quality level draws; ``detail`` scales level-of-detail pixel budgets."""
+
+    name: str
+    samples: int  # MSAA samples of the 3D target; 0 = none
+    fxaa: bool  # post-process anti-aliasing when the 3D view is scaled into the window
+    shadow_size: int  # shadow map texels per side
+    terrain: str  # "full": per-pixel lighting, road and grid; "fast": baked albedo
+    detail: float  # 1 = full level of detail; 0.5 = each level may look twice as coarse
+
+
+TIERS = (
+    Tier("full", samples=4, fxaa=False, shadow_size=2048, terrain="full", detail=1.0),
+    Tier("balanced", samples=0, fxaa=True, shadow_size=2048, terrain="full", detail=1.0),
+    # FXAA's nine dependent taps cost a software rasteriser about 100 ms at 1280x720 (each
+    # texture tap there costs about as much as a simple full-screen pass): none here.
+    Tier("software", samples=0, fxaa=False, shadow_size=1024, terrain="fast", detail=0.6),
+)
+FULL = TIERS[0]
+
+
+def tier_named(name: str) -> Tier:
+    for tier in TIERS:
+        if tier.name == name:
+            return tier
+    raise ValueError(f"no quality tier {name!r}; tiers: {', '.join(t.name for t in TIERS)}")
+
+
+def is_software(renderer: str) -> bool:
+    """Whether a GL renderer string names a software rasteriser (llvmpipe, SwiftShader...)."""
+    text = renderer.lower()
+    return any(name in text for name in SOFTWARE_RENDERERS)
+
+
+def start_tier(ctx: moderngl.Context) -> Tier:
+    """The tier a window on this GL context starts in: ``software`` on a CPU rasteriser."""
+    return tier_named("software") if is_software(ctx.info.get("GL_RENDERER", "")) else FULL
+
+
+class ViewTarget:
+    """The 3D view's framebuffer at an internal size, scaled up into the window by ``present``.
+
+    With MSAA (``samples`` > 0) the scene draws into multisampled buffers that are
+    resolved into the colour texture before presenting.
+    """
+
+    def __init__(self, ctx: moderngl.Context, registry: ShaderRegistry) -> None:
+        self.ctx = ctx
+        self.registry = registry
+        self.size = (0, 0)
+        self.samples = 0
+        self._objects: list = []
+        self.texture: moderngl.Texture | None = None
+        self.fbo: moderngl.Framebuffer | None = None
+        self._resolve: moderngl.Framebuffer | None = None
+        self._vaos: dict[str, tuple[moderngl.Program, moderngl.VertexArray]] = {}
+
+    def ensure(self, size: tuple[int, int], samples: int) -> moderngl.Framebuffer:
+        """The framebuffer to draw the scene into, (re)allocated when size or samples change."""
+        size = (max(int(size[0]), 16), max(int(size[1]), 16))
+        samples = min(int(samples), self.ctx.max_samples) if samples > 1 else 0
+        if size == self.size and samples == self.samples and self.fbo is not None:
+            return self.fbo
+        self._release_buffers()
+        ctx = self.ctx
+        self.texture = ctx.texture(size, 4)
+        self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self.texture.repeat_x = self.texture.repeat_y = False
+        if samples:
+            color = ctx.renderbuffer(size, 4, samples=samples)
+            depth = ctx.depth_renderbuffer(size, samples=samples)
+            self.fbo = ctx.framebuffer(color, depth)
+            self._resolve = ctx.framebuffer(self.texture)
+            self._objects = [self.fbo, color, depth, self._resolve, self.texture]
+        else:
+            depth = ctx.depth_renderbuffer(size)
+            self.fbo = ctx.framebuffer(self.texture, depth)
+            self._resolve = None
+            self._objects = [self.fbo, depth, self.texture]
+        self.size, self.samples = size, samples
+        return self.fbo
+
+    def present(self, dest: moderngl.Framebuffer, viewport: tuple[int, int, int, int],
+                fxaa: bool) -> None:
+        """Resolve if multisampled, then draw the view scaled into ``viewport`` of ``dest``."""
+        if self.texture is None:
+            return
+        if self._resolve is not None:
+            self.ctx.copy_framebuffer(self._resolve, self.fbo)
+        name = "post_fxaa" if fxaa else "post"
+        program = self.registry.get(name)
+        held = self._vaos.get(name)
+        if held is None or held[0] is not program:  # first use, or hot-reloaded
+            if held is not None:
+                held[1].release()
+            held = self._vaos[name] = (program, self.ctx.vertex_array(program, []))
+        dest.use()
+        self.ctx.viewport = viewport
+        self.ctx.enable_only(moderngl.NOTHING)
+        self.texture.use(location=0)
+        set_uniforms(program, u_image=0, u_texel=(1.0 / self.size[0], 1.0 / self.size[1]))
+        held[1].render(moderngl.TRIANGLES, vertices=3)
+
+    def _release_buffers(self) -> None:
+        if self.fbo is not None and self.ctx.fbo in (self.fbo, self._resolve):
+            (self.ctx.screen or self.ctx.detect_framebuffer(0)).use()
+        for obj in self._objects:
+            obj.release()
+        self._objects = []
+        self.fbo = self._resolve = self.texture = None
+        self.size = (0, 0)
+
+    def release(self) -> None:
+        self._release_buffers()
+        for _, vao in self._vaos.values():
+            vao.release()
+        self._vaos.clear()
+
+
+class ScaledView:
+    """The window's 3D view: a :class:`FrameGovernor` choosing size and tier, a ViewTarget.
+
+    ``draw`` applies the governor's tier to the renderer, draws the scene at the internal
+    resolution and scales it into the window; ``frame(ms)`` feeds the governor.
+    """
+
+    def __init__(self, ctx: moderngl.Context, renderer, target_fps: float | None = None,
+                 tier: Tier | None = None) -> None:
+        from realtime.render.governor import DEFAULT_TARGET_FPS, FrameGovernor
+
+        tier = tier or start_tier(ctx)
+        # A software rasteriser starts a little below full size; the governor settles it.
+        scale = 0.75 if tier.name == "software" else 1.0
+        self.governor = FrameGovernor(tier, target_fps or DEFAULT_TARGET_FPS, scale=scale)
+        self.renderer = renderer
+        self.target = ViewTarget(ctx, renderer.shaders)
+        self.window_size = (0, 0)
+
+    def frame(self, frame_ms: float) -> bool:
+        return self.governor.frame(frame_ms)
+
+    def draw(self, view, screen: moderngl.Framebuffer, window_size: tuple[int, int]) -> None:
+        tier = self.governor.tier
+        self.window_size = window_size
+        self.renderer.apply_tier(tier)
+        size = self.governor.size(window_size)
+        if size == tuple(window_size) and not tier.samples and not tier.fxaa:
+            self.renderer.render(view, screen, size)  # nothing to scale: straight to the window
+            return
+        fbo = self.target.ensure(size, tier.samples)
+        self.renderer.render(view, fbo, size)
+        self.target.present(screen, (0, 0, *window_size), tier.fxaa)
+        self.renderer.timer.lap("post")
+
+    def describe(self) -> str:
+        return self.governor.describe(self.window_size)
+
+    def release(self) -> None:
+        self.target.release()
