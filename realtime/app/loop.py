@@ -1,7 +1,10 @@
 """The window program's frame loop: poll input -> fixed-step update -> upload -> draw -> swap.
 
-Updates run at a fixed rate (``FIXED_DT``) from an accumulator capped per frame, so the
-simulation is independent of the display rate and a slow frame never spirals. Modes:
+Updates run at a fixed rate (``FIXED_DT``) from :class:`realtime.app.simclock.SimClock`,
+which keeps simulated time with the wall clock at any frame rate (the HUD says when it
+cannot). The 3D view draws through :class:`realtime.render.quality.ScaledView`, whose
+governor holds the frame-time target by the view's internal resolution and quality
+tier; panels draw at the window's resolution. Modes:
 
 - ``play``: the take plays (play/pause, scrub, loop); every vehicle follows its solve.
 - ``drive``: the selected vehicle is driven live (keyboard, gamepad or a script) while
@@ -23,14 +26,14 @@ import numpy as np
 
 from realtime.app.cameras import CameraRig
 from realtime.app.input import Controls, ControlScript, GlfwInputPoller
+from realtime.app.simclock import FIXED_DT, SimClock
 from realtime.capture.drive import LiveVehicle
 from realtime.model.scene import Scene
 from realtime.render.context import Window
 from realtime.render.frames import FramePose
+from realtime.render.quality import ScaledView, tier_named
 from realtime.render.sceneview import SceneView
 
-FIXED_DT = 1.0 / 120.0
-MAX_FRAME_DT = 0.25  # accumulator cap: a stalled frame simulates at most this much
 TRAIL_COLOR = (0.35, 1.0, 0.45, 0.95)
 
 
@@ -76,6 +79,8 @@ class RunResult:
     fps: float
     live: dict | None = None
     screenshot: str | None = None
+    view: str = ""  # the 3D view at the end: internal resolution and quality tier
+    sim_ratio: float = 1.0  # simulated / wall time over the last seconds (1 = real time)
 
 
 @dataclass
@@ -95,11 +100,16 @@ class App:
 
     def __init__(self, window: Window, scene: Scene, *, script: ControlScript | None = None,
                  drive: str | None = None, ui: bool = True,
-                 clock: Callable[[], float] | None = None) -> None:
+                 clock: Callable[[], float] | None = None, target_fps: float | None = None,
+                 tier: str | None = None) -> None:
         self.window = window
         self.ctx = window.ctx
         self.scene = scene
         self.view = SceneView(self.ctx, scene)
+        # The 3D view's frame-time governor (tier: None = from the GL renderer string).
+        self.scaled = ScaledView(self.ctx, self.view.renderer, target_fps,
+                                 tier_named(tier) if tier else None)
+        self.sim_clock = SimClock()
         self.state = AppState()
         self.playback = Playback(duration=(self.view.frame_count - 1) / scene.fps, fps=scene.fps)
         self.cameras = CameraRig(scene.cameras, self.view.frames.positions())
@@ -168,14 +178,19 @@ class App:
         return self.poller.poll(frame_dt, keyboard=keyboard and self.state.mode == "drive")
 
     def update(self, dt: float, controls: Controls) -> None:
-        """One fixed step: playhead, live vehicle, cameras. Never draws."""
+        """One fixed step: playhead, live vehicle. Never draws (cameras follow per frame)."""
         self.sim_time += dt
         self.playback.step(dt)
         if self.live is not None:
             if controls.reset:
                 self.live.reset()
             self.live.step(controls, dt)
-        self.cameras.update(dt, self.focus_transform())
+
+    def follow(self, dt: float) -> None:
+        """Cameras follow the focus once per displayed frame (their springs are exact for
+        any step), so the live car's pose is computed once a frame, not once a step."""
+        if dt > 0:
+            self.cameras.update(dt, self.focus_transform())
 
     def current_pose(self) -> FramePose:
         pose = self.view.frames.pose(self.playback.frame)
@@ -218,7 +233,7 @@ class App:
         size = self.window.framebuffer_size
         if size[0] < 1 or size[1] < 1:
             return
-        self.view.renderer.render(self.cameras.view(), self.ctx.screen, size)
+        self.scaled.draw(self.cameras.view(), self.ctx.screen, size)
         if self.ui is not None and self.state.show_ui:
             self.ui.draw()
         self.view.renderer.timer.lap("panels")
@@ -244,7 +259,7 @@ class App:
         ``fixed_frame_dt`` makes each displayed frame advance exactly that much time
         (deterministic smoke tests); otherwise the wall clock drives the accumulator.
         """
-        accumulator = 0.0
+        clock = self.sim_clock
         last = self.clock()
         drawn = 0
         shot = None
@@ -253,14 +268,16 @@ class App:
         while not self.window.should_close() and not self.state.quit:
             timer.start()
             now = self.clock()
-            frame_dt = fixed_frame_dt if fixed_frame_dt is not None else now - last
-            last = now
+            wall_dt, last = now - last, now
+            frame_dt = fixed_frame_dt if fixed_frame_dt is not None else wall_dt
+            if drawn:
+                self.scaled.frame(wall_dt * 1000.0)  # the governor sees real frame times
             controls = self.poll(frame_dt)
             self.controls = controls
-            accumulator += min(frame_dt, MAX_FRAME_DT)
-            while accumulator >= FIXED_DT - 1e-12:
+            steps = clock.advance(frame_dt)
+            for _ in range(steps):
                 self.update(FIXED_DT, controls)
-                accumulator -= FIXED_DT
+            self.follow(steps * FIXED_DT)
             timer.lap("update")
             self.upload()
             self.draw()
@@ -276,7 +293,8 @@ class App:
         elapsed = self.clock() - started
         return RunResult(frames=drawn, sim_time=self.sim_time,
                          fps=drawn / elapsed if elapsed > 0 else 0.0,
-                         live=self.live_state(), screenshot=shot)
+                         live=self.live_state(), screenshot=shot,
+                         view=self.scaled.describe(), sim_ratio=self.sim_clock.ratio)
 
     def _count_fps(self, frame_dt: float) -> None:
         times = self.state.frame_ms
@@ -303,4 +321,5 @@ class App:
     def close(self) -> None:
         if self.ui is not None:
             self.ui.shutdown()
+        self.scaled.release()
         self.view.release()

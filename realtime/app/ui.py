@@ -166,11 +166,20 @@ class Ui:
             imgui.text_disabled("limits: none active")
         imgui.text(f"frame {pb.frame:4d} / {pb.last_frame}   t {pb.time:6.2f} s")
         imgui.text_disabled(f"{app.state.fps:5.1f} fps   camera: {app.cameras.mode}")
+        self._performance_line()
         if app.live is not None:
             c = app.controls
             imgui.progress_bar(c.throttle, (200, 6), "")
             imgui.progress_bar(c.brake, (200, 6), "")
         imgui.end()
+
+    def _performance_line(self) -> None:
+        """The 3D view's internal resolution and tier; a warning when time runs slow."""
+        imgui, app = self.imgui, self.app
+        imgui.text_disabled(f"3D {app.scaled.describe()}")
+        ratio = app.sim_clock.ratio
+        if not app.sim_clock.keeps_up:
+            imgui.text_colored(LIMIT_RGBA, f"slow frames: time runs at {ratio:.2f}x real time")
 
     def _scene_panel(self) -> None:
         imgui, app = self.imgui, self.app

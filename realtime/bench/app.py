@@ -84,8 +84,8 @@ def window_case(scene, size: tuple[int, int], args: argparse.Namespace) -> dict:
     try:
         app = App(window, scene, script=ControlScript.parse(SCRIPT, "bench"), drive=drive)
         try:
-            governor = getattr(app, "governor", None)
-            if governor is not None and args.target_fps:
+            governor = app.scaled.governor
+            if args.target_fps:
                 governor.set_target_fps(args.target_fps)
             app.run(args.warmup)
             sim0, wall0 = app.sim_time, time.perf_counter()
@@ -99,7 +99,7 @@ def window_case(scene, size: tuple[int, int], args: argparse.Namespace) -> dict:
             timer.stop()
             timer.enabled = False
             split = timer.medians()
-            state = governor.describe() if governor is not None else f"{size[0]}x{size[1]} full"
+            state = app.scaled.describe()
         finally:
             app.close()
     finally:

@@ -40,6 +40,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--report", default=None, metavar="JSON",
                         help="write a JSON summary of the run (frames, live vehicle state)")
     parser.add_argument("--no-ui", action="store_true", help="hide panels and HUD")
+    parser.add_argument("--target-fps", type=float, default=None, metavar="FPS",
+                        help="frame rate the window holds by scaling the 3D view (default 30)")
+    parser.add_argument("--tier", default=None, choices=("full", "balanced", "software"),
+                        help="quality tier to start in (default: from the GL renderer; "
+                        "software on llvmpipe)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -50,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
     width, height = parse_size(args.size)
     if args.frames_limit is not None and args.frames_limit < 1:
         raise RealtimeError(f"--frames-limit {args.frames_limit}: expected at least 1 frame")
+    if args.target_fps is not None and not 1 <= args.target_fps <= 1000:
+        raise RealtimeError(f"--target-fps {args.target_fps}: expected 1..1000 frames a second")
     if args.fixed_dt is not None and not 0 < args.fixed_dt <= 1:
         raise RealtimeError(f"--fixed-dt {args.fixed_dt}: expected seconds in (0, 1]")
     script = None
@@ -70,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
           f"{scene.fps:g} fps (Space pauses, Enter drives the selected vehicle, Esc quits)",
           flush=True)
     try:
-        app = App(window, scene, script=script, drive=args.drive, ui=not args.no_ui)
+        app = App(window, scene, script=script, drive=args.drive, ui=not args.no_ui,
+                  target_fps=args.target_fps, tier=args.tier)
         try:
             result = app.run(args.frames_limit, args.screenshot, args.fixed_dt)
         finally:

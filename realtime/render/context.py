@@ -92,7 +92,9 @@ def open_window(width: int, height: int, title: str, vsync: bool = True,
     glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
     glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
     glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
-    glfw.window_hint(glfw.SAMPLES, 4)
+    # No multisampling in the window: the 3D view is drawn offscreen at the quality tier's
+    # own anti-aliasing (realtime.render.quality) and scaled in; panels draw their own.
+    glfw.window_hint(glfw.SAMPLES, 0)
     glfw.window_hint(glfw.VISIBLE, visible)
     handle = glfw.create_window(int(width), int(height), title, None, None)
     if not handle:
