@@ -192,6 +192,69 @@ def flat_ground(extent: float = 2000.0) -> tuple[np.ndarray, np.ndarray]:
     return verts, np.array([[0, 1, 2], [0, 2, 3]])
 
 
+APRON_REACH_M = 3000.0  # how far the ground continues beyond a terrain's edge
+
+
+def apron_rows(ring: list[np.ndarray], reach: float = APRON_REACH_M
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """The ground beyond a terrain: from each edge point outwards, flat at its height.
+
+    ``ring``: the terrain's outline as four sides (P, 3) in order bottom (y min, x rising),
+    right (x max, y rising), top (y max, x falling), left (x min, y falling), each side
+    ending where the next begins. Returns rows (N, 6) position + up normal and faces (M, 3):
+    one strip per side pushed ``reach`` outwards, and a square at each corner.
+    """
+    outward = [np.array([0.0, -1.0]), np.array([1.0, 0.0]), np.array([0.0, 1.0]),
+               np.array([-1.0, 0.0])]
+    points, faces = [], []
+    count = 0
+    for side, edge in enumerate(ring):
+        inner = np.asarray(edge, float)
+        outer = inner.copy()
+        outer[:, :2] += outward[side] * reach
+        k = len(inner)
+        a, b = count + np.arange(k - 1), count + np.arange(1, k)
+        oa, ob = a + k, b + k
+        faces += [np.stack([a, oa, ob], 1), np.stack([a, ob, b], 1)]
+        points += [inner, outer]
+        count += 2 * k
+        # The corner where this side ends and the next begins.
+        corner = inner[-1]
+        nxt = outward[(side + 1) % 4]
+        quad = np.array([corner, corner, corner, corner])
+        quad[1, :2] += outward[side] * reach
+        quad[2, :2] += (outward[side] + nxt) * reach
+        quad[3, :2] += nxt * reach
+        faces += [np.array([[count, count + 1, count + 2], [count, count + 2, count + 3]])]
+        points.append(quad)
+        count += 4
+    pos = np.concatenate(points)
+    rows = np.zeros((len(pos), 6), "f4")
+    rows[:, :3], rows[:, 5] = pos, 1.0
+    f = np.concatenate(faces)
+    # Counter-clockwise seen from above, like the terrain.
+    tri = pos[f]
+    cross = (tri[:, 1, 0] - tri[:, 0, 0]) * (tri[:, 2, 1] - tri[:, 0, 1]) - \
+        (tri[:, 1, 1] - tri[:, 0, 1]) * (tri[:, 2, 0] - tri[:, 0, 0])
+    f[cross < 0] = f[cross < 0][:, ::-1]
+    return rows, f.astype("u4")
+
+
+def terrain_ring(terrain: object, samples: int = 64) -> list[np.ndarray]:
+    """A terrain's outline as :func:`apron_rows` wants it: a heightfield's border vertices,
+    or for a mesh its bounds' rectangle at ``Terrain.edge_height``."""
+    field = getattr(terrain, "heightfield", None)
+    if field is not None:
+        ny, nx = np.shape(field.heights)
+        grid = np.asarray(terrain.vertices, float).reshape(ny, nx, 3)
+        return [grid[0, :], grid[:, -1], grid[-1, ::-1], grid[::-1, 0]]
+    (x0, y0), (x1, y1) = terrain.bounds[0, :2], terrain.bounds[1, :2]
+    t = np.linspace(0.0, 1.0, samples)
+    sides = [(x0 + t * (x1 - x0), np.full_like(t, y0)), (np.full_like(t, x1), y0 + t * (y1 - y0)),
+             (x1 - t * (x1 - x0), np.full_like(t, y1)), (np.full_like(t, x0), y1 - t * (y1 - y0))]
+    return [np.stack([x, y, terrain.edge_height(x, y)], axis=1) for x, y in sides]
+
+
 class TerrainMesh:
     """Chunked terrain (or the flat ground square) drawn with the terrain program.
 

@@ -5,7 +5,8 @@ caller hands it a :class:`realtime.render.frames.FramePose` (solver output) and 
 :class:`realtime.render.camera.View`, and it draws into a framebuffer:
 
 1. shadow pass: vehicles into the sun's depth map, fitted around the camera target;
-2. vehicles (tinted, limit highlight), terrain (shadow receiver, grid), then the sky
+2. vehicles (tinted, limit highlight), terrain (shadow receiver, grid) and the ground
+   beyond its edge (flat at the edge height, out to the fog), then the sky
    only where nothing was drawn (opaque front to back: hidden pixels are not shaded);
 3. lines: paths and gizmos, alpha blended, depth tested, not depth written.
 
@@ -48,9 +49,11 @@ from realtime.render.meshes import (
     InstancedMesh,
     TerrainMesh,
     _corner_colors,
+    apron_rows,
     flat_ground,
     mesh_arrays,
     mesh_key,
+    terrain_ring,
 )
 from realtime.render.overlays import VERTEX_FLOATS, LineLevels, line_levels
 from realtime.render.profile import PassTimer
@@ -221,6 +224,10 @@ class SceneRenderer:
         self.terrain_shading = "full"
         self.detail = 1.0
         self.terrain_fast_vao: moderngl.VertexArray | None = None
+        # The ground beyond the terrain's edge (none on the flat ground): buffers, and a
+        # vertex array per terrain program.
+        self.apron: tuple[moderngl.Buffer, moderngl.Buffer, int] | None = None
+        self.apron_vaos: dict[str, moderngl.VertexArray] = {}
         self.sky_vao = ctx.vertex_array(self.shaders.get("sky"), [])
         self.terrain: TerrainMesh | None = None
         self.groups: list[_Group] = []
@@ -279,6 +286,41 @@ class SceneRenderer:
         if self.terrain_fast_vao is not None:
             self.terrain_fast_vao.release()
         self.terrain_fast_vao = self.terrain._vao(self.shaders.get("terrain_fast"))
+        self._set_apron(None if terrain is None else terrain_ring(terrain))
+
+    def _set_apron(self, ring: list[np.ndarray] | None) -> None:
+        """The ground continuing beyond the terrain's edge, flat at the edge height."""
+        self._release_apron()
+        if ring is None:
+            return
+        rows, faces = apron_rows(ring)
+        self.apron = (self.ctx.buffer(rows.tobytes()), self.ctx.buffer(faces.tobytes()),
+                      faces.size)
+
+    def _release_apron(self) -> None:
+        for vao in self.apron_vaos.values():
+            vao.release()
+        self.apron_vaos.clear()
+        if self.apron is not None:
+            self.apron[0].release()
+            self.apron[1].release()
+            self.apron = None
+
+    def _draw_apron(self, program_name: str) -> int:
+        """Draw the ground beyond the edge with a terrain program; returns its triangles."""
+        if self.apron is None:
+            return 0
+        vao = self.apron_vaos.get(program_name)
+        program = self.shaders.get(program_name)
+        if vao is None or vao.program is not program:
+            if vao is not None:
+                vao.release()
+            vbo, ibo, _ = self.apron
+            vao = self.apron_vaos[program_name] = self.ctx.vertex_array(
+                program, [(vbo, "3f 3f", "in_position", "in_normal")], ibo,
+                index_element_size=4)
+        vao.render(moderngl.TRIANGLES, vertices=self.apron[2])
+        return self.apron[2] // 3
 
     def _set_road(self, cover: np.ndarray | None, field: object | None) -> None:
         """The road cover texture (heightfield vertex grid; a 1 x 1 zero texture for none)."""
@@ -480,6 +522,8 @@ class SceneRenderer:
                       u_road_color=look.road, u_road_edge_color=look.road_edge)
         triangles, calls = self.terrain.draw(camera_planes, eye, view.fov_deg, lod_height,
                                              vao=vao)
+        apron = self._draw_apron("terrain_fast" if vao is not None else "terrain")
+        triangles, calls = triangles + apron, calls + (apron > 0)
         stats["terrain_triangles"] += triangles
         stats["draw_calls"] += calls
         timer.lap("terrain")
@@ -523,6 +567,7 @@ class SceneRenderer:
             self.road_texture.release()
         if self.terrain_fast_vao is not None:
             self.terrain_fast_vao.release()
+        self._release_apron()
         for batch, _ in self.line_layers.values():
             batch.release()
         self.sky_vao.release()

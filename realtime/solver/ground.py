@@ -23,8 +23,10 @@ On a terrain (DESIGN step 5), per frame and wheel:
    are, until they stop moving (fixed point, typically 2-4 rounds on slopes, 1 on flat).
 
 A wheel with nothing under it is flagged in ``off_terrain`` and takes its height from the
-other wheels' net (three left: the plane through them; fewer: their mean), or from the
-nearest frame with ground when none has any, so nothing is ever NaN.
+other wheels' net (three left: the plane through them; fewer: their mean). With no wheel
+on the terrain the ground continues as a plane at the terrain's edge height
+(:meth:`realtime.terrain.Terrain.edge_height` under the vehicle), so nothing is ever NaN
+and a car driven off the edge rolls on at the height it left.
 
 Finding the contacts: ``method="grid"`` (heightfields; no rays), ``"mesh"`` (one Embree
 call per solve casts a few seed rays per wheel and frame, then the kernel walks the mesh
@@ -171,8 +173,8 @@ def _compiled(terrain, method, samples, rigs, v, f, px, py, hx, hy, wx, wy, fx, 
                              rotation, centre, suspension, contact, found, used, mean0)
 
     mark = solve(np.arange(n), mark)
-    if not used.all():  # no wheel on terrain in the first round: borrow the nearest frame's
-        fallback[:] = _nearest_mean(mean0, v, f, np.repeat(radius[:, 2], f))
+    if not used.all():  # no wheel on terrain: the plane at the edge height under the car
+        fallback[:] = _edge_plane(terrain, px, py, np.repeat(radius[:, 2], f))
         solve(np.flatnonzero(used == 0), mark)
     pose = GroundPose.from_frames(v, f, position, rotation, centre, suspension, contact, found)
     return pose, GroundStats(method, rays, calls, int(used.max()))
@@ -205,7 +207,7 @@ def _sampled(terrain, method, samples, rigs, v, f, px, py, hx, hy, wx, wy, fx, f
         found[rows], contact[rows] = ok, cpt
         want = np.stack([wx[active], wy[active], z], axis=-1)
         if fallback is None:
-            fallback = _fallback_height(want[..., 2] - rest[..., 2], ok, v, f, radius[:, 2])
+            fallback = _edge_plane(terrain, px, py, radius[:, 2])
         want = _fill_missing(want, ok, rest[active], fallback[active])
         pos, rot, susp, wheel = _fit_chassis(want, px[active], py[active], hx[active],
                                              hy[active], rest[active], travel[active])
@@ -356,28 +358,10 @@ def _pattern(along: int, across: int, r: np.ndarray, hw: np.ndarray, span: float
     return r[..., None] * ga, hw[..., None] * gc
 
 
-def _fallback_height(q: np.ndarray, ok: np.ndarray, v: int, f: int, rear_radius) -> np.ndarray:
-    """Per frame, a rear-wheel-centre height for frames with no wheel on terrain: the mean
-    of the nearest frame (same vehicle) that has some; the zero plane when none has."""
-    count = ok.sum(axis=1)
-    mean = np.where(count > 0, np.where(ok, q, 0.0).sum(axis=1) / np.maximum(count, 1), np.nan)
-    return _nearest_mean(mean, v, f, rear_radius)
-
-
-def _nearest_mean(mean: np.ndarray, v: int, f: int, rear_radius) -> np.ndarray:
-    """Per frame, ``mean`` (N,) of the nearest frame of the same vehicle where it is not NaN
-    (the frame itself when it has one); the rear wheel radius when no frame has one."""
-    mean = mean.reshape(v, f)
-    valid = ~np.isnan(mean)
-    idx = np.broadcast_to(np.arange(f), (v, f))
-    before = np.maximum.accumulate(np.where(valid, idx, -1), axis=1)
-    after = np.minimum.accumulate(np.where(valid, idx, f)[:, ::-1], axis=1)[:, ::-1]
-    use_after = (before < 0) | ((after < f) & (after - idx < idx - before))
-    pick = np.where(use_after, after, before)
-    rows = np.arange(v)[:, None]
-    out = np.where((pick >= 0) & (pick < f), mean[rows, np.clip(pick, 0, f - 1)], np.nan)
-    out = np.where(np.isnan(out), rear_radius.reshape(v, f), out)
-    return out.ravel()
+def _edge_plane(terrain: Terrain, px: np.ndarray, py: np.ndarray, rear_radius) -> np.ndarray:
+    """Per frame, the rear-wheel-centre height offset on the plane the ground continues as
+    beyond the terrain (its edge height under the vehicle origin ``px, py``)."""
+    return terrain.edge_height(np.ravel(px), np.ravel(py)) + np.ravel(rear_radius)
 
 
 def _fill_missing(want: np.ndarray, ok: np.ndarray, rest: np.ndarray,

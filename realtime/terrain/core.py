@@ -283,6 +283,28 @@ class Terrain:
         h, hit = self.sample(x, y, method)
         return np.where(hit, h, default)
 
+    def edge_height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Height of the ground the world continues as beyond the terrain's edge: a plane
+        at the edge height, i.e. the terrain's height at the nearest point of its extent
+        (x, y clamped into it). Inside the terrain it is the terrain's height. A mesh
+        terrain with no surface at the clamped point takes its nearest vertex's height."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        if self.heightfield is not None:
+            x0, y0, x1, y1 = self.heightfield.extent
+        else:
+            (x0, y0), (x1, y1) = self.bounds[0, :2], self.bounds[1, :2]
+        cx, cy = np.clip(x, x0, x1), np.clip(y, y0, y1)
+        h, hit = self.sample(cx, cy)
+        if not hit.all():
+            miss = ~hit
+            xy = self.vertices[:, :2]
+            step = max(1, len(xy) // 20000)  # a thinned set of vertices is near enough
+            pts = np.stack([cx[miss], cy[miss]], axis=-1)
+            near = np.argmin(((pts[:, None, :] - xy[None, ::step]) ** 2).sum(-1), axis=1)
+            h = h.copy()
+            h[miss] = self.vertices[::step][near, 2]
+        return h
+
     def _use_grid(self, method: str) -> bool:
         if method not in METHODS:
             raise ValueError(f"unknown terrain method {method!r}; expected one of {METHODS}")
