@@ -223,6 +223,8 @@ class App:
         if self.live is not None:
             traj = self.live.trajectory()
             xy = np.stack([traj.x, traj.y], axis=1)[-2400:]
+            # Every 4th sample (30 Hz) and the newest: a quarter of the welding per frame.
+            xy = xy[np.r_[np.arange(0, len(xy) - 1, 4), len(xy) - 1]] if len(xy) else xy
             if len(xy) > 1:
                 z = self.live_motion.contact[0, 2:4, 2].mean() + 0.1
                 pts = np.c_[xy, np.full(len(xy), z)]

@@ -84,9 +84,9 @@ def window_case(scene, size: tuple[int, int], args: argparse.Namespace) -> dict:
     try:
         app = App(window, scene, script=ControlScript.parse(SCRIPT, "bench"), drive=drive)
         try:
-            governor = app.scaled.governor
-            if args.target_fps:
-                governor.set_target_fps(args.target_fps)
+            scaled = getattr(app, "scaled", None)  # absent: a build before the governor
+            if scaled is not None and args.target_fps:
+                scaled.governor.set_target_fps(args.target_fps)
             app.run(args.warmup)
             sim0, wall0 = app.sim_time, time.perf_counter()
             app.run(args.frames + 1)
@@ -99,7 +99,7 @@ def window_case(scene, size: tuple[int, int], args: argparse.Namespace) -> dict:
             timer.stop()
             timer.enabled = False
             split = timer.medians()
-            state = app.scaled.describe()
+            state = scaled.describe() if scaled is not None else f"{size[0]}x{size[1]} -"
         finally:
             app.close()
     finally:

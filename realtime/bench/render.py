@@ -10,6 +10,9 @@ the frame drew after culling and level of detail: triangles of the colour pass
 segments drawn (after culling and level of detail) of the segments the paths and gizmos
 hand in (one per frame of each path), and draw calls.
 Instancing works when drawing 100 vehicles costs at most twice drawing one.
+A second table splits the frame by pass (shadow, vehicles, terrain, sky, overlays,
+read-back), each ending in ``ctx.finish()``. ``--tier`` renders at a window quality tier
+(``realtime.render.quality``) instead of the headless full quality.
 """
 
 from __future__ import annotations
@@ -31,6 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--samples", type=int, default=4, help="MSAA samples (default 4)")
     parser.add_argument("--counts", default=",".join(map(str, COUNTS)),
                         help="vehicle counts, comma separated")
+    parser.add_argument("--tier", default="full", choices=("full", "balanced", "software"),
+                        help="quality tier (default full: what run.py render draws)")
 
 
 def replicated(scene, count: int):
@@ -55,6 +60,24 @@ def _median_ms(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
+def _split(renderer, one_frame, target, repeats: int) -> dict[str, float]:
+    """Median ms per pass over ``repeats`` frames, the read-back included."""
+    timer = renderer.timer
+    timer.enabled = True
+    timer.reset()
+    read = target.read
+    target.read = lambda: (read(), timer.lap("read-back"))[0]
+    try:
+        for _ in range(repeats):
+            timer.start()
+            one_frame()
+        timer.stop()
+    finally:
+        target.read = read
+        timer.enabled = False
+    return timer.medians()
+
+
 def run(args: argparse.Namespace) -> int:
     from realtime.model.scene import load_scene
     from realtime.render.context import standalone_context
@@ -67,15 +90,22 @@ def run(args: argparse.Namespace) -> int:
     base = load_scene(args.scene)
     terrain = base.terrain
     ctx = standalone_context()
+    from realtime.render.quality import tier_named
+
+    tier = tier_named(args.tier)
     renderer = SceneRenderer(ctx)
-    target = OffscreenTarget(ctx, width, height, samples=args.samples)
+    renderer.apply_tier(tier)
+    samples = args.samples if tier.name == "full" else tier.samples
+    target = OffscreenTarget(ctx, width, height, samples=samples)
     tri = 2 if terrain is None else len(terrain.faces)
-    print(f"render bench: {width}x{height}, MSAA {target.samples}, {ctx.info['GL_RENDERER']}, "
+    print(f"render bench: {width}x{height}, tier {tier.name}, MSAA {target.samples}, "
+          f"{ctx.info['GL_RENDERER']}, "
           f"terrain {tri} triangles, median of {args.repeats} frames")
     print(f"{'vehicles':>8} {'frame ms':>9} {'fps':>6} {'solve ms/frame':>15} "
           f"{'upload ms':>10} {'draw groups':>12} {'colour tris':>12} {'shadow tris':>12} "
           f"{'parts drawn':>12} {'line segments':>14} {'draw calls':>11}")
     rows = {}
+    splits = {}
     for count in counts:
         scene = replicated(base, count)
         scene.__dict__["terrain"] = terrain  # share the loaded terrain (a cached property)
@@ -95,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
         one_frame()  # warm up: llvmpipe compiles shader variants on first use
         frame_ms = _median_ms(one_frame, args.repeats)
         rows[count] = frame_ms
+        splits[count] = _split(renderer, one_frame, target, args.repeats)
         st = renderer.stats
         colour = st["vehicle_triangles"] + st["terrain_triangles"]
         parts = f"{st['instances_drawn']}/{st['instances']}"
@@ -103,6 +134,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"{count:>8} {frame_ms:>9.1f} {1000 / frame_ms:>6.1f} {solve_ms:>15.2f} "
               f"{upload_ms:>10.3f} {len(renderer.groups):>12} {colour:>12} "
               f"{st['shadow_triangles']:>12} {parts:>12} {lines:>14} {st['draw_calls']:>11}")
+    names = list(next(iter(splits.values()))) if splits else []
+    print("per pass, median ms (each pass ends in ctx.finish()):")
+    print(f"{'vehicles':>8} " + " ".join(f"{n:>9}" for n in names))
+    for count, split in splits.items():
+        print(f"{count:>8} " + " ".join(f"{split.get(n, 0.0):9.1f}" for n in names))
     if 1 in rows and 100 in rows:
         ratio = rows[100] / rows[1]
         verdict = "ok" if ratio <= 2.0 else "over the 2x target"
