@@ -3,10 +3,11 @@
 Each displayed frame the window hands :meth:`FrameGovernor.frame` its frame time. Every
 ``interval`` frames the governor compares the median of the recent frames with the
 target (default 30 fps): over it, the internal resolution scale goes down (the 3D
-cost goes with the pixel count, so by about the square root of the overshoot); well
-under it, it goes back up, towards the window's own resolution. At the lowest scale a
-frame still too slow drops to the next cheaper tier; at full scale with time to
-spare it climbs back one tier, after a longer wait, so it does not flap. No GL here:
+cost goes with the pixel count, so by about the square root of the overshoot, aiming a
+tenth under the target); under 70 % of it, it goes back up, towards the window's own
+resolution. At the lowest scale a frame still too slow drops to the next cheaper tier;
+at full scale with time to spare it climbs back one tier, after a longer wait, so it
+does not flap. No GL here:
 the window's :class:`realtime.render.quality.ViewTarget` reads ``size(window)`` and
 ``tier``.
 """
@@ -68,13 +69,15 @@ class FrameGovernor:
         ms = self.frame_ms = statistics.median(self.recent)
         target = self.target_ms
         scale, tier = self.scale, self.tier_index
-        if ms > target * 1.08:
+        if ms > target:
             if self.scale > self.min_scale:
-                self.scale = self._quantise(self.scale * max(0.7, math.sqrt(target / ms) * 0.97))
+                # Aim a tenth under the target, so noise does not push it straight back over.
+                shrink = min(0.97, max(0.7, math.sqrt(0.9 * target / ms)))
+                self.scale = self._quantise(self.scale * shrink)
             elif self.tier_index < len(TIERS) - 1:
                 self.tier_index += 1
             self._calm = 0
-        elif ms < target * 0.75:
+        elif ms < target * 0.7:
             if self.scale < 1.0:
                 grow = min(1.15, math.sqrt(target * 0.85 / ms))
                 self.scale = self._quantise(self.scale * grow + SCALE_STEP * 0.5)
