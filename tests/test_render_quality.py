@@ -99,7 +99,7 @@ def test_injected_slow_frames_lower_the_resolution_until_the_target_holds(gl, vi
     scaled = ScaledView(gl, view.renderer, target_fps=10.0, tier=tier_named("software"))
     scaled.governor.scale = 1.0
     governor = scaled.governor
-    delay_full = 0.2  # s at full resolution: twice the 100 ms target
+    delay_full = 0.16  # s at full resolution: over half as much again as the 100 ms target
     cam = view.camera("follow:car", 30, W / H)
     view.renderer.upload(view.frames.pose(30))
 

@@ -27,13 +27,14 @@ SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software rasterizer", "
 
 @dataclass(frozen=True)
 class Tier:
-    """What one quality level draws; ``detail`` scales level-of-detail pixel budgets."""
+    """What one quality level draws; ``detail`` scales the level-of-detail pixel budgets of
+    vehicles, terrain and overlay lines (their errors are judged on a smaller screen)."""
 
     name: str
     samples: int  # MSAA samples of the 3D target; 0 = none
     fxaa: bool  # post-process anti-aliasing when the 3D view is scaled into the window
     shadow_size: int  # shadow map texels per side
-    terrain: str  # "full": per-pixel lighting, road and grid; "fast": baked albedo
+    terrain: str  # "full": per-pixel lighting, road and grid; "fast": per-vertex light
     detail: float  # 1 = full level of detail; 0.5 = each level may look twice as coarse
 
 

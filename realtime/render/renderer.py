@@ -541,7 +541,7 @@ class SceneRenderer:
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
         base_width = max(1.5, 2.4 * height / 720)
         for batch, scale in self.line_layers.values():
-            batch.select(camera_planes, eye, view.fov_deg, height, base_width * scale, stats)
+            batch.select(camera_planes, eye, view.fov_deg, lod_height, base_width * scale, stats)
             if batch.count:
                 self._set("line", u_view_proj=common["u_view_proj"],
                           u_viewport=(float(width), float(height)),
