@@ -16,6 +16,7 @@ SUITES = {
     "fit": "auto-rig fit time per model, including a 500k-triangle model",
     "drive": "live driving: LiveVehicle.step and motion() per call, input mapping",
     "keyfit": "key fitting: keys per minute against baselines, fit speed, cost per frame",
+    "app": "window loop frame time while driving (Xvfb), per pass, beside headless",
 }
 
 

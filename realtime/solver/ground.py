@@ -23,8 +23,10 @@ On a terrain (DESIGN step 5), per frame and wheel:
    are, until they stop moving (fixed point, typically 2-4 rounds on slopes, 1 on flat).
 
 A wheel with nothing under it is flagged in ``off_terrain`` and takes its height from the
-other wheels' net (three left: the plane through them; fewer: their mean), or from the
-nearest frame with ground when none has any, so nothing is ever NaN.
+other wheels' net (three left: the plane through them; fewer: their mean). With no wheel
+on the terrain the ground continues as a plane at the terrain's edge height
+(:meth:`realtime.terrain.Terrain.edge_height` under the vehicle), so nothing is ever NaN
+and a car driven off the edge rolls on at the height it left.
 
 Finding the contacts: ``method="grid"`` (heightfields; no rays), ``"mesh"`` (one Embree
 call per solve casts a few seed rays per wheel and frame, then the kernel walks the mesh
@@ -167,28 +169,18 @@ def _compiled(terrain, method, samples, rigs, v, f, geometry, rounds,
     fallback = np.full(n, np.nan)
     mark = ground_frames(np.arange(n), f, geometry, rig, data, mark, fallback, rounds,
                          tolerance, out)
-    if not used.all():  # no wheel on terrain in the first round: borrow the nearest frame's
-        fallback[:] = nearest_mean(mean0, v, f, np.repeat(radius[:, 2], f))
+    if not used.all():  # no wheel on terrain: the plane at the edge height under the car
+        fallback[:] = edge_plane(terrain, geometry[0], geometry[1], np.repeat(radius[:, 2], f))
         ground_frames(np.flatnonzero(used == 0), f, geometry, rig, data, mark, fallback,
                       rounds, tolerance, out)
     pose = GroundPose.from_frames(v, f, position, rotation, centre, suspension, contact, found)
     return pose, GroundStats(method, rays, calls, int(used.max()))
 
 
-def nearest_mean(mean: np.ndarray, v: int, f: int, rear_radius) -> np.ndarray:
-    """Per frame, ``mean`` (N,) of the nearest frame of the same vehicle where it is not NaN
-    (the frame itself when it has one); the rear wheel radius when no frame has one."""
-    mean = mean.reshape(v, f)
-    valid = ~np.isnan(mean)
-    idx = np.broadcast_to(np.arange(f), (v, f))
-    before = np.maximum.accumulate(np.where(valid, idx, -1), axis=1)
-    after = np.minimum.accumulate(np.where(valid, idx, f)[:, ::-1], axis=1)[:, ::-1]
-    use_after = (before < 0) | ((after < f) & (after - idx < idx - before))
-    pick = np.where(use_after, after, before)
-    rows = np.arange(v)[:, None]
-    out = np.where((pick >= 0) & (pick < f), mean[rows, np.clip(pick, 0, f - 1)], np.nan)
-    out = np.where(np.isnan(out), rear_radius.reshape(v, f), out)
-    return out.ravel()
+def edge_plane(terrain: Terrain, px: np.ndarray, py: np.ndarray, rear_radius) -> np.ndarray:
+    """Per frame, the rear-wheel-centre height on the plane the ground continues as beyond
+    the terrain (its edge height under the vehicle origin ``px, py``)."""
+    return terrain.edge_height(np.ravel(px), np.ravel(py)) + np.ravel(rear_radius)
 
 
 def flat_ground(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray) -> GroundPose:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from realtime.solver.ground import GroundPose, GroundStats, frame_geometry, nearest_mean
+from realtime.solver.ground import GroundPose, GroundStats, edge_plane, frame_geometry
 from realtime.solver.rigarrays import RigArrays
 from realtime.terrain import Terrain
 
@@ -73,7 +73,7 @@ def _sampled(terrain, method, samples, rigs, v, f, px, py, hx, hy, wx, wy, fx, f
         found[rows], contact[rows] = ok, cpt
         want = np.stack([wx[active], wy[active], z], axis=-1)
         if fallback is None:
-            fallback = _fallback_height(want[..., 2] - rest[..., 2], ok, v, f, radius[:, 2])
+            fallback = edge_plane(terrain, px, py, radius[:, 2])
         want = _fill_missing(want, ok, rest[active], fallback[active])
         pos, rot, susp, wheel = fit_chassis(want, px[active], py[active], hx[active],
                                              hy[active], rest[active], travel[active])
@@ -222,14 +222,6 @@ def _pattern(along: int, across: int, r: np.ndarray, hw: np.ndarray, span: float
     c = np.linspace(-1.0, 1.0, across) if across > 1 else np.zeros(1)
     ga, gc = (g.ravel() for g in np.meshgrid(a, c, indexing="ij"))
     return r[..., None] * ga, hw[..., None] * gc
-
-
-def _fallback_height(q: np.ndarray, ok: np.ndarray, v: int, f: int, rear_radius) -> np.ndarray:
-    """Per frame, a rear-wheel-centre height for frames with no wheel on terrain: the mean
-    of the nearest frame (same vehicle) that has some; the zero plane when none has."""
-    count = ok.sum(axis=1)
-    mean = np.where(count > 0, np.where(ok, q, 0.0).sum(axis=1) / np.maximum(count, 1), np.nan)
-    return nearest_mean(mean, v, f, rear_radius)
 
 
 def _fill_missing(want: np.ndarray, ok: np.ndarray, rest: np.ndarray,
