@@ -153,8 +153,20 @@ class CameraRig:
         self.mode = mode
 
     def cycle(self) -> None:
+        """Next camera: chase, orbit, top, then every scene camera in turn, then chase."""
+        if self.mode == "scene" and self.scene_index + 1 < len(self.scene_cameras):
+            self.scene_index += 1
+            return
         modes = [m for m in MODES if m != "scene" or self.scene_cameras]
         self.mode = modes[(modes.index(self.mode) + 1) % len(modes)]
+        if self.mode == "scene":
+            self.scene_index = 0
+
+    def describe(self) -> str:
+        """``chase``, ``orbit``, ``top`` or ``scene:NAME``."""
+        if self.mode == "scene":
+            return f"scene:{self.scene_cameras[self.scene_index % len(self.scene_cameras)].name}"
+        return self.mode
 
     def update(self, dt: float, target: np.ndarray | None) -> None:
         if target is not None:

@@ -1,14 +1,22 @@
-"""The window program's frame loop: poll input -> fixed-step update -> upload -> draw -> swap.
+"""The window program's frame loop: poll -> update(actions) -> fixed steps -> upload -> draw.
 
-Updates run at a fixed rate (``FIXED_DT``) from an accumulator capped per frame, so the
-simulation is independent of the display rate and a slow frame never spirals. Modes:
+``poll()`` drains every window event of the frame into one :class:`FrameInput` (the
+driving controls, the key presses, the mouse, and what the panels asked for last frame);
+``update()`` applies it once (hotkeys through the action table, panel requests, edits,
+viewport clicks and drags); ``step()`` advances the simulation at a fixed rate
+(``FIXED_DT``) from an accumulator capped per frame, so it is independent of the display
+rate and a slow frame never spirals. Panels draw from a read-only view of the state and
+return requests; they never reach into the app.
 
-- ``play``: the take plays (play/pause, scrub, loop); every vehicle follows its solve.
-- ``drive``: the selected vehicle is driven live (keyboard, gamepad or a script) while
-  the others keep playing their tracks.
+Modes: ``play`` (the take plays; scrub, loop), ``drive`` (the selected vehicle is driven
+live while the others play), ``record`` (reserved for live recording, which will reuse
+drive and hand its result to the history as a ReplaceTrack), ``edit`` (keys are picked,
+dragged and retimed; every change is an undoable command and re-solves only the edited
+vehicle). Esc leaves the current mode first; in play mode it quits, asking first when
+there is unsaved work.
 
-The loop never computes motion itself: solved tracks come from the solver, the live car
-from :class:`realtime.capture.drive.LiveVehicle`.
+The loop never computes motion itself: tracks come from the solver
+(:mod:`realtime.app.solving`), the live car from :class:`realtime.capture.drive.LiveVehicle`.
 """
 
 from __future__ import annotations
@@ -21,22 +29,29 @@ from pathlib import Path
 
 import numpy as np
 
+from realtime.app import edit
+from realtime.app.actions import Act, ActionTable, Request
 from realtime.app.cameras import CameraRig
+from realtime.app.events import EventQueue, KeyPress, Mouse
 from realtime.app.input import Controls, ControlScript, GlfwInputPoller
+from realtime.app.solving import solve_tracks
 from realtime.capture.drive import LiveVehicle
+from realtime.errors import RealtimeError
 from realtime.model.scene import Scene
 from realtime.render.context import Window
-from realtime.render.frames import FramePose
+from realtime.render.frames import FramePose, MotionFrames
 from realtime.render.sceneview import SceneView
 
 FIXED_DT = 1.0 / 120.0
 MAX_FRAME_DT = 0.25  # accumulator cap: a stalled frame simulates at most this much
 TRAIL_COLOR = (0.35, 1.0, 0.45, 0.95)
+AUTOSAVE_S = 60.0  # wall seconds between autosaves while there is unsaved work
+MESSAGE_S = 4.0
 
 
 @dataclass
 class Playback:
-    """Take playhead: time in seconds, playing, looping, rate."""
+    """Take playhead: time in seconds, playing, looping, rate, optional play range."""
 
     duration: float
     fps: float
@@ -44,6 +59,7 @@ class Playback:
     playing: bool = True
     loop: bool = True
     rate: float = 1.0
+    range: tuple[float, float] | None = None  # (start, end) s the loop plays between
 
     @property
     def frame(self) -> int:
@@ -56,12 +72,13 @@ class Playback:
     def step(self, dt: float) -> None:
         if not self.playing:
             return
+        start, end = self.range if self.range is not None else (0.0, self.duration)
         self.time += dt * self.rate
-        if self.time > self.duration:
-            if self.loop and self.duration > 0:
-                self.time %= self.duration
+        if self.time > end:
+            if self.loop and end > start:
+                self.time = start + (self.time - start) % (end - start)
             else:
-                self.time, self.playing = self.duration, False
+                self.time, self.playing = end, False
 
     def scrub(self, frame: int) -> None:
         self.time = min(max(frame, 0), self.last_frame) / self.fps
@@ -76,18 +93,44 @@ class RunResult:
     fps: float
     live: dict | None = None
     screenshot: str | None = None
+    mode: str = "play"
+    dirty: bool = False
+    quit: bool = False
+    selected: int = 0
+    selected_keys: list[int] = field(default_factory=list)
+    camera: str = ""
+    show_ui: bool = True
+    playback_time: float = 0.0
+    playing: bool = True
+    undo: str | None = None
+    key_report: list[dict] = field(default_factory=list)
 
 
 @dataclass
 class AppState:
     mode: str = "play"
     selected: int = 0
+    selected_keys: frozenset[int] = frozenset()
     show_paths: bool = True
     show_keys: bool = True
     show_ui: bool = True
     quit: bool = False
+    question: str | None = None  # "quit" (unsaved work) or "recover" (an autosave)
+    message: str = ""
+    message_until: float = 0.0
     fps: float = 0.0
     frame_ms: list[float] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class FrameInput:
+    """One frame of input: driving controls, key presses, mouse, panel requests."""
+
+    controls: Controls
+    keys: tuple[KeyPress, ...] = ()
+    mouse: Mouse = field(default_factory=Mouse)
+    requests: tuple[object, ...] = ()
+    close_requested: bool = False
 
 
 class App:
@@ -95,85 +138,379 @@ class App:
 
     def __init__(self, window: Window, scene: Scene, *, script: ControlScript | None = None,
                  drive: str | None = None, ui: bool = True,
-                 clock: Callable[[], float] | None = None) -> None:
+                 clock: Callable[[], float] | None = None,
+                 actions: ActionTable | None = None) -> None:
         self.window = window
         self.ctx = window.ctx
         self.scene = scene
-        self.view = SceneView(self.ctx, scene)
+        self.actions = actions or ActionTable.default()
+        self.history = edit.History(edit.Document(
+            scene.take, tuple(t.rig for t in scene.tracks),
+            tuple(str(t.rig_path) for t in scene.tracks)))
+        self.saved_doc = self.history.doc
+        self.shown_doc = self.history.doc
+        self.view = SceneView(self.ctx, scene, solve_tracks(self.history.doc, scene.terrain))
         self.state = AppState()
         self.playback = Playback(duration=(self.view.frame_count - 1) / scene.fps, fps=scene.fps)
         self.cameras = CameraRig(scene.cameras, self.view.frames.positions())
         self.script = script
+        self.events = EventQueue(window.handle)
         self.poller = GlfwInputPoller(window.handle)
         self.controls = Controls()
         self.live: LiveVehicle | None = None
+        self.drive_start_time = 0.0
         self.sim_time = 0.0
         self.clock = clock or time.perf_counter
+        self._autosaved_doc = self.history.doc
+        self._autosave_at = self.clock() + AUTOSAVE_S
+        self.autosave: edit.Autosave | None = None
+        self.pending: list[object] = []
         self.ui = None
         if ui:
             from realtime.app.ui import Ui
 
-            self.ui = Ui(self)
+            self.ui = Ui(window, self.events)
+        from realtime.app.viewport import Viewport
+
+        self.viewport = Viewport(self)
+        self._check_autosave()
         if drive is not None:
             self.select(self._track_index(drive))
             self.start_drive()
         self.cameras.chase.reset(self.view.frames.pose(0).chassis[self.state.selected])
 
-    # -- actions (called by the UI and hotkeys) -----------------------------------------
+    # -- state the rest of the program reads --------------------------------------------
+
+    @property
+    def dirty(self) -> bool:
+        return self.history.dirty
+
+    def context(self) -> str:
+        """Where a key press goes: the open question, a drag, else the mode."""
+        if self.state.question is not None:
+            return "confirm"
+        if self.viewport.dragging:
+            return "drag"
+        return self.state.mode
+
+    def say(self, text: str) -> None:
+        """A line of feedback on screen (and on the console without panels)."""
+        self.state.message, self.state.message_until = text, self.clock() + MESSAGE_S
+        if self.ui is None:
+            print(text, flush=True)
 
     def _track_index(self, name: str) -> int:
         names = [t.name for t in self.scene.tracks]
         if name not in names:
-            from realtime.errors import RealtimeError
-
             raise RealtimeError(f"no vehicle {name!r} to drive; vehicles: {', '.join(names)}")
         return names.index(name)
+
+    # -- actions --------------------------------------------------------------------------
 
     def select(self, index: int) -> None:
         if self.state.mode == "drive":
             self.stop_drive()
-        self.state.selected = index % len(self.scene.tracks)
-        self.view.selected = self.state.selected
-        self.view.refresh_overlays(self.state.show_paths, self.state.show_keys)
-        self.cameras.chase.reset(self.current_pose().chassis[self.state.selected])
+        index %= len(self.scene.tracks)
+        if index != self.state.selected:
+            self.state.selected_keys = frozenset()
+        self.state.selected = index
+        self.view.selected = index
+        self.refresh_overlays()
+        self.cameras.chase.reset(self.current_pose().chassis[index])
 
     def start_drive(self) -> None:
         """Take over the selected vehicle where it is now; the others keep playing."""
+        self.viewport.cancel()
         i = self.state.selected
         track = self.scene.tracks[i]
         frame = self.view.frames.clamp(self.playback.frame)
         self.live = LiveVehicle.from_motion(track.rig, self.view.motions[i], frame,
                                             terrain=self.scene.terrain)
         self.poller.mapper.reset_state(reverse=self.live.reverse)
+        self.drive_start_time = frame / self.playback.fps
         self.state.mode = "drive"
         self.playback.playing = True
 
     def stop_drive(self) -> None:
         self.live = None
         self.state.mode = "play"
-        self.renderer_lines_clear()
-
-    def renderer_lines_clear(self) -> None:
         self.view.renderer.set_lines("live", np.zeros((0, 2, 3)), np.zeros((0, 2, 4)))
 
-    # -- the four sections: poll, update, upload, draw ----------------------------------
+    def set_mode(self, mode: str) -> None:
+        if mode == self.state.mode:
+            return
+        if self.state.mode == "drive":
+            self.stop_drive()
+        self.viewport.cancel()
+        if mode == "drive":
+            self.start_drive()
+            return
+        self.state.mode = mode
+        if mode == "edit":
+            self.playback.playing = False
+        self.refresh_overlays()
 
-    def poll(self, frame_dt: float) -> Controls:
+    def escape(self) -> None:
+        """Esc: close the question, cancel a drag, leave the mode; in play mode quit."""
+        if self.state.question is not None:
+            if self.state.question == "recover":
+                self.discard_autosave()
+            self.state.question = None
+        elif self.viewport.dragging:
+            self.viewport.cancel()
+        elif self.state.mode != "play":
+            self.set_mode("play")
+        else:
+            self.request_quit()
+
+    def request_quit(self) -> None:
+        if self.dirty:
+            self.state.question = "quit"
+            self.say("Unsaved changes: Y saves and quits, N quits without saving, Esc stays")
+        else:
+            self.state.quit = True
+
+    def answer(self, yes: bool) -> None:
+        question, self.state.question = self.state.question, None
+        if question == "quit":
+            if yes and not self.save():
+                return
+            if not yes:
+                edit.autosave_path(self.scene.take_path).unlink(missing_ok=True)
+            self.state.quit = True
+        elif question == "recover":
+            if yes and self.autosave is not None:
+                self.do_edit(edit.recover(self.history.doc, self.autosave))
+                self.say("recovered the autosave (Ctrl+Z undoes it, Ctrl+S keeps it)")
+            else:
+                self.discard_autosave()
+
+    def cycle_camera(self) -> None:
+        self.cameras.cycle()
+        name = self.cameras.mode
+        if name == "scene":
+            name += f": {self.cameras.scene_cameras[self.cameras.scene_index].name}"
+        self.say(f"camera: {name}")
+
+    def step_frames(self, n: int) -> None:
+        pb = self.playback
+        pb.playing = False
+        pb.scrub(pb.frame + n)
+
+    # -- edits ----------------------------------------------------------------------------
+
+    def do_edit(self, cmd: edit.Command) -> bool:
+        """Apply an edit through the history; re-solve the vehicles it touched."""
+        try:
+            touched = self.history.do(cmd)
+        except RealtimeError as exc:
+            self.say(f"cannot {cmd.label}: {exc}")
+            return False
+        self.show(self.history.doc, touched)
+        return True
+
+    def undo(self, redo: bool = False) -> None:
+        self.viewport.cancel()
+        done = self.history.redo() if redo else self.history.undo()
+        if done is None:
+            self.say("nothing to redo" if redo else "nothing to undo")
+            return
+        cmd, touched = done
+        self.show(self.history.doc, touched)
+        self.say(("redo: " if redo else "undo: ") + cmd.label)
+
+    def show(self, doc: edit.Document, touched: tuple[int, ...]) -> None:
+        """Put ``doc`` on screen: re-solve only ``touched`` tracks, ground included."""
+        self.shown_doc = doc
+        for i in touched:
+            self.scene.tracks[i] = replace(self.scene.tracks[i], keys=doc.tracks[i].keys,
+                                           rig=doc.rigs[i])
+        self.scene.take = doc.take
+        if touched:
+            for i, motion in zip(touched, solve_tracks(doc, self.scene.terrain, touched),
+                                 strict=True):
+                self.view.motions[i] = motion
+            self.view.frames = MotionFrames(self.view.motions)
+        keys = self.state.selected_keys
+        count = len(doc.tracks[self.state.selected].keys)
+        self.state.selected_keys = frozenset(k for k in keys if k < count)
+        self.playback.duration = doc.take.duration
+        self.refresh_overlays()
+
+    def refresh_overlays(self) -> None:
+        self.view.refresh_overlays(self.state.show_paths, self.state.show_keys)
+        self.viewport.refresh_selection()
+
+    def save(self) -> bool:
+        doc = self.history.doc
+        try:
+            written = edit.save_document(doc, self.scene.take_path, self.saved_doc)
+        except (OSError, RealtimeError) as exc:
+            self.say(f"save failed: {exc}")
+            return False
+        self.saved_doc = doc
+        self.history.mark_saved()
+        self._autosaved_doc = doc
+        self.say("saved " + ", ".join(p.name for p in written))
+        return True
+
+    def _check_autosave(self) -> None:
+        try:
+            self.autosave = edit.read_autosave(self.scene.take_path, self.history.doc)
+        except RealtimeError as exc:
+            self.say(str(exc))
+            return
+        if self.autosave is not None:
+            when = time.strftime("%Y-%m-%d %H:%M", time.localtime(self.autosave.saved_at))
+            self.state.question = "recover"
+            self.say(f"Unsaved work from {when} was autosaved: Y recovers it, N discards it")
+
+    def discard_autosave(self) -> None:
+        if self.autosave is not None:
+            self.autosave.path.unlink(missing_ok=True)
+            self.autosave = None
+
+    def _maybe_autosave(self) -> None:
+        now = self.clock()
+        if now < self._autosave_at:
+            return
+        self._autosave_at = now + AUTOSAVE_S
+        doc = self.history.doc
+        if self.dirty and doc is not self._autosaved_doc:
+            try:
+                edit.write_autosave(doc, self.scene.take_path)
+                self._autosaved_doc = doc
+            except OSError as exc:
+                self.say(f"autosave failed: {exc}")
+
+    def _handlers(self) -> dict[Act, Callable[[object], None]]:
+        pb, state = self.playback, self.state
+        vp = self.viewport
+
+        def toggle(name: str) -> Callable[[object], None]:
+            def flip(_: object) -> None:
+                setattr(pb if name in ("playing", "loop") else state, name,
+                        not getattr(pb if name in ("playing", "loop") else state, name))
+            return flip
+
+        def show(value: object) -> None:
+            name, on = value  # type: ignore[misc]
+            setattr(state, f"show_{name}", bool(on))
+            self.refresh_overlays()
+
+        def play_range(value: object) -> None:
+            pb.range = None if value is None else (float(value[0]), float(value[1]))  # type: ignore[index]
+
+        return {
+            Act.PLAY_PAUSE: toggle("playing"),
+            Act.STEP_FORWARD: lambda _: self.step_frames(1),
+            Act.STEP_BACK: lambda _: self.step_frames(-1),
+            Act.FIRST_FRAME: lambda _: pb.scrub(0),
+            Act.LAST_FRAME: lambda _: pb.scrub(pb.last_frame),
+            Act.TOGGLE_LOOP: toggle("loop"),
+            Act.DRIVE: lambda _: self.set_mode("play" if state.mode == "drive" else "drive"),
+            Act.RECORD: lambda _: self.say("recording is not built yet (drive with Enter)"),
+            Act.EDIT: lambda _: self.set_mode("play" if state.mode == "edit" else "edit"),
+            Act.NEXT_VEHICLE: lambda _: self.select(state.selected + 1),
+            Act.PREVIOUS_VEHICLE: lambda _: self.select(state.selected - 1),
+            Act.NEXT_CAMERA: lambda _: self.cycle_camera(),
+            Act.TOGGLE_UI: toggle("show_ui"),
+            Act.RELOAD_SHADERS: lambda _: self.view.renderer.reload_shaders(),
+            Act.ESCAPE: lambda _: self.escape(),
+            Act.QUIT: lambda _: self.request_quit(),
+            Act.UNDO: lambda _: self.undo(),
+            Act.REDO: lambda _: self.undo(redo=True),
+            Act.SAVE: lambda _: self.save(),
+            Act.ANSWER_SAVE: lambda _: self.answer(True),
+            Act.ANSWER_DISCARD: lambda _: self.answer(False),
+            Act.SELECT_VEHICLE: lambda v: self.select(int(v)),  # type: ignore[arg-type]
+            Act.SELECT_KEYS: lambda v: vp.select_keys(v),
+            Act.SCRUB: lambda v: (setattr(pb, "playing", False), pb.scrub(int(v))),  # type: ignore[arg-type]
+            Act.SET_RATE: lambda v: setattr(pb, "rate", float(v)),  # type: ignore[arg-type]
+            Act.SET_LOOP: lambda v: setattr(pb, "loop", bool(v)),
+            Act.SET_CAMERA: lambda v: self.cameras.set_mode(str(v)),
+            Act.SET_SCENE_CAMERA: lambda v: setattr(self.cameras, "scene_index", int(v)),  # type: ignore[arg-type]
+            Act.SET_SHOW: show,
+            Act.SET_PLAY_RANGE: play_range,
+            Act.SAVE_RIG_AS: lambda v: self.save_rig_as(str(v)),
+            Act.GRAB: lambda _: vp.begin("grab"),
+            Act.ROTATE: lambda _: vp.begin("rotate"),
+            Act.LOCK_X: lambda _: vp.lock("x"),
+            Act.LOCK_Y: lambda _: vp.lock("y"),
+            Act.CONFIRM: lambda _: vp.confirm(),
+            Act.INSERT_KEY: lambda _: vp.insert_at_playhead(),
+            Act.DELETE_KEY: lambda _: vp.delete_selected(),
+            Act.TOGGLE_REVERSE: lambda _: vp.toggle_reverse(),
+            Act.RESET_HANDLES: lambda _: vp.reset_handles(),
+            Act.SELECT_ALL: lambda _: vp.select_all(),
+        }
+
+    def save_rig_as(self, path: str) -> None:
+        from realtime.model.rig import save_rig
+
+        rig = self.history.doc.rigs[self.state.selected]
+        try:
+            save_rig(rig, path)
+        except (OSError, RealtimeError) as exc:
+            self.say(f"saving the rig failed: {exc}")
+            return
+        self.say(f"rig saved as {path}")
+
+    def perform(self, request: Request) -> None:
+        handler = getattr(self, "_handler_table", None)
+        if handler is None:
+            handler = self._handler_table = self._handlers()
+        handler[request.act](request.value)
+
+    # -- the sections: poll, update, step, upload, draw ------------------------------------
+
+    def poll(self, frame_dt: float) -> FrameInput:
+        """Drain every window event of the frame into one snapshot."""
         import glfw
 
         glfw.poll_events()
+        events = self.events.drain()
+        requests, self.pending = tuple(self.pending), []
         if self.script is not None:
-            return self.script.at(self.sim_time)
-        keyboard = self.ui is None or not self.ui.wants_keyboard()
-        return self.poller.poll(frame_dt, keyboard=keyboard and self.state.mode == "drive")
+            controls = self.script.at(self.sim_time)
+        else:
+            text = self.ui is not None and self.ui.text_focus()
+            keyboard = self.state.mode == "drive" and not text
+            controls = self.poller.poll(frame_dt, keyboard=keyboard)
+        return FrameInput(controls, events.keys, events.mouse, requests,
+                          events.close_requested)
 
-    def update(self, dt: float, controls: Controls) -> None:
+    def update(self, frame: FrameInput) -> None:
+        """Apply one frame's input once: panel requests, hotkeys, viewport, autosave."""
+        self.controls = frame.controls
+        for request in frame.requests:
+            if isinstance(request, Request):
+                self.perform(request)
+            else:
+                self.viewport.panel_edit(request)
+        for press in frame.keys:
+            if self.viewport.typed(press):
+                continue
+            act = self.actions.resolve(press.key, press.mods, self.context(), press.repeat)
+            if act is not None:
+                self.perform(Request(act))
+        if frame.close_requested:
+            self.request_quit()
+        self.viewport.update(frame.mouse)
+        if self.state.message and self.clock() > self.state.message_until:
+            self.state.message = ""
+        self._maybe_autosave()
+
+    def step(self, dt: float, controls: Controls) -> None:
         """One fixed step: playhead, live vehicle, cameras. Never draws."""
         self.sim_time += dt
         self.playback.step(dt)
         if self.live is not None:
             if controls.reset:
+                # The car goes back to where driving began, and the take's time with it,
+                # so the other tracks stay in step with the recording.
                 self.live.reset()
+                self.playback.time = self.drive_start_time
             self.live.step(controls, dt)
         self.cameras.update(dt, self.focus_transform())
 
@@ -219,8 +556,10 @@ class App:
         if size[0] < 1 or size[1] < 1:
             return
         self.view.renderer.render(self.cameras.view(), self.ctx.screen, size)
-        if self.ui is not None and self.state.show_ui:
-            self.ui.draw()
+        if self.ui is not None:
+            from realtime.app.ui import UiView
+
+            self.pending.extend(self.ui.draw(UiView.of(self), self.state.show_ui))
 
     def screenshot(self, path: str | Path) -> str:
         from PIL import Image
@@ -237,31 +576,35 @@ class App:
     # -- loop ---------------------------------------------------------------------------
 
     def run(self, frames_limit: int | None = None, screenshot: str | Path | None = None,
-            fixed_frame_dt: float | None = None) -> RunResult:
-        """Run until the window closes (or ``frames_limit`` frames); return what happened.
+            fixed_frame_dt: float | None = None,
+            screenshot_every: tuple[int, str | Path] | None = None) -> RunResult:
+        """Run until quit (or ``frames_limit`` frames); return what happened.
 
         ``fixed_frame_dt`` makes each displayed frame advance exactly that much time
         (deterministic smoke tests); otherwise the wall clock drives the accumulator.
+        ``screenshot_every`` = (N, folder) saves every N-th frame there (scripted sessions).
         """
         accumulator = 0.0
         last = self.clock()
         drawn = 0
         shot = None
         started = last
-        while not self.window.should_close() and not self.state.quit:
+        while not self.state.quit:
             now = self.clock()
             frame_dt = fixed_frame_dt if fixed_frame_dt is not None else now - last
             last = now
-            controls = self.poll(frame_dt)
-            self.controls = controls
+            frame = self.poll(frame_dt)
+            self.update(frame)
             accumulator += min(frame_dt, MAX_FRAME_DT)
             while accumulator >= FIXED_DT - 1e-12:
-                self.update(FIXED_DT, controls)
+                self.step(FIXED_DT, frame.controls)
                 accumulator -= FIXED_DT
             self.upload()
             self.draw()
             drawn += 1
             self._count_fps(frame_dt)
+            if screenshot_every is not None and drawn % screenshot_every[0] == 0:
+                self.screenshot(Path(screenshot_every[1]) / f"frame_{drawn:05d}.png")
             if frames_limit is not None and drawn >= frames_limit:
                 if screenshot is not None:
                     shot = self.screenshot(screenshot)
@@ -269,9 +612,20 @@ class App:
                 break
             self.window.swap()
         elapsed = self.clock() - started
+        return self.result(drawn, elapsed, shot)
+
+    def result(self, drawn: int, elapsed: float, shot: str | None) -> RunResult:
+        i = self.state.selected
+        report = [{"key": r.index, "t": r.t, "lateness": r.lateness, "miss": r.miss}
+                  for r in self.view.motions[i].key_report]
         return RunResult(frames=drawn, sim_time=self.sim_time,
                          fps=drawn / elapsed if elapsed > 0 else 0.0,
-                         live=self.live_state(), screenshot=shot)
+                         live=self.live_state(), screenshot=shot, mode=self.state.mode,
+                         dirty=self.dirty, quit=self.state.quit, selected=i,
+                         selected_keys=sorted(self.state.selected_keys),
+                         camera=self.cameras.describe(), show_ui=self.state.show_ui,
+                         playback_time=self.playback.time, playing=self.playback.playing,
+                         undo=self.history.undo_label, key_report=report)
 
     def _count_fps(self, frame_dt: float) -> None:
         times = self.state.frame_ms

@@ -1,29 +1,42 @@
 """Panels, timeline and HUD of the window program (imgui-bundle + ImPlot, glfw backend).
 
-The UI reads the app's state and calls its actions; it never steps the simulation.
-Hotkeys are read through imgui so a focused text field keeps its keys:
-
-- Space play/pause, Left/Right (or , .) step a frame, Home first frame, L loop
-- Enter drive / stop driving the selected vehicle, Tab next vehicle
-- C next camera (chase, orbit, top, scene), H hide panels, F5 reload shaders, Esc quit
-- Mouse: right-drag orbits, wheel zooms (orbit and top cameras)
+The panels read a :class:`UiView` (a read-only picture of the program's state) and return
+requests: :class:`realtime.app.actions.Request` for program actions and
+:class:`realtime.app.viewport.PanelEdit` for edits. They never change the program
+themselves, and they never see a key press unless one of their text fields has the
+keyboard (:mod:`realtime.app.events` routes the keys), so hotkeys work the same with the
+panels hidden (H) or absent (``--no-ui``).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from realtime.solver.motion import LIMIT_NAMES
+from realtime.app import edit
+from realtime.app.actions import Act, Request
+from realtime.app.events import EventQueue
+from realtime.app.rigpanel import rig_panel
+from realtime.app.timeline import Timeline
+from realtime.solver.motion import LIMIT_NAMES, LIMIT_STEER, Motion
 
 if TYPE_CHECKING:
     from realtime.app.loop import App
+    from realtime.render.context import Window
 
 FONT_SIZE = 16.0
 LIMIT_RGBA = (1.0, 0.35, 0.2, 1.0)
+LATE_S = 0.05  # a key reached later than this is reported late
+MISS_M = 0.25  # a key passed farther than this is reported missed
+LIMIT_HELP = {
+    "speed": "at the rig's top speed", "steer": "at full steering lock",
+    "steer_rate": "steering as fast as the rig can turn", "accel": "at full acceleration",
+    "brake": "braking as hard as the rig can",
+}
 
 
 def _font_path() -> Path:
@@ -36,19 +49,100 @@ def limit_names(flags: int) -> list[str]:
     return [name for bit, name in enumerate(LIMIT_NAMES) if int(flags) & (1 << bit)]
 
 
+def late_keys(motion: Motion) -> list[tuple[int, float, float]]:
+    """(key, lateness s, miss m) of the keys reached late or missed."""
+    return [(r.index, r.lateness, r.miss) for r in motion.key_report
+            if r.lateness > LATE_S or r.miss > MISS_M]
+
+
+@dataclass(frozen=True)
+class UiView:
+    """What the panels may read: a snapshot of the program, no handles to change it."""
+
+    scene_name: str
+    names: tuple[str, ...]
+    colors: tuple[tuple[float, float, float], ...]
+    doc: edit.Document  # the history's document (what edits are built against)
+    shown: edit.Document  # what is on screen (a drag's preview included)
+    motions: tuple[Motion, ...]
+    selected: int
+    selected_keys: frozenset[int]
+    mode: str
+    time: float
+    frame: int
+    last_frame: int
+    fps: float
+    playing: bool
+    loop: bool
+    rate: float
+    play_range: tuple[float, float] | None
+    camera: str
+    scene_cameras: tuple[str, ...]
+    scene_camera: int
+    show_paths: bool
+    show_keys: bool
+    frame_rate: float
+    live: dict | None
+    throttle: float
+    brake: float
+    gamepad: str | None
+    shader_errors: dict
+    undo_label: str | None
+    redo_label: str | None
+    dirty: bool
+    question: str | None
+    message: str
+    box: tuple | None
+    dragging: str | None
+    grip: float
+    take_name: str
+
+    @classmethod
+    def of(cls, app: App) -> UiView:
+        live = None
+        if app.live is not None:
+            car = app.live
+            live = {"speed": car.speed, "steer": car.steer, "flags": car.limit_flags,
+                    "reverse": car.reverse, "max_steer": car.limits.max_steer,
+                    "wheelbase": car.limits.wheelbase}
+        cams = app.cameras
+        op = app.viewport.op
+        return cls(
+            scene_name=app.scene.name, names=tuple(t.name for t in app.scene.tracks),
+            colors=tuple(tuple(t.color) for t in app.scene.tracks), doc=app.history.doc,
+            shown=app.shown_doc, motions=tuple(app.view.motions), selected=app.state.selected,
+            selected_keys=app.state.selected_keys, mode=app.state.mode,
+            time=app.playback.time, frame=app.playback.frame,
+            last_frame=app.playback.last_frame, fps=app.playback.fps,
+            playing=app.playback.playing, loop=app.playback.loop, rate=app.playback.rate,
+            play_range=app.playback.range, camera=cams.mode,
+            scene_cameras=tuple(c.name for c in cams.scene_cameras),
+            scene_camera=cams.scene_index, show_paths=app.state.show_paths,
+            show_keys=app.state.show_keys, frame_rate=app.state.fps, live=live,
+            throttle=app.controls.throttle, brake=app.controls.brake,
+            gamepad=app.poller.gamepad_name, shader_errors=dict(app.view.renderer.shaders.errors),
+            undo_label=app.history.undo_label, redo_label=app.history.redo_label,
+            dirty=app.dirty, question=app.state.question, message=app.state.message,
+            box=app.viewport.box, dragging=None if op is None else op.kind,
+            grip=app.live.settings.lateral_grip if app.live is not None else math.inf,
+            take_name=app.scene.take_path.name,
+        )
+
+
 class Ui:
     """imgui context, its glfw/OpenGL backend and the program's panels."""
 
-    def __init__(self, app: App) -> None:
+    def __init__(self, window: Window, events: EventQueue) -> None:
         from imgui_bundle import imgui, implot
         from imgui_bundle.python_backends.glfw_backend import GlfwRenderer
 
-        self.app = app
         self.imgui, self.implot = imgui, implot
         imgui.create_context()
         implot.create_context()
         io = imgui.get_io()
         io.set_ini_filename("")  # no imgui.ini next to the user's files
+        io.config_input_trickle_event_queue = False  # every queued event counts this frame
+        io.config_flags &= ~imgui.ConfigFlags_.nav_enable_keyboard
         font = _font_path()
         if font.exists():
             io.fonts.add_font_from_file_ttf(str(font), FONT_SIZE)
@@ -56,86 +150,84 @@ class Ui:
         style = imgui.get_style()
         style.window_rounding = 6.0
         style.frame_rounding = 4.0
-        self.backend = GlfwRenderer(app.window.handle)
-        self._drag_last: tuple[float, float] | None = None
+        self.backend = GlfwRenderer(window.handle, attach_callbacks=False)
+        events.attach(self.backend, self.text_focus, self.wants_mouse)
+        self.timeline = Timeline(imgui, implot)
+        self._rig_path = ""
 
-    def wants_keyboard(self) -> bool:
+    def text_focus(self) -> bool:
+        """A text field has the keyboard (it gets the keys; hotkeys wait)."""
         return bool(self.imgui.get_io().want_text_input)
+
+    def wants_mouse(self) -> bool:
+        return bool(self.imgui.get_io().want_capture_mouse)
 
     # -- one frame ----------------------------------------------------------------------
 
-    def draw(self) -> None:
+    def draw(self, view: UiView, panels: bool = True) -> list[Any]:
+        """Draw the panels (or only the question and messages when hidden); return requests."""
         imgui = self.imgui
         self.backend.process_inputs()
         imgui.new_frame()
-        self._hotkeys()
-        self._mouse_camera()
-        self._hud()
-        self._scene_panel()
-        self._timeline()
+        out: list[Any] = []
+        if panels:
+            self._hud(view)
+            self._scene_panel(view, out)
+            self._key_panel(view, out)
+            rig_panel(imgui, view, out, self)
+            self.timeline.draw(view, out)
+        self._question(view, out)
+        self._overlay(view, panels)
         imgui.render()
         self.backend.render(imgui.get_draw_data())
+        return out
 
-    def _hotkeys(self) -> None:
-        imgui, app = self.imgui, self.app
-        if imgui.get_io().want_text_input:
-            return
-        key = imgui.Key
-        pressed = imgui.is_key_pressed
-        driving = app.state.mode == "drive"
-        if pressed(key.escape, False):
-            if driving:
-                app.stop_drive()
-            else:
-                app.state.quit = True
-        if pressed(key.enter, False):
-            app.stop_drive() if driving else app.start_drive()
-        if pressed(key.tab, False):
-            app.select(app.state.selected + 1)
-        if pressed(key.c, False):
-            app.cameras.cycle()
-        if pressed(key.h, False):
-            app.state.show_ui = not app.state.show_ui
-        if pressed(key.f5, False):
-            app.view.renderer.reload_shaders()
-        if pressed(key.l, False):
-            app.playback.loop = not app.playback.loop
-        if not driving:  # these keys drive the car in drive mode
-            pb = app.playback
-            if pressed(key.space, False):
-                pb.playing = not pb.playing
-            if pressed(key.right_arrow) or pressed(key.period):
-                pb.playing = False
-                pb.scrub(pb.frame + 1)
-            if pressed(key.left_arrow) or pressed(key.comma):
-                pb.playing = False
-                pb.scrub(pb.frame - 1)
-            if pressed(key.home, False):
-                pb.scrub(0)
+    def _overlay(self, view: UiView, panels: bool) -> None:
+        imgui = self.imgui
+        draw = imgui.get_foreground_draw_list()
+        if view.box is not None:
+            (x0, y0), (x1, y1) = view.box
+            draw.add_rect((min(x0, x1), min(y0, y1)), (max(x0, x1), max(y0, y1)),
+                          imgui.get_color_u32((1.0, 0.62, 0.1, 1.0)), 0.0, 0, 1.5)
+        if view.message:
+            size = imgui.get_io().display_size
+            y = size.y - (Timeline.HEIGHT + 30 if panels else 30)
+            draw.add_text((16, y), imgui.get_color_u32((1.0, 1.0, 0.75, 1.0)), view.message)
 
-    def _mouse_camera(self) -> None:
-        imgui, app = self.imgui, self.app
-        io = imgui.get_io()
-        if io.want_capture_mouse:
-            self._drag_last = None
+    def _question(self, view: UiView, out: list) -> None:
+        imgui = self.imgui
+        if view.question is None:
             return
-        if imgui.is_mouse_down(imgui.MouseButton_.right):
-            pos = (io.mouse_pos.x, io.mouse_pos.y)
-            if self._drag_last is not None:
-                dx, dy = pos[0] - self._drag_last[0], pos[1] - self._drag_last[1]
-                if app.cameras.mode != "orbit":
-                    app.cameras.set_mode("orbit")
-                app.cameras.orbit.orbit(dx * 0.006, dy * 0.006)
-            self._drag_last = pos
+        title = "Unsaved changes" if view.question == "quit" else "Recover unsaved work?"
+        imgui.open_popup(title)
+        size = imgui.get_io().display_size
+        imgui.set_next_window_pos((size.x / 2, size.y / 2), imgui.Cond_.always, (0.5, 0.5))
+        opened, _ = imgui.begin_popup_modal(title, None,
+                                            imgui.WindowFlags_.always_auto_resize)
+        if not opened:
+            return
+        if view.question == "quit":
+            imgui.text(f"{view.take_name} has unsaved changes.")
+            if imgui.button("Save and quit (Y)"):
+                out.append(Request(Act.ANSWER_SAVE))
+            imgui.same_line()
+            if imgui.button("Quit without saving (N)"):
+                out.append(Request(Act.ANSWER_DISCARD))
         else:
-            self._drag_last = None
-        if io.mouse_wheel:
-            factor = 0.9 ** io.mouse_wheel
-            app.cameras.orbit.zoom(factor)
-            app.cameras.top.zoom(factor)
+            imgui.text(f"An autosave of {view.take_name} is newer than the file\n"
+                       "(the program did not close normally).")
+            if imgui.button("Recover it (Y)"):
+                out.append(Request(Act.ANSWER_SAVE))
+            imgui.same_line()
+            if imgui.button("Discard it (N)"):
+                out.append(Request(Act.ANSWER_DISCARD))
+        imgui.same_line()
+        if imgui.button("Cancel (Esc)"):
+            out.append(Request(Act.ESCAPE))
+        imgui.end_popup()
 
-    def _hud(self) -> None:
-        imgui, app = self.imgui, self.app
+    def _hud(self, view: UiView) -> None:
+        imgui = self.imgui
         width = imgui.get_io().display_size.x
         imgui.set_next_window_pos((width - 12, 12), imgui.Cond_.always, (1.0, 0.0))
         imgui.set_next_window_bg_alpha(0.62)
@@ -143,126 +235,184 @@ class Ui:
                  | imgui.WindowFlags_.no_saved_settings | imgui.WindowFlags_.no_focus_on_appearing
                  | imgui.WindowFlags_.no_nav | imgui.WindowFlags_.no_move)
         imgui.begin("HUD", None, flags)
-        i = app.state.selected
-        track = app.scene.tracks[i]
-        pb = app.playback
-        if app.live is not None:
-            speed, steer, flags_now = app.live.speed, app.live.steer, app.live.limit_flags
-            mode = "DRIVE" + (" (R)" if app.live.reverse else "")
+        i = view.selected
+        motion = view.motions[i]
+        if view.live is not None:
+            speed, steer, flags_now = view.live["speed"], view.live["steer"], view.live["flags"]
+            mode = "DRIVE" + (" (reverse gear)" if view.live["reverse"] else "")
         else:
-            motion = app.view.motions[i]
-            f = app.view.frames.clamp(pb.frame)
+            f = min(max(view.frame, 0), motion.frame_count - 1)
             speed, steer = float(motion.speed[f]), float(motion.steer[f])
             flags_now = int(motion.limit_flags[f])
-            mode = "PLAY" if pb.playing else "PAUSED"
-        imgui.text_colored((*track.color, 1.0), f"{track.name}")
+            mode = {"edit": "EDIT", "record": "RECORD"}.get(
+                view.mode, "PLAY" if view.playing else "PAUSED")
+        imgui.text_colored((*view.colors[i], 1.0), view.names[i])
         imgui.same_line()
-        imgui.text_disabled(f"  {mode}")
+        imgui.text_disabled(f"  {mode}" + ("   unsaved" if view.dirty else ""))
         imgui.text(f"{abs(speed) * 3.6:6.1f} km/h   steer {math.degrees(steer):+5.1f} deg")
         active = limit_names(flags_now)
         if active:
-            imgui.text_colored(LIMIT_RGBA, "limits: " + ", ".join(active))
+            imgui.text_colored(LIMIT_RGBA, "limit: " + "; ".join(LIMIT_HELP[n] for n in active))
         else:
-            imgui.text_disabled("limits: none active")
-        imgui.text(f"frame {pb.frame:4d} / {pb.last_frame}   t {pb.time:6.2f} s")
-        imgui.text_disabled(f"{app.state.fps:5.1f} fps   camera: {app.cameras.mode}")
-        if app.live is not None:
-            c = app.controls
-            imgui.progress_bar(c.throttle, (200, 6), "")
-            imgui.progress_bar(c.brake, (200, 6), "")
+            imgui.text_disabled("no limit active")
+        if view.live is not None and flags_now & LIMIT_STEER and math.isfinite(view.grip):
+            v = abs(view.live["speed"])
+            if v > 0.5:
+                cap = math.atan(view.live["wheelbase"] * view.grip / (v * v))
+                if cap < view.live["max_steer"]:
+                    imgui.text_colored(LIMIT_RGBA, f"steering capped at {math.degrees(cap):.1f}"
+                                       f" deg by grip ({view.grip:g} m/s^2 sideways) at this "
+                                       "speed")
+        imgui.text(f"frame {view.frame:4d} / {view.last_frame}   t {view.time:6.2f} s")
+        imgui.text_disabled(f"{view.frame_rate:5.1f} fps   camera: {view.camera}")
+        if view.live is not None:
+            imgui.progress_bar(view.throttle, (160, 12), "throttle")
+            imgui.progress_bar(view.brake, (160, 12), "brake")
         imgui.end()
 
-    def _scene_panel(self) -> None:
-        imgui, app = self.imgui, self.app
+    def _scene_panel(self, view: UiView, out: list) -> None:
+        imgui = self.imgui
         imgui.set_next_window_pos((12, 12), imgui.Cond_.first_use_ever)
-        imgui.set_next_window_size((260, 0), imgui.Cond_.first_use_ever)
+        imgui.set_next_window_size((270, 0), imgui.Cond_.first_use_ever)
         imgui.set_next_window_bg_alpha(0.8)
-        imgui.begin(f"Scene: {app.scene.name}")
-        imgui.separator_text("Vehicles")
-        for index, track in enumerate(app.scene.tracks):
-            imgui.color_button(f"##c{index}", (*track.color, 1.0), 0, (14, 14))
-            imgui.same_line()
-            bites = app.view.motions[index].limit_frames()
-            label = track.name + ("  !" if any(bites.values()) else "")
-            if imgui.selectable(f"{label}##v{index}", index == app.state.selected)[0]:
-                app.select(index)
-        driving = app.state.mode == "drive"
-        if imgui.button("Stop driving (Enter)" if driving else "Drive selected (Enter)"):
-            app.stop_drive() if driving else app.start_drive()
-        if app.poller.gamepad_name:
-            imgui.text_disabled(f"gamepad: {app.poller.gamepad_name}")
-        imgui.separator_text("Camera (C)")
-        for mode in ("chase", "orbit", "top", "scene"):
-            if imgui.radio_button(mode, app.cameras.mode == mode):
-                app.cameras.set_mode(mode)
+        imgui.begin(f"Scene: {view.scene_name}")
+        imgui.separator_text("Mode")
+        for mode, key in (("play", "Esc"), ("edit", "E"), ("drive", "Enter")):
+            if imgui.radio_button(f"{mode} ({key})", view.mode == mode):
+                out.append(Request({"play": Act.ESCAPE, "edit": Act.EDIT,
+                                    "drive": Act.DRIVE}[mode]))
             imgui.same_line()
         imgui.new_line()
-        if app.cameras.mode == "scene" and app.cameras.scene_cameras:
-            names = [c.name for c in app.cameras.scene_cameras]
-            _, app.cameras.scene_index = imgui.combo("view", app.cameras.scene_index, names)
+        imgui.begin_disabled(view.undo_label is None)
+        if imgui.button(f"Undo {view.undo_label or ''}"):
+            out.append(Request(Act.UNDO))
+        imgui.end_disabled()
+        imgui.same_line()
+        imgui.begin_disabled(view.redo_label is None)
+        if imgui.button(f"Redo {view.redo_label or ''}"):
+            out.append(Request(Act.REDO))
+        imgui.end_disabled()
+        if imgui.button("Save (Ctrl+S)" + (" *" if view.dirty else "")):
+            out.append(Request(Act.SAVE))
+        imgui.separator_text("Vehicles (Tab)")
+        for index, name in enumerate(view.names):
+            imgui.color_button(f"##c{index}", (*view.colors[index], 1.0), 0, (14, 14))
+            imgui.same_line()
+            late = late_keys(view.motions[index])
+            label = name + (f"  ({len(late)} keys late or off)" if late else "")
+            if imgui.selectable(f"{label}##v{index}", index == view.selected)[0]:
+                out.append(Request(Act.SELECT_VEHICLE, index))
+            if late and imgui.is_item_hovered():
+                imgui.set_tooltip(f"{len(late)} key(s) reached late or missed: the limits "
+                                  "keep the vehicle from the keys' timing (see Keys)")
+        if view.gamepad:
+            imgui.text_disabled(f"gamepad: {view.gamepad}")
+        imgui.separator_text("Camera (C)")
+        for mode in ("chase", "orbit", "top", "scene"):
+            if imgui.radio_button(mode, view.camera == mode):
+                out.append(Request(Act.SET_CAMERA, mode))
+            imgui.same_line()
+        imgui.new_line()
+        if view.camera == "scene" and view.scene_cameras:
+            changed, index = imgui.combo("view", view.scene_camera, list(view.scene_cameras))
+            if changed:
+                out.append(Request(Act.SET_SCENE_CAMERA, index))
         imgui.separator_text("Show")
-        changed_p, app.state.show_paths = imgui.checkbox("paths", app.state.show_paths)
+        changed, value = imgui.checkbox("paths", view.show_paths)
+        if changed:
+            out.append(Request(Act.SET_SHOW, ("paths", value)))
         imgui.same_line()
-        changed_k, app.state.show_keys = imgui.checkbox("keys", app.state.show_keys)
-        if changed_p or changed_k:
-            app.view.refresh_overlays(app.state.show_paths, app.state.show_keys)
-        imgui.text_colored((0.3, 0.7, 1.0, 1.0), "intent")
-        imgui.same_line()
-        imgui.text_colored((1.0, 0.84, 0.3, 1.0), "feasible")
-        imgui.same_line()
-        imgui.text_colored(LIMIT_RGBA, "limit bites")
-        errors = app.view.renderer.shaders.errors
-        if errors:
+        changed, value = imgui.checkbox("keys", view.show_keys)
+        if changed:
+            out.append(Request(Act.SET_SHOW, ("keys", value)))
+        imgui.text_colored((0.3, 0.7, 1.0, 1.0), "blue: the keys' path (intent)")
+        imgui.text_colored((1.0, 0.84, 0.3, 1.0), "amber: where the vehicle can drive")
+        imgui.text_colored(LIMIT_RGBA, "red path or tinted body: a limit binds")
+        if view.shader_errors:
             imgui.separator_text("Shader errors (F5 reloads)")
-            for name, message in errors.items():
+            for name, message in view.shader_errors.items():
                 imgui.text_wrapped(f"{name}: {message[:300]}")
         imgui.end()
 
-    def _timeline(self) -> None:
-        imgui, implot, app = self.imgui, self.implot, self.app
-        io = imgui.get_io()
-        height = 190.0
-        imgui.set_next_window_pos((0, io.display_size.y - height), imgui.Cond_.always)
-        imgui.set_next_window_size((io.display_size.x, height), imgui.Cond_.always)
-        imgui.set_next_window_bg_alpha(0.85)
-        flags = imgui.WindowFlags_.no_title_bar | imgui.WindowFlags_.no_resize | \
-            imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_saved_settings
-        imgui.begin("Timeline", None, flags)
-        pb = app.playback
-        if imgui.button("Pause" if pb.playing else "Play", (64, 0)):
-            pb.playing = not pb.playing
-        imgui.same_line()
-        _, pb.loop = imgui.checkbox("loop", pb.loop)
-        imgui.same_line()
-        imgui.set_next_item_width(110)
-        _, pb.rate = imgui.slider_float("rate", pb.rate, 0.1, 2.0, "%.2fx")
-        imgui.same_line()
-        imgui.set_next_item_width(-1)
-        changed, frame = imgui.slider_int("##frame", pb.frame, 0, pb.last_frame, "frame %d")
-        if changed:
-            pb.playing = False
-            pb.scrub(frame)
-        motion = app.view.motions[app.state.selected]
-        if implot.begin_plot("##curves", (-1, -1), implot.Flags_.no_menus):
-            implot.setup_axes("time (s)", "km/h")
-            implot.setup_axes_limits(0.0, max(pb.duration, 1e-3), 0.0,
-                                     max(float(np.max(np.abs(motion.speed))) * 3.6 * 1.15, 10.0))
-            t = motion.time.astype(np.float64)
-            kmh = np.abs(motion.speed) * 3.6
-            bite = np.where(motion.limit_flags != 0, kmh, np.nan)
-            implot.plot_shaded("limit bites", t, np.where(np.isnan(bite), 0.0, bite), 0.0,
-                               implot.Spec(fill_color=LIMIT_RGBA, fill_alpha=0.35))
-            implot.plot_line("speed", t, kmh.astype(np.float64))
-            keys = np.array([k.t for k in app.scene.tracks[app.state.selected].keys])
-            implot.plot_inf_lines("keys", keys.astype(np.float64))
-            result = implot.drag_line_x(0, pb.time, (1.0, 1.0, 1.0, 0.9), 2.0)
-            if result[0]:
-                pb.playing = False
-                pb.scrub(int(round(result[1] * pb.fps)))
-            implot.end_plot()
+    def _key_panel(self, view: UiView, out: list) -> None:
+        """The selected keys' exact values (Enter commits a typed value) and the key report."""
+        imgui = self.imgui
+        size = imgui.get_io().display_size
+        imgui.set_next_window_pos((size.x - 12, 150), imgui.Cond_.first_use_ever, (1.0, 0.0))
+        imgui.set_next_window_size((300, 0), imgui.Cond_.first_use_ever)
+        imgui.set_next_window_bg_alpha(0.8)
+        i = view.selected
+        imgui.begin(f"Keys: {view.names[i]}###Keys")
+        keys = view.shown.tracks[i].keys
+        chosen = sorted(k for k in view.selected_keys if k < len(keys))
+        if not chosen:
+            imgui.text_disabled("click a key (edit mode: E) to edit it")
+        elif len(chosen) > 1:
+            imgui.text(f"{len(chosen)} keys selected: G moves, R rotates, X deletes")
+        else:
+            k = chosen[0]
+            key = keys[k]
+            imgui.text(f"key {k}")
+            enter = imgui.InputTextFlags_.enter_returns_true
+            for name, fmt in (("t", "%.3f s"), ("x", "%.3f m"), ("y", "%.3f m"),
+                              ("heading_deg", "%.2f deg")):
+                imgui.set_next_item_width(140)
+                changed, value = imgui.input_float(name, float(getattr(key, name)), 0.0, 0.0, fmt,
+                                                   enter)
+                if changed:
+                    out.append(_key_edit(view, k, name, value))
+            for name, label, fmt in (("tan_in", "handle in", "%.2f m"),
+                                     ("tan_out", "handle out", "%.2f m"),
+                                     ("speed_kmh", "speed", "%.1f km/h")):
+                current = getattr(key, name)
+                clicked, _ = imgui.checkbox(f"auto##{name}", current is None)
+                if clicked:
+                    out.append(_key_edit(view, k, name, None if current is not None else 1.0))
+                imgui.same_line()
+                imgui.begin_disabled(current is None)
+                imgui.set_next_item_width(110)
+                shown = 0.0 if current is None else float(current)
+                changed, value = imgui.input_float(label, shown, 0.0, 0.0, fmt, enter)
+                if changed and current is not None:
+                    out.append(_key_edit(view, k, name, max(value, 0.0)))
+                imgui.end_disabled()
+            changed, value = imgui.checkbox("reverse into this key (V)", key.reverse)
+            if changed:
+                out.append(_key_edit(view, k, "reverse", value))
+        imgui.separator_text("Key report")
+        report = view.motions[i].key_report
+        late = {k for k, _, _ in late_keys(view.motions[i])}
+        if not late:
+            imgui.text_disabled("every key reached on time")
+        for r in report:
+            if r.index in late:
+                when = "never reached" if not math.isfinite(r.lateness) else \
+                    f"{r.lateness:+.2f} s late"
+                imgui.text_colored(LIMIT_RGBA, f"key {r.index} @ {r.t:.2f} s: {when}, "
+                                   f"{r.miss:.2f} m off")
         imgui.end()
 
     def shutdown(self) -> None:
         self.backend.shutdown()
         self.implot.destroy_context()
         self.imgui.destroy_context()
+
+
+def _key_edit(view: UiView, key: int, name: str, value: object):
+    from realtime.app.viewport import PanelEdit
+
+    if name in ("tan_in", "tan_out") and value is not None:
+        value = max(float(value), edit.MIN_HANDLE)  # type: ignore[arg-type]
+    if name == "t":
+        track = view.doc.tracks[view.selected]
+        cmd = edit.retime_keys(view.doc, view.selected, [key],
+                               float(value) - track.keys[key].t)  # type: ignore[arg-type]
+    else:
+        cmd = edit.edit_key(view.doc, view.selected, key, f"set {name}", **{name: value})
+    return PanelEdit(cmd, True)
+
+
+def speed_limits(motion: Motion) -> tuple[float, float]:
+    """The km/h axis range that fits this vehicle's speed curve."""
+    top = float(np.max(np.abs(motion.speed))) * 3.6 if motion.frame_count else 0.0
+    return 0.0, max(top * 1.15, 5.0)
