@@ -162,6 +162,19 @@ class CameraRig:
         if self.mode == "scene":
             self.scene_index = 0
 
+    def choose(self, name: str) -> None:
+        """Switch to a mode or a scene camera by name; RealtimeError lists the names."""
+        names = [c.name for c in self.scene_cameras]
+        if name in MODES and name != "scene":
+            self.set_mode(name)
+        elif name in names:
+            self.mode, self.scene_index = "scene", names.index(name)
+        else:
+            from realtime.errors import RealtimeError
+
+            raise RealtimeError(f"no camera {name!r}; cameras: "
+                                f"{', '.join([m for m in MODES if m != 'scene'] + names)}")
+
     def describe(self) -> str:
         """``chase``, ``orbit``, ``top`` or ``scene:NAME``."""
         if self.mode == "scene":

@@ -39,7 +39,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="advance exactly S seconds per displayed frame (repeatable runs)")
     parser.add_argument("--report", default=None, metavar="JSON",
                         help="write a JSON summary of the run (frames, live vehicle state)")
-    parser.add_argument("--no-ui", action="store_true", help="hide panels and HUD")
+    parser.add_argument("--no-ui", action="store_true",
+                        help="no panels or HUD (every hotkey still works)")
+    parser.add_argument("--camera", default=None, metavar="NAME",
+                        help="start with this camera: chase, orbit, top or a scene camera")
+    parser.add_argument("--keys", default=None, metavar="TOML",
+                        help="rebind hotkeys: a file of action = [\"ctrl+z\", ...] lines")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,6 +64,11 @@ def run(args: argparse.Namespace) -> int:
         script = ControlScript.parse(args.controls, "--controls")
         if args.drive is None:
             raise RealtimeError("--controls needs --drive VEHICLE (which vehicle to drive)")
+    actions = None
+    if args.keys is not None:
+        from realtime.app.actions import load_bindings
+
+        actions = load_bindings(args.keys)
     scene = load_scene(args.scene if args.scene is not None else DEFAULT_SCENE)
     try:
         window = open_window(width, height, f"realtime - {scene.name}")
@@ -67,10 +77,13 @@ def run(args: argparse.Namespace) -> int:
     from realtime.app.loop import App
 
     print(f"playing {scene.name}: {len(scene.tracks)} vehicles, {scene.frame_count} frames at "
-          f"{scene.fps:g} fps (Space pauses, Enter drives the selected vehicle, Esc quits)",
+          f"{scene.fps:g} fps (Space pauses, Enter drives, E edits keys, Esc quits)",
           flush=True)
     try:
-        app = App(window, scene, script=script, drive=args.drive, ui=not args.no_ui)
+        app = App(window, scene, script=script, drive=args.drive, ui=not args.no_ui,
+                  actions=actions)
+        if args.camera is not None:
+            app.cameras.choose(args.camera)
         try:
             result = app.run(args.frames_limit, args.screenshot, args.fixed_dt)
         finally:
@@ -81,6 +94,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"screenshot: {result.screenshot}")
     if args.report:
         Path(args.report).write_text(json.dumps(result.__dict__, indent=1), encoding="utf-8")
+    if result.dirty:
+        print("quit without saving the changes", flush=True)
     return 0
 
 

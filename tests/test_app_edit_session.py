@@ -1,0 +1,153 @@
+"""The program as a user drives it: real X mouse and key events (xdotool) on the real window.
+
+Each test starts the window program on a small scene under a private Xvfb server, moves
+the mouse and presses keys with xdotool (XTEST, the same path as a real keyboard), lets
+the program quit through its own keys, and reads what it saved and reported.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from realtime.app.edit import Document
+from realtime.app.pick import key_points, screen_points
+from realtime.app.solving import solve_tracks
+from realtime.model.scene import load_scene
+from realtime.model.take import load_take
+from realtime.render.camera import View
+from tests.render_scenes import REPO, STRAIGHT, TOP_CAMERA, straight_scene, write_scene
+
+SIZE = (800, 600)
+STEP_S = 2.5  # between events: several frames of the software-rendered window
+
+
+@pytest.fixture(scope="module")
+def xvfb():
+    exe, tool = shutil.which("Xvfb"), shutil.which("xdotool")
+    assert exe, "Xvfb is required for the window tests (Debian: apt-get install xvfb)"
+    assert tool, "xdotool is required for the edit session tests (apt-get install xdotool)"
+    read_fd, write_fd = os.pipe()
+    proc = subprocess.Popen([exe, "-displayfd", str(write_fd), "-screen", "0", "1024x768x24",
+                             "-nolisten", "tcp"], pass_fds=(write_fd,),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(write_fd)
+    with os.fdopen(read_fd) as pipe:
+        number = pipe.readline().strip()
+    assert number, "Xvfb did not report a display"
+    yield f":{number}"
+    proc.terminate()
+    proc.wait(timeout=10)
+
+
+def session(display: str, scene: Path, steps: list[list[str]], extra: list[str],
+            report: Path) -> dict:
+    """Run the program, play ``steps`` (xdotool argument lists), wait for it to quit."""
+    env = {k: v for k, v in os.environ.items() if k != "WAYLAND_DISPLAY"}
+    env.update(DISPLAY=display, PYTHONPATH=str(REPO))
+    app = subprocess.Popen([sys.executable, str(REPO / "run.py"), str(scene), "--size",
+                            f"{SIZE[0]}x{SIZE[1]}", "--report", str(report), *extra],
+                           cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    try:
+        found = subprocess.run(["xdotool", "search", "--sync", "--onlyvisible", "--name",
+                                "realtime - "], env=env, capture_output=True, text=True,
+                               timeout=180)
+        window = found.stdout.split()[0]
+        time.sleep(3 * STEP_S)  # the first frames (solve, shaders, panels) come slowly
+        for step in steps:
+            args = [a.replace("WINDOW", window) for a in step]
+            subprocess.run(["xdotool", *args], env=env, check=True, timeout=30)
+            time.sleep(STEP_S)
+        out, err = app.communicate(timeout=180)
+    finally:
+        if app.poll() is None:
+            app.kill()
+            app.wait()
+    assert app.returncode == 0, err
+    return json.loads(report.read_text())
+
+
+def key_pixel(scene: Path, track: int, key: int, camera: str) -> tuple[int, int]:
+    """Where the program draws a key's gizmo with a scene camera, from the same solve."""
+    loaded = load_scene(scene)
+    doc = Document(loaded.take, tuple(t.rig for t in loaded.tracks),
+                   tuple(str(t.rig_path) for t in loaded.tracks))
+    motion = solve_tracks(doc, loaded.terrain, [track])[0]
+    cam = next(c for c in loaded.cameras if c.name == camera)
+    view = View(cam.position, cam.target, fov_deg=cam.fov_deg)
+    x, y = screen_points(view, key_points(doc.tracks[track].keys, motion)[key:key + 1],
+                         *SIZE)[0]
+    return int(round(x)), int(round(y))
+
+
+def test_drag_a_key_undo_redo_save(xvfb, tmp_path):
+    scene = straight_scene(tmp_path / "scene")
+    x, y = key_pixel(scene, 0, 1, "above")
+    drag = 110  # pixels to the right: world +X under this camera
+    steps = [
+        ["mousemove", "--window", "WINDOW", str(x), str(y)],
+        ["mousedown", "1"],
+        ["mousemove", "--window", "WINDOW", str(x + drag // 2), str(y)],
+        ["mousemove", "--window", "WINDOW", str(x + drag), str(y)],
+        ["mouseup", "1"],
+        ["key", "ctrl+z"],
+        ["key", "ctrl+shift+z"],
+        ["key", "ctrl+s"],
+        ["key", "Escape"],  # leaves edit mode
+        ["key", "Escape"],  # quits: nothing unsaved
+    ]
+    report = session(xvfb, scene, steps, ["--camera", "above"], tmp_path / "run.json")
+    assert report["quit"] and not report["dirty"]
+    assert report["undo"] == "move keys"
+    saved = load_take(scene / "take.take.json").tracks[0].keys
+    original = STRAIGHT[1]
+    # 110 px at 40 m height with a 50 deg field of view on 600 px: about 6.8 m.
+    assert 4.0 < saved[1].x - original["x"] < 9.0
+    assert abs(saved[1].y - original["y"]) < 0.5
+    assert saved[1].t == original["t"] and saved[0].x == STRAIGHT[0]["x"]
+    assert not (scene / "take.take.json.autosave").exists()
+
+
+def two_cars(folder: Path) -> Path:
+    second = [dict(k, x=k["x"] + 6.0) for k in STRAIGHT]
+    return write_scene(folder, [{"name": "car", "keys": STRAIGHT},
+                                {"name": "van", "keys": second, "color": (0.1, 0.3, 0.9)}],
+                       TOP_CAMERA)
+
+
+HOTKEYS = [["key", "Tab"], ["key", "c"], ["key", "c"], ["key", "space"], ["key", "e"],
+           ["key", "Right"], ["key", "Right"]]
+
+
+def check_hotkeys(report: dict) -> None:
+    assert report["selected"] == 1, "Tab selects the next vehicle"
+    assert report["camera"] == "top", "C twice: chase -> orbit -> top"
+    assert report["playing"] is False, "Space pauses (E keeps it paused)"
+    assert report["mode"] == "play" and report["quit"], "Esc left edit mode, then quit"
+
+
+def test_every_hotkey_works_with_the_panels_hidden(xvfb, tmp_path):
+    scene = two_cars(tmp_path / "scene")
+    steps = [["mousemove", "--window", "WINDOW", "400", "300"],
+             # Tab twice with the panels up must not give a text field the keyboard.
+             ["key", "Tab"], ["key", "Tab"], ["key", "h"], *HOTKEYS,
+             ["key", "Escape"], ["key", "Escape"]]
+    report = session(xvfb, scene, steps, [], tmp_path / "run.json")
+    check_hotkeys(report)
+    assert report["show_ui"] is False
+
+
+def test_no_ui_keeps_the_hotkeys(xvfb, tmp_path):
+    scene = two_cars(tmp_path / "scene")
+    steps = [["mousemove", "--window", "WINDOW", "400", "300"], *HOTKEYS,
+             ["key", "Escape"], ["key", "Escape"]]
+    report = session(xvfb, scene, steps, ["--no-ui"], tmp_path / "run.json")
+    check_hotkeys(report)
