@@ -39,7 +39,7 @@ from realtime.capture.drive import LiveVehicle
 from realtime.errors import RealtimeError
 from realtime.model.scene import Scene
 from realtime.render.context import Window
-from realtime.render.frames import FramePose, MotionFrames
+from realtime.render.frames import FramePose
 from realtime.render.sceneview import SceneView
 
 FIXED_DT = 1.0 / 120.0
@@ -327,10 +327,12 @@ class App:
                                            rig=doc.rigs[i])
         self.scene.take = doc.take
         if touched:
+            frames = self.view.frames
             for i, motion in zip(touched, solve_tracks(doc, self.scene.terrain, touched),
                                  strict=True):
-                self.view.motions[i] = motion
-            self.view.frames = MotionFrames(self.view.motions)
+                frames = frames.replace(i, motion)
+            self.view.frames = frames
+            self.view.motions = frames.motions
         keys = self.state.selected_keys
         count = len(doc.tracks[self.state.selected].keys)
         self.state.selected_keys = frozenset(k for k in keys if k < count)

@@ -15,6 +15,7 @@ SUITES = {
     "export": "export time per format for 21 vehicles x 300 frames",
     "fit": "auto-rig fit time per model, including a 500k-triangle model",
     "drive": "live driving: LiveVehicle.step and motion() per call, input mapping",
+    "edit": "edit command -> re-solved motion for 21 vehicles on the rough course",
 }
 
 

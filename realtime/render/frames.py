@@ -38,6 +38,20 @@ class MotionFrames:
         self.wheels = np.stack([_pad(m.wheels, f) for m in motions])  # (V, F, 4, 4, 4)
         self.limit_flags = np.stack([_pad(m.limit_flags.astype(np.int64), f) for m in motions])
 
+    def replace(self, index: int, motion: Motion) -> MotionFrames:
+        """One vehicle's motion swapped in place (an edit's re-solve); a new stack only
+        when the take's length changed."""
+        if motion.frame_count != self.frame_count:
+            motions = list(self.motions)
+            motions[index] = motion
+            return MotionFrames(motions)
+        self.motions[index] = motion
+        self.body[index] = motion.body
+        self.chassis[index] = motion.chassis
+        self.wheels[index] = motion.wheels
+        self.limit_flags[index] = motion.limit_flags
+        return self
+
     @property
     def vehicle_count(self) -> int:
         return len(self.motions)

@@ -1,0 +1,116 @@
+"""``run.py bench edit``: from an edit command to the updated frame's solved motion.
+
+21 vehicles on the rough course (its three tracks, seven times each, side by side). Each
+sample applies one command through the history (a key drag, a retime, a rig change),
+re-solves only the edited vehicle, ground included, puts its motion back among the
+others and reads the frame's pose for all vehicles: what the program does between a
+mouse move and the redrawn frame, less the GL upload. Prints median and 95th
+percentile against one 60 Hz frame (16.7 ms).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from realtime.app import edit
+from realtime.app.rigpanel import set_field
+from realtime.app.solving import solve_tracks
+from realtime.model.scene import load_scene
+from realtime.render.frames import MotionFrames
+
+ROOT = Path(__file__).resolve().parents[2]
+FRAME_MS = 1000.0 / 60.0
+COPIES = 7
+
+
+def bench_document(scene_path: Path) -> tuple[edit.Document, object]:
+    """21 tracks: the scene's tracks side by side, each on its own rig file."""
+    scene = load_scene(scene_path)
+    tracks, rigs, files = [], [], []
+    for copy in range(COPIES):
+        offset = 1.2 * (copy - COPIES // 2)
+        for track, scene_track in zip(scene.take.tracks, scene.tracks, strict=True):
+            keys = tuple(replace(k, x=k.x + offset) for k in track.keys)
+            tracks.append(replace(track, name=f"{track.name}_{copy}", keys=keys))
+            rigs.append(scene_track.rig)
+            files.append(f"{scene_track.rig_path}#{copy}")
+    take = replace(scene.take, tracks=tuple(tracks))
+    return edit.Document(take, tuple(rigs), tuple(files)), scene.terrain
+
+
+def edit_for(kind: str, doc: edit.Document, rng: np.random.Generator) -> edit.Command:
+    i = int(rng.integers(len(doc.tracks)))
+    keys = doc.tracks[i].keys
+    k = int(rng.integers(1, len(keys)))
+    if kind == "key drag":
+        return edit.move_keys(doc, i, [k], float(rng.uniform(-0.5, 0.5)),
+                              float(rng.uniform(-0.5, 0.5)))
+    if kind == "retime":
+        return edit.retime_keys(doc, i, [k], float(rng.uniform(-0.3, 0.3)), doc.take.fps)
+    rig = doc.rigs[i]
+    speed = float(rng.uniform(30.0, 90.0))
+    return edit.change_rig(doc, doc.rig_files[i], set_field(rig, "limits", "max_speed_kmh",
+                                                            speed))
+
+
+def time_edits(kind: str, repeats: int, doc: edit.Document, terrain: object,
+               motions: list) -> tuple[list[float], list[float]]:
+    """(total ms, solve ms) per edit; edits accumulate like a user's drags do."""
+    history = edit.History(doc)
+    rng = np.random.default_rng(3)
+    frames = MotionFrames(list(motions))
+    totals, solves = [], []
+    for n in range(repeats):
+        start = time.perf_counter()
+        touched = history.do(edit_for(kind, history.doc, rng))
+        solve_start = time.perf_counter()
+        solved_motions = solve_tracks(history.doc, terrain, touched)
+        solved = time.perf_counter()
+        for i, motion in zip(touched, solved_motions, strict=True):
+            frames = frames.replace(i, motion)
+        frames.pose(n % frames.frame_count)
+        end = time.perf_counter()
+        totals.append((end - start) * 1e3)
+        solves.append((solved - solve_start) * 1e3)
+    return totals, solves
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--repeats", type=int, default=60, help="timed edits per kind")
+    parser.add_argument("--scene", default=str(ROOT / "scenes" / "rough"),
+                        help="scene whose tracks are copied to 21 vehicles")
+
+
+def _p95(values: list[float]) -> float:
+    return float(np.percentile(values, 95))
+
+
+def run(args: argparse.Namespace) -> int:
+    doc, terrain = bench_document(Path(args.scene))
+    motions = solve_tracks(doc, terrain)  # also compiles and warms every kernel
+    frames = motions[0].frame_count
+    print(f"edit: {len(doc.tracks)} vehicles x {frames} frames on {Path(args.scene).name}, "
+          f"terrain {getattr(terrain, 'triangle_count', 0)} triangles; "
+          f"{args.repeats} edits per kind")
+    print(f"load average {os.getloadavg()[0]:.2f} (other work on the machine slows every row)")
+    print(f"{'edit':>11} {'median ms':>10} {'p95 ms':>8} {'solve med':>10} "
+          f"{'in 16.7 ms':>11}")
+    ok = True
+    for kind in ("key drag", "retime", "rig change"):
+        time_edits(kind, 3, doc, terrain, list(motions))  # warm this path
+        totals, solves = time_edits(kind, args.repeats, doc, terrain, list(motions))
+        med, p95 = statistics.median(totals), _p95(totals)
+        inside = "yes" if med <= FRAME_MS and p95 <= FRAME_MS else "no"
+        ok &= inside == "yes"
+        print(f"{kind:>11} {med:>10.2f} {p95:>8.2f} {statistics.median(solves):>10.2f} "
+              f"{inside:>11}")
+    print("target met: median and p95 inside one 60 Hz frame" if ok else
+          "target missed on this run (see load average)")
+    return 0
