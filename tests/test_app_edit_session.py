@@ -151,3 +151,19 @@ def test_no_ui_keeps_the_hotkeys(xvfb, tmp_path):
              ["key", "Escape"], ["key", "Escape"]]
     report = session(xvfb, scene, steps, ["--no-ui"], tmp_path / "run.json")
     check_hotkeys(report)
+
+
+def test_quitting_with_unsaved_work_asks_first(xvfb, tmp_path):
+    scene = straight_scene(tmp_path / "scene")
+    before = (scene / "take.take.json").read_text()
+    steps = [["mousemove", "--window", "WINDOW", "400", "200"],
+             ["key", "e"], ["key", "a"], ["key", "v"],  # edit: reverse into every key
+             ["key", "Escape"],  # leaves edit mode
+             ["key", "Escape"],  # asks: unsaved changes
+             ["key", "Escape"],  # stays
+             ["key", "Escape"],  # asks again
+             ["key", "n"]]  # quits without saving
+    report = session(xvfb, scene, steps, [], tmp_path / "run.json")
+    assert report["quit"] and report["dirty"]
+    assert report["undo"] == "toggle reverse"
+    assert (scene / "take.take.json").read_text() == before
