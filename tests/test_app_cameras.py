@@ -5,9 +5,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from realtime.app.cameras import CameraRig, ChaseCamera
 from realtime.app.loop import Playback
+from realtime.errors import RealtimeError
 from realtime.model.scene import Camera
 from realtime.solver.transforms import compose, rot_z
 
@@ -43,6 +45,27 @@ def test_rig_cycles_modes_and_skips_scene_without_cameras():
     assert rig.view().eye == (1, 2, 3)
     rig.orbit.orbit(0.0, 10.0)
     assert rig.orbit.elevation <= math.radians(89)
+
+
+def test_c_reaches_every_scene_camera_then_comes_round():
+    pts = np.array([[0, 0, 0], [50, 80, 2.0]])
+    cams = [Camera(n, (i, 2, 3), (0, 0, 0)) for i, n in enumerate(("hero", "kerb", "wide"))]
+    rig = CameraRig(cams, pts)
+    seen = [rig.describe()]
+    for _ in range(6):
+        rig.cycle()
+        seen.append(rig.describe())
+    assert seen == ["chase", "orbit", "top", "scene:hero", "scene:kerb", "scene:wide", "chase"]
+    rig.choose("kerb")
+    assert rig.view().eye == (1, 2, 3)
+    with pytest.raises(RealtimeError, match="cameras: chase, orbit, top, hero"):
+        rig.choose("drone")
+
+
+def test_playback_plays_its_range_in_a_loop():
+    pb = Playback(duration=10.0, fps=24.0, time=2.0, range=(2.0, 4.0))
+    pb.step(3.0)
+    assert pb.time == pytest.approx(3.0)
 
 
 def test_playback_loops_and_scrub_clamps():

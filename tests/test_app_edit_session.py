@@ -123,13 +123,13 @@ def two_cars(folder: Path) -> Path:
                        TOP_CAMERA)
 
 
-HOTKEYS = [["key", "Tab"], ["key", "c"], ["key", "c"], ["key", "space"], ["key", "e"],
+HOTKEYS = [["key", "Tab"], ["key", "c", "c"], ["key", "space"], ["key", "e"],
            ["key", "Right"], ["key", "Right"]]
 
 
 def check_hotkeys(report: dict) -> None:
     assert report["selected"] == 1, "Tab selects the next vehicle"
-    assert report["camera"] == "top", "C twice: chase -> orbit -> top"
+    assert report["camera"] == "top", "C twice in one burst: chase -> orbit -> top"
     assert report["playing"] is False, "Space pauses (E keeps it paused)"
     assert report["mode"] == "play" and report["quit"], "Esc left edit mode, then quit"
 
@@ -167,3 +167,27 @@ def test_quitting_with_unsaved_work_asks_first(xvfb, tmp_path):
     assert report["quit"] and report["dirty"]
     assert report["undo"] == "toggle reverse"
     assert (scene / "take.take.json").read_text() == before
+
+
+def test_typed_grab_and_rotate_then_insert_at_the_playhead(xvfb, tmp_path):
+    """G X 5 Enter moves a key exactly 5 m along X; R 90 Enter turns it; I inserts."""
+    scene = straight_scene(tmp_path / "scene")
+    x, y = key_pixel(scene, 0, 1, "above")
+    steps = [
+        ["mousemove", "--window", "WINDOW", str(x), str(y)],
+        ["click", "1"],  # selects the key, enters edit mode
+        ["key", "g"], ["key", "x"], ["key", "5"], ["key", "Return"],
+        ["key", "r"], ["key", "9", "0"], ["key", "Return"],
+        ["key", "Home"], ["key", *["Right"] * 12],  # one burst: every press counts
+        ["key", "i"],
+        ["key", "ctrl+s"], ["key", "Escape"], ["key", "Escape"],
+    ]
+    report = session(xvfb, scene, steps, ["--camera", "above"], tmp_path / "run.json")
+    assert report["quit"] and not report["dirty"]
+    assert report["playback_time"] == pytest.approx(0.5)
+    keys = load_take(scene / "take.take.json").tracks[0].keys
+    assert len(keys) == 3
+    assert keys[1].t == pytest.approx(0.5)
+    moved = keys[2]
+    assert (moved.x, moved.y) == pytest.approx((STRAIGHT[1]["x"] + 5.0, STRAIGHT[1]["y"]))
+    assert moved.heading_deg == pytest.approx(90.0)

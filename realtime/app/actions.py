@@ -65,6 +65,7 @@ class Act(StrEnum):
     ANSWER_SAVE = "answer_save"  # the quit question: save, then quit
     ANSWER_DISCARD = "answer_discard"  # quit without saving
     # Panel-only actions (no default key); their value travels in Request.value.
+    SET_MODE = "set_mode"
     SELECT_VEHICLE = "select_vehicle"
     SELECT_KEYS = "select_keys"
     SCRUB = "scrub"

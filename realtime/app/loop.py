@@ -425,6 +425,7 @@ class App:
             Act.SAVE: lambda _: self.save(),
             Act.ANSWER_SAVE: lambda _: self.answer(True),
             Act.ANSWER_DISCARD: lambda _: self.answer(False),
+            Act.SET_MODE: lambda v: self.set_mode(str(v)),
             Act.SELECT_VEHICLE: lambda v: self.select(int(v)),  # type: ignore[arg-type]
             Act.SELECT_KEYS: lambda v: vp.select_keys(v),
             Act.SCRUB: lambda v: (setattr(pb, "playing", False), pb.scrub(int(v))),  # type: ignore[arg-type]

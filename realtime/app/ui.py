@@ -96,6 +96,8 @@ class UiView:
     dragging: str | None
     grip: float
     take_name: str
+    key_labels: tuple[tuple[float, float, str], ...] = ()  # late keys: pixel and text
+
 
     @classmethod
     def of(cls, app: App) -> UiView:
@@ -125,7 +127,7 @@ class UiView:
             dirty=app.dirty, question=app.state.question, message=app.state.message,
             box=app.viewport.box, dragging=None if op is None else op.kind,
             grip=app.live.settings.lateral_grip if app.live is not None else math.inf,
-            take_name=app.scene.take_path.name,
+            take_name=app.scene.take_path.name, key_labels=_key_labels(app),
         )
 
 
@@ -189,6 +191,8 @@ class Ui:
             (x0, y0), (x1, y1) = view.box
             draw.add_rect((min(x0, x1), min(y0, y1)), (max(x0, x1), max(y0, y1)),
                           imgui.get_color_u32((1.0, 0.62, 0.1, 1.0)), 0.0, 0, 1.5)
+        for x, y, text in view.key_labels if panels else ():
+            draw.add_text((x + 12, y - 20), imgui.get_color_u32(LIMIT_RGBA), text)
         if view.message:
             size = imgui.get_io().display_size
             y = size.y - (Timeline.HEIGHT + 30 if panels else 30)
@@ -278,9 +282,8 @@ class Ui:
         imgui.begin(f"Scene: {view.scene_name}")
         imgui.separator_text("Mode")
         for mode, key in (("play", "Esc"), ("edit", "E"), ("drive", "Enter")):
-            if imgui.radio_button(f"{mode} ({key})", view.mode == mode):
-                out.append(Request({"play": Act.ESCAPE, "edit": Act.EDIT,
-                                    "drive": Act.DRIVE}[mode]))
+            if imgui.radio_button(f"{mode} ({key})", view.mode == mode) and view.mode != mode:
+                out.append(Request(Act.SET_MODE, mode))
             imgui.same_line()
         imgui.new_line()
         imgui.begin_disabled(view.undo_label is None)
@@ -396,6 +399,27 @@ class Ui:
         self.backend.shutdown()
         self.implot.destroy_context()
         self.imgui.destroy_context()
+
+
+def _key_labels(app: App) -> tuple[tuple[float, float, str], ...]:
+    """Beside each late or missed key of the selected vehicle: how late, how far off."""
+    from realtime.app import pick
+
+    i = app.state.selected
+    motion = app.view.motions[i]
+    late = late_keys(motion)
+    keys = app.shown_doc.tracks[i].keys
+    if not late or not app.state.show_keys or app.live is not None:
+        return ()
+    px = pick.screen_points(app.cameras.view(), pick.key_points(keys, motion),
+                            *app.viewport.size())
+    labels = []
+    for k, lateness, miss in late:
+        if k >= len(keys) or not np.isfinite(px[k]).all():
+            continue
+        when = "never reached" if not math.isfinite(lateness) else f"{lateness:+.2f} s"
+        labels.append((float(px[k, 0]), float(px[k, 1]), f"{when}, {miss:.1f} m off"))
+    return tuple(labels)
 
 
 def _key_edit(view: UiView, key: int, name: str, value: object):

@@ -85,6 +85,10 @@ class Viewport:
 
     # -- geometry of the current view ---------------------------------------------------
 
+    def size(self) -> tuple[int, int]:
+        """The window in pixels (what the cursor and picking use)."""
+        return self._size()
+
     def _size(self) -> tuple[int, int]:
         w, h = glfw.get_window_size(self.app.window.handle)
         return max(int(w), 1), max(int(h), 1)
