@@ -191,3 +191,25 @@ def test_typed_grab_and_rotate_then_insert_at_the_playhead(xvfb, tmp_path):
     moved = keys[2]
     assert (moved.x, moved.y) == pytest.approx((STRAIGHT[1]["x"] + 5.0, STRAIGHT[1]["y"]))
     assert moved.heading_deg == pytest.approx(90.0)
+
+
+def test_lowering_max_speed_in_the_rig_panel_makes_the_car_arrive_later(xvfb, tmp_path):
+    """Drag the Rig tab's max speed down with the mouse; the key report says the car is late."""
+    slow = [dict(STRAIGHT[0]), dict(STRAIGHT[1], t=8.0)]  # 24 m in 8 s: on time at first
+    scene = write_scene(tmp_path / "scene", [{"name": "car", "keys": slow}], TOP_CAMERA)
+    loaded = load_scene(scene)
+    doc = Document(loaded.take, (loaded.tracks[0].rig,), (str(loaded.tracks[0].rig_path),))
+    assert solve_tracks(doc, None)[0].key_report[1].lateness < 0.05
+    rig_file = loaded.tracks[0].rig_path
+    rig_text = rig_file.read_text()
+    # Where the panel puts the Rig tab and the max speed field in a 1024x768 window.
+    steps = [["mousemove", "--window", "WINDOW", "775", "190"], ["click", "1"],
+             ["mousemove", "--window", "WINDOW", "772", "470"], ["mousedown", "1"],
+             ["mousemove", "--window", "WINDOW", "600", "470"],
+             ["mousemove", "--window", "WINDOW", "300", "470"], ["mouseup", "1"],
+             ["key", "Escape"], ["key", "n"]]  # asks about the unsaved change; no
+    report = session(xvfb, scene, steps, ["--camera", "above", "--size", "1024x768"],
+                     tmp_path / "run.json")
+    assert report["undo"] == "set max speed" and report["dirty"] and report["quit"]
+    assert report["key_report"][1]["lateness"] > 1.0, report["key_report"]
+    assert rig_file.read_text() == rig_text, "the rig file is written only by a save"

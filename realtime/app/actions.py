@@ -47,6 +47,7 @@ class Act(StrEnum):
     NEXT_CAMERA = "next_camera"
     TOGGLE_UI = "toggle_ui"
     RELOAD_SHADERS = "reload_shaders"
+    SCREENSHOT = "screenshot"
     ESCAPE = "escape"  # leave the current mode, cancel a drag, or ask to quit
     QUIT = "quit"
     UNDO = "undo"
@@ -166,6 +167,7 @@ DEFAULT_BINDINGS: Mapping[Act, tuple[Binding, ...]] = {
     Act.NEXT_CAMERA: (_b("c"),),
     Act.TOGGLE_UI: (_b("h"),),
     Act.RELOAD_SHADERS: (_b("f5"),),
+    Act.SCREENSHOT: (_b("f12", CONTEXTS),),
     Act.ESCAPE: (_b("escape", CONTEXTS),),
     Act.QUIT: (_b("ctrl+q"),),
     Act.UNDO: (_b("ctrl+z", VIEW, True),),

@@ -165,6 +165,7 @@ class App:
         self._autosave_at = self.clock() + AUTOSAVE_S
         self.autosave: edit.Autosave | None = None
         self.pending: list[object] = []
+        self.shot_requested = False
         self.ui = None
         if ui:
             from realtime.app.ui import Ui
@@ -426,6 +427,7 @@ class App:
             Act.ANSWER_SAVE: lambda _: self.answer(True),
             Act.ANSWER_DISCARD: lambda _: self.answer(False),
             Act.SET_MODE: lambda v: self.set_mode(str(v)),
+            Act.SCREENSHOT: lambda _: setattr(self, "shot_requested", True),
             Act.SELECT_VEHICLE: lambda v: self.select(int(v)),  # type: ignore[arg-type]
             Act.SELECT_KEYS: lambda v: vp.select_keys(v),
             Act.SCRUB: lambda v: (setattr(pb, "playing", False), pb.scrub(int(v))),  # type: ignore[arg-type]
@@ -608,6 +610,11 @@ class App:
             self._count_fps(frame_dt)
             if screenshot_every is not None and drawn % screenshot_every[0] == 0:
                 self.screenshot(Path(screenshot_every[1]) / f"frame_{drawn:05d}.png")
+            if self.shot_requested:
+                self.shot_requested = False
+                stamp = time.strftime("%Y%m%d_%H%M%S")
+                path = Path("screenshots") / f"{self.scene.name}_{stamp}_{drawn:05d}.png"
+                self.say(f"screenshot: {self.screenshot(path)}")
             if frames_limit is not None and drawn >= frames_limit:
                 if screenshot is not None:
                     shot = self.screenshot(screenshot)

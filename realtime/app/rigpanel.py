@@ -1,4 +1,4 @@
-"""The rig panel: the selected vehicle's dimensions and limits, edited live.
+"""The rig tab: the selected vehicle's dimensions and limits, edited live.
 
 Dragging a value previews it (the vehicles on that rig re-solve each frame); letting go
 puts one ReplaceRig command on the history. A limit left unticked means "no limit".
@@ -57,21 +57,13 @@ def set_field(rig, section: str, name: str, value: float | None):
 
 
 def rig_panel(imgui: Any, view: UiView, out: list, owner: Any) -> None:
+    """The rig tab's contents (inside the vehicle window)."""
     from realtime.app.viewport import PanelEdit
 
-    size = imgui.get_io().display_size
-    imgui.set_next_window_pos((size.x - 12, 400), imgui.Cond_.first_use_ever, (1.0, 0.0))
-    imgui.set_next_window_size((300, 0), imgui.Cond_.first_use_ever)
-    imgui.set_next_window_collapsed(True, imgui.Cond_.first_use_ever)
-    imgui.set_next_window_bg_alpha(0.8)
     i = view.selected
     shown = view.shown.rigs[i]
     file = view.doc.rig_files[i]
-    expanded, _ = imgui.begin(f"Rig: {shown.name}###Rig", None,
-                              imgui.WindowFlags_.no_focus_on_appearing)
-    if not expanded:
-        imgui.end()
-        return
+    imgui.text(f"rig: {shown.name}")
     sharing = len(view.doc.tracks_of(file))
     if sharing > 1:
         imgui.text_disabled(f"shared by {sharing} vehicles")
@@ -110,4 +102,3 @@ def rig_panel(imgui: Any, view: UiView, out: list, owner: Any) -> None:
     imgui.same_line()
     if imgui.button("save as new rig") and owner._rig_path.strip():
         out.append(Request(Act.SAVE_RIG_AS, owner._rig_path.strip()))
-    imgui.end()

@@ -143,7 +143,8 @@ class Ui:
         implot.create_context()
         io = imgui.get_io()
         io.set_ini_filename("")  # no imgui.ini next to the user's files
-        io.config_input_trickle_event_queue = False  # every queued event counts this frame
+        # imgui spreads a press and release of one frame over two (clicks work at low frame
+        # rates); hotkeys do not go through imgui, so a burst of them is never trickled.
         io.config_flags &= ~imgui.ConfigFlags_.nav_enable_keyboard
         font = _font_path()
         if font.exists():
@@ -175,8 +176,7 @@ class Ui:
         if panels:
             self._hud(view)
             self._scene_panel(view, out)
-            self._key_panel(view, out)
-            rig_panel(imgui, view, out, self)
+            self._vehicle_panel(view, out)
             self.timeline.draw(view, out)
         self._question(view, out)
         self._overlay(view, panels)
@@ -337,15 +337,31 @@ class Ui:
                 imgui.text_wrapped(f"{name}: {message[:300]}")
         imgui.end()
 
+    def _vehicle_panel(self, view: UiView, out: list) -> None:
+        """The selected vehicle: a Keys tab and a Rig tab, as tall as the room allows."""
+        imgui = self.imgui
+        size = imgui.get_io().display_size
+        top = 150.0
+        imgui.set_next_window_pos((size.x - 12, top), imgui.Cond_.always, (1.0, 0.0))
+        room = max(size.y - Timeline.HEIGHT - top - 8, 150.0)
+        imgui.set_next_window_size_constraints((300, 60), (600, room))
+        imgui.set_next_window_bg_alpha(0.8)
+        imgui.begin(f"Vehicle: {view.names[view.selected]}###Vehicle", None,
+                    imgui.WindowFlags_.always_auto_resize)
+        if imgui.begin_tab_bar("##vehicle"):
+            if imgui.begin_tab_item("Keys")[0]:
+                self._key_panel(view, out)
+                imgui.end_tab_item()
+            if imgui.begin_tab_item("Rig")[0]:
+                rig_panel(imgui, view, out, self)
+                imgui.end_tab_item()
+            imgui.end_tab_bar()
+        imgui.end()
+
     def _key_panel(self, view: UiView, out: list) -> None:
         """The selected keys' exact values (Enter commits a typed value) and the key report."""
         imgui = self.imgui
-        size = imgui.get_io().display_size
-        imgui.set_next_window_pos((size.x - 12, 150), imgui.Cond_.first_use_ever, (1.0, 0.0))
-        imgui.set_next_window_size((300, 0), imgui.Cond_.first_use_ever)
-        imgui.set_next_window_bg_alpha(0.8)
         i = view.selected
-        imgui.begin(f"Keys: {view.names[i]}###Keys")
         keys = view.shown.tracks[i].keys
         chosen = sorted(k for k in view.selected_keys if k < len(keys))
         if not chosen:
@@ -393,7 +409,6 @@ class Ui:
                     f"{r.lateness:+.2f} s late"
                 imgui.text_colored(LIMIT_RGBA, f"key {r.index} @ {r.t:.2f} s: {when}, "
                                    f"{r.miss:.2f} m off")
-        imgui.end()
 
     def shutdown(self) -> None:
         self.backend.shutdown()
