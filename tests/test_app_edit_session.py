@@ -75,7 +75,8 @@ def session(display: str, scene: Path, steps: list[list[str]], extra: list[str],
     return json.loads(report.read_text())
 
 
-def key_pixel(scene: Path, track: int, key: int, camera: str) -> tuple[int, int]:
+def key_pixel(scene: Path, track: int, key: int, camera: str,
+              size: tuple[int, int] = SIZE) -> tuple[int, int]:
     """Where the program draws a key's gizmo with a scene camera, from the same solve."""
     loaded = load_scene(scene)
     doc = Document(loaded.take, tuple(t.rig for t in loaded.tracks),
@@ -84,7 +85,7 @@ def key_pixel(scene: Path, track: int, key: int, camera: str) -> tuple[int, int]
     cam = next(c for c in loaded.cameras if c.name == camera)
     view = View(cam.position, cam.target, fov_deg=cam.fov_deg)
     x, y = screen_points(view, key_points(doc.tracks[track].keys, motion)[key:key + 1],
-                         *SIZE)[0]
+                         *size)[0]
     return int(round(x)), int(round(y))
 
 
@@ -213,3 +214,26 @@ def test_lowering_max_speed_in_the_rig_panel_makes_the_car_arrive_later(xvfb, tm
     assert report["undo"] == "set max speed" and report["dirty"] and report["quit"]
     assert report["key_report"][1]["lateness"] > 1.0, report["key_report"]
     assert rig_file.read_text() == rig_text, "the rig file is written only by a save"
+
+
+def test_box_select_then_retime_on_the_dope_sheet(xvfb, tmp_path):
+    scene = straight_scene(tmp_path / "scene")
+    x, y = key_pixel(scene, 0, 1, "above", (1024, 768))
+    # The dope sheet's time axis in a 1024x768 window: 0 s at x=42, 4 s at x=493; the
+    # car's row at y=634 (the timeline is the bottom 250 pixels).
+    t_to_x = lambda t: str(int(round(42 + t / 4.0 * (493 - 42))))  # noqa: E731
+    steps = [["key", "e"],
+             ["mousemove", "--window", "WINDOW", str(x - 60), str(y - 50)], ["mousedown", "1"],
+             ["mousemove", "--window", "WINDOW", str(x + 50), str(y + 50)], ["mouseup", "1"],
+             ["mousemove", "--window", "WINDOW", t_to_x(4.0), "634"], ["mousedown", "1"],
+             ["mousemove", "--window", "WINDOW", t_to_x(3.5), "634"],
+             ["mousemove", "--window", "WINDOW", t_to_x(3.0), "636"], ["mouseup", "1"],
+             ["key", "ctrl+s"], ["key", "Escape"], ["key", "Escape"]]
+    report = session(xvfb, scene, steps, ["--camera", "above", "--size", "1024x768"],
+                     tmp_path / "run.json")
+    assert report["selected_keys"] == [1], "the box holds key 1 only"
+    assert report["undo"] == "retime keys" and not report["dirty"]
+    keys = load_take(scene / "take.take.json").tracks[0].keys
+    assert len(keys) == 2 and (keys[1].x, keys[1].y) == (STRAIGHT[1]["x"], STRAIGHT[1]["y"])
+    assert 2.8 < keys[1].t < 3.2
+    assert keys[1].t * 24 == pytest.approx(round(keys[1].t * 24)), "snapped to a frame"

@@ -190,7 +190,7 @@ class Ui:
         if view.box is not None:
             (x0, y0), (x1, y1) = view.box
             draw.add_rect((min(x0, x1), min(y0, y1)), (max(x0, x1), max(y0, y1)),
-                          imgui.get_color_u32((1.0, 0.62, 0.1, 1.0)), 0.0, 0, 1.5)
+                          imgui.get_color_u32((1.0, 0.62, 0.1, 1.0)), 0.0, 1.5)
         for x, y, text in view.key_labels if panels else ():
             draw.add_text((x + 12, y - 20), imgui.get_color_u32(LIMIT_RGBA), text)
         if view.message:
