@@ -237,3 +237,26 @@ def test_box_select_then_retime_on_the_dope_sheet(xvfb, tmp_path):
     assert len(keys) == 2 and (keys[1].x, keys[1].y) == (STRAIGHT[1]["x"], STRAIGHT[1]["y"])
     assert 2.8 < keys[1].t < 3.2
     assert keys[1].t * 24 == pytest.approx(round(keys[1].t * 24)), "snapped to a frame"
+
+
+def test_dragging_a_handle_turns_the_key_and_sets_the_handle(xvfb, tmp_path):
+    scene = straight_scene(tmp_path / "scene")
+    x, y = key_pixel(scene, 0, 1, "above")
+    loaded = load_scene(scene)
+    cam = loaded.cameras[0]
+    view = View(cam.position, cam.target, fov_deg=cam.fov_deg)
+    # Key 1's automatic in-handle ends a third of the chord (8 m) behind it.
+    hx, hy = screen_points(view, [[0.0, 16.0, 0.09]], *SIZE)[0]
+    to = (int(hx) + 60, int(hy))
+    steps = [["mousemove", "--window", "WINDOW", str(x), str(y)], ["click", "1"],
+             ["mousemove", "--window", "WINDOW", str(int(hx)), str(int(hy))],
+             ["mousedown", "1"], ["mousemove", "--window", "WINDOW", str(to[0] - 30), str(to[1])],
+             ["mousemove", "--window", "WINDOW", str(to[0]), str(to[1])], ["mouseup", "1"],
+             ["key", "ctrl+s"], ["key", "Escape"], ["key", "Escape"]]
+    report = session(xvfb, scene, steps, ["--camera", "above"], tmp_path / "run.json")
+    assert report["undo"] == "drag handle" and not report["dirty"]
+    key = load_take(scene / "take.take.json").tracks[0].keys[1]
+    assert (key.x, key.y) == (STRAIGHT[1]["x"], STRAIGHT[1]["y"]), "the key stays put"
+    # The handle end went right of the key's axis: the key now faces left of +Y.
+    assert 10.0 < key.heading_deg < 45.0
+    assert key.tan_in is not None and 7.0 < key.tan_in < 11.0
