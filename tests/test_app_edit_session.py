@@ -260,3 +260,20 @@ def test_dragging_a_handle_turns_the_key_and_sets_the_handle(xvfb, tmp_path):
     # The handle end went right of the key's axis: the key now faces left of +Y.
     assert 10.0 < key.heading_deg < 45.0
     assert key.tan_in is not None and 7.0 < key.tan_in < 11.0
+
+
+def test_an_autosave_left_by_a_crash_is_offered_back(xvfb, tmp_path):
+    from realtime.app import edit
+
+    scene = straight_scene(tmp_path / "scene")
+    loaded = load_scene(scene)
+    doc = Document(loaded.take, (loaded.tracks[0].rig,), (str(loaded.tracks[0].rig_path),))
+    lost_work = edit.move_keys(doc, 0, [1], 3.0, 0.0).apply(doc)
+    edit.write_autosave(lost_work, loaded.take_path)  # what a crashed session left behind
+    steps = [["mousemove", "--window", "WINDOW", "400", "200"],
+             ["key", "y"],  # recover it
+             ["key", "ctrl+s"], ["key", "Escape"]]
+    report = session(xvfb, scene, steps, ["--no-ui"], tmp_path / "run.json")
+    assert report["undo"] == "recover autosave" and not report["dirty"] and report["quit"]
+    assert load_take(loaded.take_path).tracks[0].keys[1].x == STRAIGHT[1]["x"] + 3.0
+    assert not edit.autosave_path(loaded.take_path).exists()
