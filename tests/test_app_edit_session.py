@@ -204,10 +204,10 @@ def test_lowering_max_speed_in_the_rig_panel_makes_the_car_arrive_later(xvfb, tm
     rig_file = loaded.tracks[0].rig_path
     rig_text = rig_file.read_text()
     # Where the panel puts the Rig tab and the max speed field in a 1024x768 window.
-    steps = [["mousemove", "--window", "WINDOW", "775", "190"], ["click", "1"],
-             ["mousemove", "--window", "WINDOW", "772", "470"], ["mousedown", "1"],
-             ["mousemove", "--window", "WINDOW", "600", "470"],
-             ["mousemove", "--window", "WINDOW", "300", "470"], ["mouseup", "1"],
+    steps = [["mousemove", "--window", "WINDOW", "775", "210"], ["click", "1"],
+             ["mousemove", "--window", "WINDOW", "772", "490"], ["mousedown", "1"],
+             ["mousemove", "--window", "WINDOW", "600", "490"],
+             ["mousemove", "--window", "WINDOW", "300", "490"], ["mouseup", "1"],
              ["key", "Escape"], ["key", "n"]]  # asks about the unsaved change; no
     report = session(xvfb, scene, steps, ["--camera", "above", "--size", "1024x768"],
                      tmp_path / "run.json")

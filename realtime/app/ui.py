@@ -270,8 +270,9 @@ class Ui:
         imgui.text(f"frame {view.frame:4d} / {view.last_frame}   t {view.time:6.2f} s")
         imgui.text_disabled(f"{view.frame_rate:5.1f} fps   camera: {view.camera}")
         if view.live is not None:
-            imgui.progress_bar(view.throttle, (160, 12), "throttle")
-            imgui.progress_bar(view.brake, (160, 12), "brake")
+            imgui.progress_bar(view.throttle, (110, 14), "throttle")
+            imgui.same_line()
+            imgui.progress_bar(view.brake, (110, 14), "brake")
         imgui.end()
 
     def _scene_panel(self, view: UiView, out: list) -> None:
@@ -341,7 +342,7 @@ class Ui:
         """The selected vehicle: a Keys tab and a Rig tab, as tall as the room allows."""
         imgui = self.imgui
         size = imgui.get_io().display_size
-        top = 150.0
+        top = 170.0  # below the HUD
         imgui.set_next_window_pos((size.x - 12, top), imgui.Cond_.always, (1.0, 0.0))
         room = max(size.y - Timeline.HEIGHT - top - 8, 150.0)
         imgui.set_next_window_size_constraints((300, 60), (600, room))
