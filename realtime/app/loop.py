@@ -34,6 +34,7 @@ from realtime.app.actions import Act, ActionTable, Request
 from realtime.app.cameras import CameraRig
 from realtime.app.events import EventQueue, KeyPress, Mouse
 from realtime.app.input import Controls, ControlScript, GlfwInputPoller
+from realtime.app.overlaycache import OverlayCache
 from realtime.app.solving import solve_tracks
 from realtime.capture.drive import LiveVehicle
 from realtime.errors import RealtimeError
@@ -174,6 +175,7 @@ class App:
         from realtime.app.viewport import Viewport
 
         self.viewport = Viewport(self)
+        self.overlays = OverlayCache(self.view.renderer)
         self._check_autosave()
         if drive is not None:
             self.select(self._track_index(drive))
@@ -341,8 +343,12 @@ class App:
         self.refresh_overlays()
 
     def refresh_overlays(self) -> None:
-        self.view.refresh_overlays(self.state.show_paths, self.state.show_keys)
-        self.viewport.refresh_selection()
+        """Paths, key gizmos and the selection; only what changed is rebuilt."""
+        focus = self.state.selected  # its lines redraw alone while it is edited
+        self.overlays.refresh([t.keys for t in self.shown_doc.tracks], self.view.motions,
+                              [t.color for t in self.scene.tracks], self.view.selected, focus,
+                              self.state.show_paths, self.state.show_keys,
+                              self.viewport.selection_lines())
 
     def save(self) -> bool:
         doc = self.history.doc

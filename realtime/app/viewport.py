@@ -513,14 +513,16 @@ class Viewport:
     # -- drawing what is selected -----------------------------------------------------------
 
     def refresh_selection(self) -> None:
-        """Highlight rings on the selected keys (the "edit" line layer)."""
+        self.app.refresh_overlays()
+
+    def selection_lines(self) -> tuple[np.ndarray, np.ndarray]:
+        """Double orange rings on the selected keys."""
         app = self.app
         i = app.state.selected
         keys = app.shown_doc.tracks[i].keys
         chosen = [k for k in sorted(app.state.selected_keys) if k < len(keys)]
         if not chosen or not app.state.show_keys:
-            app.view.renderer.set_lines("edit", np.zeros((0, 2, 3)), np.zeros((0, 2, 4)))
-            return
+            return np.zeros((0, 2, 3)), np.zeros((0, 2, 4))
         points = pick.key_points(keys, app.view.motions[i])[chosen] + [0.0, 0.0, 0.02]
         ring = np.linspace(0.0, 2 * math.pi, 33)
         circle = np.stack([np.cos(ring), np.sin(ring), np.zeros_like(ring)], axis=1)
@@ -530,7 +532,7 @@ class Viewport:
                 c = p + radius * circle
                 segs.append(np.stack([c[:-1], c[1:]], axis=1))
         lines = np.concatenate(segs)
-        app.view.renderer.set_lines("edit", lines, np.tile(SELECT_RGBA, (len(lines), 2, 1)))
+        return lines, np.tile(SELECT_RGBA, (len(lines), 2, 1))
 
 
 def _number(text: str) -> float | None:

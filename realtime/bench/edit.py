@@ -4,7 +4,8 @@
 sample applies one command through the history (a key drag, a retime, a rig change),
 re-solves only the edited vehicle, ground included, puts its motion back among the
 others and reads the frame's pose for all vehicles: what the program does between a
-mouse move and the redrawn frame, less the GL upload. Prints median and 95th
+mouse move and the redrawn frame (the edited vehicle's path and key lines welded for
+drawing included), less the GL upload. Prints median and 95th
 percentile against one 60 Hz frame (16.7 ms).
 """
 
@@ -20,10 +21,13 @@ from pathlib import Path
 import numpy as np
 
 from realtime.app import edit
+from realtime.app.overlaycache import track_lines
 from realtime.app.rigpanel import set_field
 from realtime.app.solving import solve_tracks
 from realtime.model.scene import load_scene
+from realtime.render import overlays
 from realtime.render.frames import MotionFrames
+from realtime.render.overlays import line_levels
 
 ROOT = Path(__file__).resolve().parents[2]
 FRAME_MS = 1000.0 / 60.0
@@ -75,7 +79,12 @@ def time_edits(kind: str, repeats: int, doc: edit.Document, terrain: object,
         solved = time.perf_counter()
         for i, motion in zip(touched, solved_motions, strict=True):
             frames = frames.replace(i, motion)
+            motions[i] = motion
         frames.pose(n % frames.frame_count)
+        for i in touched:  # the edited vehicle's path and key lines, welded for drawing
+            intent, over = track_lines(history.doc.tracks[i].keys, motions[i], (1, 1, 1),
+                                       1.0, True, True)
+            line_levels(*overlays.merge([intent, over]))
         end = time.perf_counter()
         totals.append((end - start) * 1e3)
         solves.append((solved - solve_start) * 1e3)
