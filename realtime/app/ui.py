@@ -97,6 +97,8 @@ class UiView:
     grip: float
     take_name: str
     key_labels: tuple[tuple[float, float, str], ...] = ()  # late keys: pixel and text
+    drag_status: str = ""  # "grab along X  5 m" while a drag goes on
+    mouse: tuple[float, float] = (0.0, 0.0)
 
 
     @classmethod
@@ -128,6 +130,8 @@ class UiView:
             box=app.viewport.box, dragging=None if op is None else op.kind,
             grip=app.live.settings.lateral_grip if app.live is not None else math.inf,
             take_name=app.scene.take_path.name, key_labels=_key_labels(app),
+            drag_status=app.viewport.status,
+            mouse=(app.viewport.mouse.x, app.viewport.mouse.y),
         )
 
 
@@ -191,6 +195,9 @@ class Ui:
             (x0, y0), (x1, y1) = view.box
             draw.add_rect((min(x0, x1), min(y0, y1)), (max(x0, x1), max(y0, y1)),
                           imgui.get_color_u32((1.0, 0.62, 0.1, 1.0)), 0.0, 1.5)
+        if view.drag_status:
+            draw.add_text((view.mouse[0] + 16, view.mouse[1] + 12),
+                          imgui.get_color_u32((1.0, 0.62, 0.1, 1.0)), view.drag_status)
         for x, y, text in view.key_labels if panels else ():
             draw.add_text((x + 12, y - 20), imgui.get_color_u32(LIMIT_RGBA), text)
         if view.message:

@@ -78,6 +78,17 @@ class Viewport:
         return self.op is not None and self.op.kind != "box"
 
     @property
+    def status(self) -> str:
+        """What the drag in progress does, for the screen: ``grab X 5 m``."""
+        op = self.op
+        if op is None or op.kind == "box":
+            return ""
+        text = op.kind + (f" along {op.lock.upper()}" if op.lock else "")
+        if op.typed:
+            text += f"  {op.typed} " + ("deg" if op.kind == "rotate" else "m")
+        return text
+
+    @property
     def box(self) -> tuple[tuple[float, float], tuple[float, float]] | None:
         if self.op is not None and self.op.kind == "box":
             return self.op.start_px, self.op.box_end
