@@ -17,6 +17,7 @@ SUITES = {
     "drive": "live driving: LiveVehicle.step and motion() per call, input mapping",
     "keyfit": "key fitting: keys per minute against baselines, fit speed, cost per frame",
     "app": "window loop frame time while driving (Xvfb), per pass, beside headless",
+    "edit": "edit command -> re-solved motion for 21 vehicles on the rough course",
 }
 
 
