@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Protocol
 
 from realtime.errors import FileFormatError, RealtimeError
-from realtime.model.fields import read_text, write_atomic
+from realtime.model.atomic import write_atomic
+from realtime.model.fields import read_text
 from realtime.model.rig import Rig, rig_from_dict, rig_to_dict, save_rig
 from realtime.model.take import DriverKey, Take, Track, save_take, take_from_dict, take_to_dict
 
