@@ -4,13 +4,17 @@ Rendering goes through a standalone EGL context. Each frame depends only on the 
 and its frame number (cameras are stateless), so a farm can render any chunk on its own
 and the frames match a full render. PNG and video encoding run on a worker thread while
 the next frame renders; video uses the ffmpeg bundled with imageio-ffmpeg (x264).
+
+PNG frames are written atomically with a manifest entry each (``realtime.farm.manifest``),
+so ``--skip-complete`` renders only the frames that are missing, stale or damaged. Each
+frame prints one line on stdout when it starts, when it is written and when it fails
+(``frame N start``, ``frame N done ...``, ``frame N error: ...``), for farm log parsers.
 """
 
 from __future__ import annotations
 
 import argparse
 import queue
-import sys
 import threading
 import time
 from pathlib import Path
@@ -33,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a scene camera name, overview, top or follow:VEHICLE")
     parser.add_argument("--video", default=None, help="also write an MP4 playblast to this file")
     parser.add_argument("--samples", type=int, default=4, help="MSAA samples (default 4)")
+    parser.add_argument("--skip-complete", action="store_true",
+                        help="render only frames whose file and manifest entry are not "
+                        "complete for this scene and these settings (PNG frames only)")
     parser.add_argument("--quiet", action="store_true", help="print only the summary")
 
 
@@ -58,9 +65,9 @@ def parse_frames(text: str | None, frame_count: int) -> range:
 class _Writer:
     """Worker thread writing PNGs and feeding ffmpeg, so encoding overlaps rendering."""
 
-    def __init__(self, out: Path | None, video: Path | None, size: tuple[int, int],
-                 fps: float) -> None:
-        self.out, self.video = out, video
+    def __init__(self, store, video: Path | None, size: tuple[int, int],
+                 fps: float, log=None) -> None:
+        self.store, self.video, self.log = store, video, log
         self.queue: queue.Queue = queue.Queue(maxsize=8)
         self.error: BaseException | None = None
         self._encoder = None
@@ -76,28 +83,38 @@ class _Writer:
         self.thread.start()
 
     def _run(self) -> None:
+        import io
+
         from PIL import Image
 
         while True:
             item = self.queue.get()
             if item is None:
                 break
-            frame, image = item
+            frame, image, started = item
             if self.error is not None:
                 continue
             try:
-                if self.out is not None:
-                    Image.fromarray(image).save(self.out / f"frame_{frame:05d}.png",
-                                                compress_level=3)
+                entry = None
+                if self.store is not None:
+                    data = io.BytesIO()
+                    Image.fromarray(image).save(data, format="PNG", compress_level=3)
+                    entry = self.store.write(frame, data.getvalue())
                 if self._encoder is not None:
                     self._encoder.send(np.ascontiguousarray(image))
+                if self.log is not None:
+                    written = f" {entry['file']} {entry['size']} bytes" if entry else ""
+                    self.log(f"frame {frame} done {time.perf_counter() - started:.3f} s"
+                             f"{written}")
             except BaseException as exc:  # reported on the main thread
                 self.error = exc
+                if self.log is not None:
+                    self.log(f"frame {frame} error: {exc}")
 
-    def put(self, frame: int, image: np.ndarray) -> None:
+    def put(self, frame: int, image: np.ndarray, started: float) -> None:
         if self.error is not None:
             raise RealtimeError(f"writing frames failed: {self.error}")
-        self.queue.put((frame, image))
+        self.queue.put((frame, image, started))
 
     def close(self) -> None:
         self.queue.put(None)
@@ -110,8 +127,13 @@ class _Writer:
 
 def render_scene(scene_path: str | Path, frames: str | None, out: str | Path | None,
                  size: str = DEFAULT_SIZE, camera: str = "overview",
-                 video: str | Path | None = None, samples: int = 4, log=None) -> dict:
-    """Render a frame range; returns a summary (frames, seconds, paths)."""
+                 video: str | Path | None = None, samples: int = 4, log=None,
+                 skip_complete: bool = False) -> dict:
+    """Render a frame range; returns a summary (frames, skipped, seconds, paths).
+
+    ``log`` receives one line per frame at its start, end and error.
+    """
+    from realtime.farm.manifest import FrameStore, render_key
     from realtime.model.scene import load_scene
     from realtime.render.context import standalone_context
     from realtime.render.offscreen import OffscreenTarget, parse_size
@@ -128,41 +150,81 @@ def render_scene(scene_path: str | Path, frames: str | None, out: str | Path | N
         if width % 2 or height % 2:
             raise RealtimeError(f"--size {size}: an MP4 needs even width and height")
         video_path.parent.mkdir(parents=True, exist_ok=True)
+        if skip_complete:
+            raise RealtimeError("--skip-complete renders PNG frames only; leave out --video "
+                                "(make the playblast from the complete frames afterwards)")
+    if skip_complete and out is None:
+        raise RealtimeError("--skip-complete needs --out DIR (the frames to check)")
     scene = load_scene(scene_path)
     frame_range = parse_frames(frames, scene.frame_count)
     out_dir = Path(out) if out is not None else None
+    store = None
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
+        store = FrameStore(out_dir, render_key(scene, render_settings(width, height, camera,
+                                                                      samples)))
+    to_render = list(frame_range)
+    if skip_complete:
+        store.remove_temps(frame_range)
+        to_render = [s.frame for s in store.states(frame_range) if not s.complete]
+        if log is not None:
+            for frame in sorted(set(frame_range) - set(to_render)):
+                log(f"frame {frame} skip complete")
+    if not to_render:
+        return {"frames": 0, "skipped": len(frame_range), "first": frame_range.start,
+                "last": frame_range.stop - 1, "seconds": 0.0, "out": str(out_dir),
+                "video": None}
     ctx = standalone_context()
     view = SceneView(ctx, scene)
     view.camera(camera, frame_range.start, width / height)  # fail early on a bad name
     target = OffscreenTarget(ctx, width, height, samples=samples)
-    writer = _Writer(out_dir, video_path, (width, height), scene.fps)
+    writer = _Writer(store, video_path, (width, height), scene.fps, log)
     started = time.perf_counter()
     try:
-        for frame in frame_range:
-            view.draw(frame, view.camera(camera, frame, width / height), target.fbo,
-                      (width, height))
-            writer.put(frame, target.read())
+        for frame in to_render:
             if log is not None:
-                log(f"frame {frame}")
+                log(f"frame {frame} start")
+            frame_started = time.perf_counter()
+            try:
+                view.draw(frame, view.camera(camera, frame, width / height), target.fbo,
+                          (width, height))
+                image = target.read()
+            except Exception as exc:
+                if log is not None:
+                    log(f"frame {frame} error: {exc}")
+                raise
+            writer.put(frame, image, frame_started)
     finally:
         writer.close()
         target.release()
         view.release()
         ctx.release()
     seconds = time.perf_counter() - started
-    return {"frames": len(frame_range), "first": frame_range.start, "last": frame_range.stop - 1,
-            "seconds": seconds, "out": str(out_dir) if out_dir else None,
+    return {"frames": len(to_render), "skipped": len(frame_range) - len(to_render),
+            "first": frame_range.start, "last": frame_range.stop - 1, "seconds": seconds,
+            "out": str(out_dir) if out_dir else None,
             "video": str(video_path) if video_path else None}
 
 
+def render_settings(width: int, height: int, camera: str, samples: int) -> dict:
+    """The settings that change a frame's pixels (part of its manifest key)."""
+    return {"kind": "render", "size": [width, height], "camera": camera, "samples": samples}
+
+
+def _stdout_log(lock: threading.Lock):
+    def log(message: str) -> None:
+        with lock:
+            print(message, flush=True)
+    return log
+
+
 def run(args: argparse.Namespace) -> int:
-    log = None if args.quiet else (lambda msg: print(msg, file=sys.stderr))
+    log = None if args.quiet else _stdout_log(threading.Lock())
     summary = render_scene(args.scene, args.frames, args.out, args.size, args.camera, args.video,
-                           args.samples, log)
+                           args.samples, log, skip_complete=args.skip_complete)
     per = summary["seconds"] / max(summary["frames"], 1)
     where = ", ".join(p for p in (summary["out"], summary["video"]) if p)
-    print(f"rendered frames {summary['first']}-{summary['last']} ({summary['frames']}) in "
-          f"{summary['seconds']:.2f} s ({per * 1000:.0f} ms/frame) -> {where}")
+    skipped = f", {summary['skipped']} already complete" if summary["skipped"] else ""
+    print(f"rendered frames {summary['first']}-{summary['last']} ({summary['frames']}{skipped}) "
+          f"in {summary['seconds']:.2f} s ({per * 1000:.0f} ms/frame) -> {where}", flush=True)
     return 0

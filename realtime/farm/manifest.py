@@ -1,0 +1,178 @@
+"""Frames that can be trusted: atomic writes and the output folder's per-frame manifest.
+
+A frame is written to a temporary file in its own folder, flushed, fsynced and renamed
+over its final name (``frame_NNNNN.png``), so a reader never sees half a frame under a
+final name. Only then is its manifest entry written the same way, in
+``OUT/manifest/frame_NNNNN.json``: the frame number, the file, its size, its SHA-256 and
+the render key (the hash of the scene's files and the render settings). One small file
+per frame, not one shared file, so farm tasks writing the same folder at once never
+contend for a lock (locks are unreliable on network file systems).
+
+A frame is complete only when its file and entry exist, the file's size and hash match
+the entry and the entry's key matches the render asked for now. Everything else is
+missing, stale (rendered from other scene files or settings) or damaged, and a render
+with ``--skip-complete`` renders it again.
+
+This is the farm's own copy of an atomic writer; ``realtime.model.fields.write_atomic``
+and ``realtime.export.target`` hold the others (to be merged into one).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from realtime.model.scene import Scene
+
+MANIFEST_DIR = "manifest"
+TEMP_SUFFIX = ".tmp"
+COMPLETE = "complete"
+
+
+def frame_name(frame: int) -> str:
+    return f"frame_{frame:05d}.png"
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass  # some file systems cannot sync a folder; the rename is still atomic
+    finally:
+        os.close(fd)
+
+
+def write_atomic_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a flushed, fsynced temporary file beside it."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMP_SUFFIX, dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    _fsync_dir(path.parent)
+
+
+def _scene_files(scene: Scene) -> list[Path]:
+    """Every file a render of ``scene`` reads: scene, take, terrain, rigs and models."""
+    files = [scene.path / "scene.toml", scene.take_path]
+    if scene.terrain_path is not None:
+        files.append(scene.terrain_path)
+    for track in scene.tracks:
+        files.append(track.rig_path)
+        if track.model is not None:
+            files.append(track.model)
+        geometry = track.rig.geometry
+        if geometry is not None and geometry.model:
+            files.append(track.rig_path.parent / geometry.model)
+    return sorted({f.resolve() for f in files if f.exists()})
+
+
+def render_key(scene: Scene, settings: dict[str, Any]) -> str:
+    """SHA-256 of the scene's files (their contents, not their paths) and the settings.
+
+    Moving a scene folder keeps its key; editing a key, a rig or the terrain, or
+    changing the size, camera or samples, changes it.
+    """
+    digest = hashlib.sha256(b"realtime-render-key 1\n")
+    for path in _scene_files(scene):
+        digest.update(path.name.encode() + b"\0" + sha256_file(path).encode() + b"\n")
+    digest.update(json.dumps(settings, sort_keys=True).encode())
+    return digest.hexdigest()
+
+
+@dataclass(frozen=True)
+class FrameState:
+    frame: int
+    state: str  # complete | missing | unrecorded | stale | damaged
+    detail: str = ""
+
+    @property
+    def complete(self) -> bool:
+        return self.state == COMPLETE
+
+
+class FrameStore:
+    """The PNG frames of one output folder and their manifest, for one render key."""
+
+    def __init__(self, folder: str | Path, key: str) -> None:
+        self.folder = Path(folder)
+        self.key = key
+        self.entries = self.folder / MANIFEST_DIR
+
+    def path(self, frame: int) -> Path:
+        return self.folder / frame_name(frame)
+
+    def entry_path(self, frame: int) -> Path:
+        return self.entries / f"frame_{frame:05d}.json"
+
+    def write(self, frame: int, data: bytes) -> dict[str, Any]:
+        """Write a frame and then its manifest entry, each atomically; return the entry."""
+        self.entries.mkdir(parents=True, exist_ok=True)
+        path = self.path(frame)
+        write_atomic_bytes(path, data)
+        entry = {"format": 1, "frame": frame, "file": path.name, "size": len(data),
+                 "sha256": sha256_bytes(data), "key": self.key}
+        write_atomic_bytes(self.entry_path(frame),
+                           (json.dumps(entry, sort_keys=True) + "\n").encode())
+        return entry
+
+    def check(self, frame: int) -> FrameState:
+        path, entry_path = self.path(frame), self.entry_path(frame)
+        if not path.exists():
+            return FrameState(frame, "missing", f"{path.name} not written")
+        try:
+            entry = json.loads(entry_path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            return FrameState(frame, "unrecorded", f"{path.name} has no manifest entry")
+        except (OSError, ValueError) as exc:
+            return FrameState(frame, "damaged", f"{entry_path.name}: unreadable entry ({exc})")
+        if entry.get("key") != self.key:
+            return FrameState(frame, "stale", "rendered from other scene files or settings")
+        size = path.stat().st_size
+        if size != entry.get("size"):
+            return FrameState(frame, "damaged", f"{size} bytes, the manifest says "
+                              f"{entry.get('size')}")
+        if sha256_file(path) != entry.get("sha256"):
+            return FrameState(frame, "damaged", "contents differ from the manifest's hash")
+        return FrameState(frame, COMPLETE)
+
+    def states(self, frames: range) -> list[FrameState]:
+        return [self.check(f) for f in frames]
+
+    def remove_temps(self, frames: range) -> int:
+        """Delete temporaries that killed writers of these frames left; return how many."""
+        places = [(self.folder, frame_name(f)) for f in frames]
+        places += [(self.entries, self.entry_path(f).name) for f in frames]
+        removed = 0
+        for folder, name in places:
+            for tmp in folder.glob(f".{name}.*{TEMP_SUFFIX}"):
+                tmp.unlink(missing_ok=True)
+                removed += 1
+        return removed
