@@ -18,6 +18,8 @@ COMMANDS = {
     "render": "render frames (PNG) or a playblast (MP4) headless through EGL",
     "export": "export baked motion to USD, glTF, .chan or CSV",
     "fit": "auto-rig a car model: find wheels and body, write a rig",
+    "farm": "plan, submit and follow a shot's chunks on Slurm, OpenCue or OpenJD",
+    "verify": "check that every frame of a range is complete in an output folder",
     "bench": "benchmarks: solver, ground, render, export, fit",
 }
 APP_HELP = "open the interactive program on SCENE (default: scenes/default)"
