@@ -133,7 +133,7 @@ def run_submit(args: argparse.Namespace) -> int:
         path = openjd.write_template(job, emit)
         job.files["template"] = str(path)
         try:
-            job_id = openjd.submit(job, args.dry_run, path)[0]
+            job_id = "dry-run" if args.dry_run else openjd.run_template(job, path)
         except openjd.LocalRunFailed as exc:
             job.submissions.append(Submission(exc.job_id, [c.index for c in plan.chunks]))
             job.save()

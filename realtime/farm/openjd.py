@@ -59,11 +59,11 @@ def template(job: Job) -> dict[str, Any]:
                        f"{plan.last} in {len(chunks)} chunks of {plan.chunk_size}",
         "parameterDefinitions": [
             {"name": "SceneDir", "type": "PATH", "objectType": "DIRECTORY", "dataFlow": "IN",
-             "default": plan.scene, "description": "the scene folder"},
+             "description": "the scene folder"},
             {"name": "OutDir", "type": "PATH", "objectType": "DIRECTORY", "dataFlow": "OUT",
-             "default": plan.out, "description": "where the frames go"},
+             "description": "where the frames go"},
             {"name": "RunPy", "type": "PATH", "objectType": "FILE", "dataFlow": "IN",
-             "default": plan.run_py, "description": "the project's run.py"},
+             "description": "the project's run.py"},
             {"name": "Python", "type": "STRING", "default": plan.python,
              "description": "the Python that has the project installed"},
         ],
@@ -81,6 +81,13 @@ def template(job: Job) -> dict[str, Any]:
                                              "args": _args(plan)}}},
         }],
     }
+
+
+def parameter_values(job: Job) -> dict[str, str]:
+    """The job's paths (OpenJD allows only relative defaults for PATH parameters)."""
+    plan = job.plan
+    return {"SceneDir": plan.scene, "OutDir": plan.out, "RunPy": plan.run_py,
+            "Python": plan.python}
 
 
 def check(data: dict[str, Any]) -> None:
@@ -109,6 +116,12 @@ def write_template(job: Job, emit: Path | None = None) -> Path:
     path = emit or farm_dir(job.plan.out) / "openjd" / job.name / "template.yaml"
     path.parent.mkdir(parents=True, exist_ok=True)
     write_atomic_bytes(path, yaml.safe_dump(data, sort_keys=False, width=1000).encode())
+    # the job bundle's values, as Deadline Cloud reads them beside template.yaml
+    values = {"parameterValues": [{"name": k, "value": v}
+                                  for k, v in parameter_values(job).items()]}
+    values_name = "parameter_values.yaml" if emit is None else f"{path.stem}.values.yaml"
+    write_atomic_bytes(path.with_name(values_name),
+                       yaml.safe_dump(values, sort_keys=False, width=1000).encode())
     return path
 
 
@@ -120,30 +133,25 @@ def openjd_cli() -> list[str]:
     return [found]
 
 
-def submit(job: Job, dry_run: bool, emit: Path | None = None) -> tuple[str, Path]:
-    path = write_template(job, emit)
-    if dry_run:
-        return "dry-run", path
-    return _run_local(job, path, None), path
-
-
 def run_chunks(job: Job, indices: list[int]) -> str:
     """Run only these chunks of the job's template locally (``openjd run --tasks``)."""
     path = Path(job.files.get("template") or write_template(job))
     by_index = {c.index: c for c in job.plan.chunks}
     tasks = [{"Chunk": i, "First": by_index[i].first, "Last": by_index[i].last}
              for i in indices]
-    return _run_local(job, path, tasks)
+    return run_template(job, path, tasks)
 
 
-def _run_local(job: Job, path: Path, tasks: list[dict] | None) -> str:
+def run_template(job: Job, path: Path, tasks: list[dict] | None = None) -> str:
+    """Run the template's tasks (all, or these) locally with ``openjd run``; the run id."""
     import json
 
     job_id = "local-" + datetime.now(UTC).strftime("%Y%m%dT%H%M%S%f")
     log = farm_dir(job.plan.out) / "openjd" / f"{job_id}.log"
     log.parent.mkdir(parents=True, exist_ok=True)
     step = template(job)["steps"][0]["name"]
-    cmd = [*openjd_cli(), "run", str(path), "--step", step]
+    cmd = [*openjd_cli(), "run", str(path), "--step", step,
+           "--job-param", json.dumps(parameter_values(job))]
     if tasks is not None:
         cmd += ["--tasks", json.dumps(tasks)]
     with open(log, "w", encoding="utf-8") as f:
