@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # Set up a machine for the program and its tests: the Debian packages they need (Mesa's
-# EGL and GL drivers, Xvfb for window tests, Node.js for the glTF validator) when missing,
+# EGL and GL drivers, Xvfb for window tests, Node.js for the glTF validator, Slurm and
+# munge for the farm test, which starts its own single-node cluster) when missing,
 # a virtual environment in .venv with the project and its test tools, and the validator.
 # Safe to run again: it only installs what is missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-packages=(libegl1 libegl-mesa0 libgl1-mesa-dri libglx-mesa0 libgl1 xvfb xauth)
+packages=(libegl1 libegl-mesa0 libgl1-mesa-dri libglx-mesa0 libgl1 xvfb xauth
+          slurm-wlm munge)
 command -v node >/dev/null 2>&1 || packages+=(nodejs)
 command -v npm >/dev/null 2>&1 || packages+=(npm)
 missing=()

@@ -238,7 +238,7 @@ def test_openjd_template_checks_and_runs_its_chunks(scene_dir, reference, tmp_pa
 
 @pytest.fixture(scope="module")
 def slurm(tmp_path_factory):
-    from tests.slurm_cluster import SlurmUnavailable, start, stop
+    from realtime.farm.localslurm import SlurmUnavailable, start, stop
 
     folder = tmp_path_factory.mktemp("slurm")
     try:

@@ -14,6 +14,7 @@ SUITES = {
     "render": "render-loop frame time at 1280x720 for 1, 21, 100 vehicles (headless EGL)",
     "export": "export time per format for 21 vehicles x 300 frames",
     "fit": "auto-rig fit time per model, including a 500k-triangle model",
+    "farm": "a shot end to end: one process against a Slurm job array (needs Slurm)",
     "drive": "live driving: LiveVehicle.step and motion() per call, input mapping",
 }
 

@@ -1,4 +1,4 @@
-"""A private single-node Slurm cluster (munged, slurmctld, slurmd) for the farm tests.
+"""A private single-node Slurm cluster (munged, slurmctld, slurmd): tests, benchmarks, trials.
 
 Everything lives in one folder the caller owns: the munge key and socket, ``slurm.conf``,
 state, spool, logs and pid files. Clients find it through ``SLURM_CONF`` (and the munge
@@ -8,8 +8,8 @@ installs them) and root, as slurmd runs jobs as their submitter.
 
 Also a command for trying the farm by hand::
 
-    python tests/slurm_cluster.py start /tmp/myslurm   # prints export SLURM_CONF=...
-    python tests/slurm_cluster.py stop /tmp/myslurm
+    python -m realtime.farm.localslurm start /tmp/myslurm   # prints export SLURM_CONF=...
+    python -m realtime.farm.localslurm stop /tmp/myslurm
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ def _which(name: str) -> str:
 def _config(folder: Path, ports: list[int], cpus: int) -> str:
     user = "root"
     return f"""\
-# Written by tests/slurm_cluster.py: one node on localhost, private state and ports.
+# Written by realtime.farm.localslurm: one node on localhost, private state and ports.
 ClusterName=realtimefarm
 SlurmctldHost={socket.gethostname().split(".")[0]}(127.0.0.1)
 MailProg=/bin/true
@@ -171,7 +171,7 @@ def stop(folder: str | Path) -> None:
 
 if __name__ == "__main__":
     if len(sys.argv) != 3 or sys.argv[1] not in ("start", "stop"):
-        sys.exit("usage: slurm_cluster.py start|stop FOLDER")
+        sys.exit("usage: python -m realtime.farm.localslurm start|stop FOLDER")
     if sys.argv[1] == "start":
         for key, value in start(sys.argv[2]).items():
             print(f"export {key}={value}")
