@@ -207,6 +207,22 @@ def _openjd() -> str:
     return found
 
 
+def test_openjd_export_chunks_one_file_each(scene_dir, tmp_path):
+    _openjd()
+    out = tmp_path / "out"
+    proc = run_py("farm", "submit", str(scene_dir), "--manager", "openjd", "--kind", "export",
+                  "--format", "csv", "--frames", "0-9", "--chunk", "5", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    name = scene_dir.name
+    files = [out / f"{name}_0-4.csv", out / f"{name}_5-9.csv"]
+    rows = [f.read_text().strip().splitlines() for f in files]
+    assert [len(r) for r in rows] == [6, 6], "a header and five frames per chunk"
+    assert run_py("farm", "status", str(out)).returncode == 0
+    files[1].unlink()
+    status = run_py("farm", "status", str(out), "--json")
+    assert status.returncode == 1 and json.loads(status.stdout)["failed"] == [1]
+
+
 def test_openjd_template_checks_and_runs_its_chunks(scene_dir, reference, tmp_path):
     openjd = _openjd()
     out = tmp_path / "out"
@@ -250,14 +266,21 @@ def slurm(tmp_path_factory):
 
 
 def _wait_settled(out: Path, env: dict, timeout: float = 600) -> dict:
+    """Wait until Slurm holds none of the job's tasks (squeue), then ask `farm status`."""
+    job = json.loads((out / "farm" / "job.json").read_text())
+    job_id = job["submissions"][-1]["job_id"]
     deadline = time.monotonic() + timeout
     while True:
-        proc = run_py("farm", "status", str(out), "--json", env=env)
-        report = json.loads(proc.stdout)
-        if not any(c["state"] == "active" for c in report["chunks"]):
-            return report
-        assert time.monotonic() < deadline, f"the Slurm job did not finish: {report}"
-        time.sleep(1.0)
+        queue = subprocess.run(["squeue", "-h", "-j", job_id, "-o", "%i %T"], env=env,
+                               capture_output=True, text=True, timeout=60)
+        if queue.returncode == 0 and not queue.stdout.strip():
+            break
+        assert time.monotonic() < deadline, f"the Slurm job did not finish: {queue.stdout}"
+        time.sleep(0.5)
+    proc = run_py("farm", "status", str(out), "--json", env=env)
+    report = json.loads(proc.stdout)
+    assert not any(c["state"] == "active" for c in report["chunks"]), report
+    return report
 
 
 def test_slurm_array_end_to_end(slurm, tmp_path):
