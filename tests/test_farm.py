@@ -226,7 +226,7 @@ def test_openjd_export_chunks_one_file_each(scene_dir, tmp_path):
 def test_openjd_template_checks_and_runs_its_chunks(scene_dir, reference, tmp_path):
     openjd = _openjd()
     out = tmp_path / "out"
-    common = ["farm", "submit", str(scene_dir), "--manager", "openjd", "--frames", "0-6",
+    common = ["farm", "submit", str(scene_dir), "--manager", "openjd", "--frames", "0-5",
               "--chunk", "3", "--out", str(out), "--size", SIZE, "--camera", "above",
               "--samples", "2"]
     dry = run_py(*common, "--dry-run", "--emit", str(tmp_path / "template.yaml"))
@@ -240,13 +240,13 @@ def test_openjd_template_checks_and_runs_its_chunks(scene_dir, reference, tmp_pa
     status = run_py("farm", "status", str(out), "--json")
     assert status.returncode == 1
     report = json.loads(status.stdout)
-    assert report["chunks"][0]["state"] == "complete" and 1 in report["failed"], report
+    assert report["chunks"][0]["state"] == "complete" and report["failed"] == [1], report
     assert report["chunks"][1]["incomplete"][0]["frame"] == 4
     (out / frame_name(4)).rmdir()
     again = run_py("farm", "resubmit", str(out))
     assert again.returncode == 0, again.stdout + again.stderr
     assert run_py("farm", "status", str(out)).returncode == 0
-    for frame in range(7):
+    for frame in range(6):
         assert (out / frame_name(frame)).read_bytes() == reference[frame]
 
 

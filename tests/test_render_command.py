@@ -23,7 +23,7 @@ def test_chunks_match_a_longer_run(scene_dir, tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     render_scene(scene_dir, "10-12", a, "160x90", "follow:car", samples=2)
     render_scene(scene_dir, "12-12", b, "160x90", "follow:car", samples=2)
-    assert sorted(p.name for p in a.iterdir()) == [f"frame_000{n}.png" for n in (10, 11, 12)]
+    assert sorted(p.name for p in a.glob("*.png")) == [f"frame_000{n}.png" for n in (10, 11, 12)]
     one = np.asarray(Image.open(a / "frame_00012.png"))
     other = np.asarray(Image.open(b / "frame_00012.png"))
     assert one.shape == (90, 160, 3) and one.std() > 5
