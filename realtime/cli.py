@@ -21,6 +21,8 @@ COMMANDS = {
     "record": "drive a vehicle from a controls file and record it as a new take",
     "keyfit": "fit driver keys to a trajectory (CSV or GPX) and write a take",
     "recover": "turn an unfinished recording (its journal) into a take",
+    "farm": "plan, submit and follow a shot's chunks on Slurm, OpenCue or OpenJD",
+    "verify": "check that every frame of a range is complete in an output folder",
     "bench": "benchmarks: solver, ground, render, export, fit",
 }
 APP_HELP = "open the interactive program on SCENE (default: scenes/default)"

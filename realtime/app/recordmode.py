@@ -1,0 +1,139 @@
+"""The program's record mode: a live drive becomes a new take of the selected track.
+
+Shift+R (or the gamepad's Y, or the panel's Record button) arms the selected vehicle at
+the playhead (at the start of the play range when one is set, which then also sets the
+punch-out): playback jumps back by the countdown and plays, the other tracks with it;
+when the playhead reaches the start the live car takes over the vehicle's solved pose
+and every fixed step is recorded, fitted into keys as it goes (drawn on the path) and
+journaled beside the take. Shift+R or Esc stops: the keys become the track's next take
+through the edit history (Ctrl+Z undoes it), the take file is saved and the journal
+removed. A slow-motion setting (1x, 0.5x, 0.25x) slows the world while keys land at
+true take time.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from realtime.app import edit
+from realtime.capture.keyfit import FitSettings
+from realtime.capture.recording import DEFAULT_COUNTDOWN, RecordSettings
+from realtime.capture.session import TIME_SCALES, Phase, RecordSession, Target
+from realtime.render import overlays
+
+if TYPE_CHECKING:
+    from realtime.app.loop import App
+
+KEY_TINT = (1.0, 0.25, 0.25, 0.95)  # keys fitted while recording
+
+
+class RecordMode:
+    """Arms, runs and stops recordings for the app (one at a time)."""
+
+    def __init__(self, app: App, countdown: float = DEFAULT_COUNTDOWN) -> None:
+        self.app = app
+        self.countdown = countdown
+        self.time_scale = 1.0
+        self.session: RecordSession | None = None
+        self.track_index = 0
+        self._rate = 1.0  # the playback rate before recording (slow motion changes it)
+        self._drawn_keys = -1
+
+    @property
+    def active(self) -> bool:
+        return self.session is not None and self.session.phase is not Phase.IDLE
+
+    def cycle_speed(self) -> None:
+        i = TIME_SCALES.index(self.time_scale) if self.time_scale in TIME_SCALES else 0
+        self.time_scale = TIME_SCALES[(i + 1) % len(TIME_SCALES)]
+        self.app.say(f"recording speed {self.time_scale:g}x (keys at true take time)")
+
+    def toggle(self) -> None:
+        if self.active:
+            self.stop()
+        else:
+            self.arm()
+
+    def arm(self) -> None:
+        app = self.app
+        i = app.state.selected
+        doc = app.history.doc
+        track = doc.tracks[i]
+        pb = app.playback
+        start, punch_out = pb.time, None
+        play_range = getattr(pb, "range", None)
+        if play_range is not None:
+            start, punch_out = float(play_range[0]), float(play_range[1])
+        settings = RecordSettings(countdown=self.countdown, time_scale=self.time_scale,
+                                  fit=FitSettings(fps=app.scene.fps))
+        self.session = RecordSession(app.scene.take_path, settings, app.scene.terrain)
+        target = Target(track.name, doc.rigs[i], track.rig, app.view.motions[i])
+        pb.time = self.session.arm(target, start, punch_out)
+        self.track_index = i
+        self._rate, pb.rate = pb.rate, self.time_scale
+        pb.playing = True
+        app.state.mode = "record"
+        app.say(f"recording {track.name} from {start:.2f} s"
+                + (f" to {punch_out:.2f} s" if punch_out is not None else "")
+                + f" after a {settings.countdown:g} s count-down; Shift+R stops")
+
+    def step(self, dt: float, controls) -> None:
+        """One fixed step (``dt`` of wall time; the take advances ``dt * time_scale``)."""
+        session = self.session
+        if session is None:
+            return
+        app = self.app
+        if session.phase is Phase.COUNTDOWN and session.update(app.playback.time):
+            app.live = session.car
+            app.poller.mapper.reset_state(reverse=session.car.reverse)
+        elif session.phase is Phase.RECORDING:
+            session.step(controls, dt * session.time_scale)
+            app.playback.time = session.car.time  # the take's time is the car's
+            if session.punch_out is not None and session.car.time >= session.punch_out:
+                self.stop()
+
+    def frame(self) -> None:
+        """Once per drawn frame: bounded fitting work; draw the keys fitted so far."""
+        session = self.session
+        if session is None or session.phase is not Phase.RECORDING:
+            return
+        session.frame()
+        keys = session.preview_keys()
+        if len(keys) != self._drawn_keys:
+            self._drawn_keys = len(keys)
+            motion = self.app.view.motions[self.track_index]
+            segs, colors = overlays.key_gizmos(keys, motion, KEY_TINT)
+            self.app.view.renderer.set_lines("record", segs, colors)
+
+    def status(self) -> str:
+        if self.session is None:
+            return ""
+        return self.session.status(self.app.playback.time)
+
+    def stop(self) -> None:
+        """Stop: the recording becomes the track's next take, saved with the take file."""
+        session, app = self.session, self.app
+        if session is None:
+            return
+        self.session = None
+        app.live = None
+        app.playback.rate = self._rate
+        app.state.mode = "play"
+        app.view.renderer.set_lines("record", np.zeros((0, 2, 3)), np.zeros((0, 2, 4)))
+        app.view.renderer.set_lines("live", np.zeros((0, 2, 3)), np.zeros((0, 2, 4)))
+        self._drawn_keys = -1
+        doc = app.history.doc
+        take = session.stop(doc.take)
+        if take is None:
+            app.say("recording cancelled during the count-down")
+            return
+        i = self.track_index
+        after = take.tracks[i]
+        cmd = edit.ReplaceTrack(i, doc.tracks[i], after,
+                                label=f"record take {after.active_take} of {after.name}")
+        if app.do_edit(cmd) and app.save():
+            session.saved()
+            app.say(f"{after.name}: take {after.active_take} recorded, "
+                    f"{len(after.keys)} keys (Ctrl+Z undoes it)")
