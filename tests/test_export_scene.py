@@ -60,7 +60,7 @@ def test_default_scene_gltf_round_trip(exports, solved, name):
     scene, motions = solved
     doc, blob = read_gltf(exports[name])
     times, world = gltf_world_transforms(doc, blob)
-    assert len(times) == scene.frame_count
+    assert len(times) == motions[0].frame_count  # the solved range: on until all rest
     frames = sample_frames(len(times))
     for motion in motions:
         for node, want in motion_world(motion).items():
@@ -70,8 +70,8 @@ def test_default_scene_gltf_round_trip(exports, solved, name):
 def test_default_scene_usd_round_trip(exports, solved):
     scene, motions = solved
     stage = Usd.Stage.Open(str(exports["cars.usdc"]))
-    assert stage.GetEndTimeCode() == scene.frame_count - 1
-    frames = sample_frames(scene.frame_count)
+    assert stage.GetEndTimeCode() == motions[0].frame_count - 1
+    frames = sample_frames(motions[0].frame_count)
     for motion in motions:
         for node, want in motion_world(motion).items():
             vehicle, _, rest = node.partition("/")

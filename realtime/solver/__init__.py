@@ -93,22 +93,22 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
 
 
 def settle_report(motions: Sequence[Motion], keys_list: Sequence[Keys]) -> list[str]:
-    """Lines about vehicles that ran past the latest key to come to rest (or never did)."""
+    """Lines about vehicles that ran past the latest key to come to rest, or were still
+    moving when the range ended (the cap, or an explicit range)."""
     if not motions:
         return []
-    fps = motions[0].fps
     last_key = max(keys[-1].t for keys in keys_list)
     lines = []
-    for m, keys in zip(motions, keys_list, strict=True):
-        at_end = np.hypot(*(m.zero_xy[-1] - (keys[-1].x, keys[-1].y)))
-        resting = abs(m.speed[-1]) < 1e-9 and at_end < 0.05
-        over = m.time[-1] - last_key
-        if not resting:
-            lines.append(f"{m.name}: still moving {at_end:.2f} m from its last key at the end "
-                         f"of the range ({m.time[-1]:.2f} s)")
-        elif over > 0.5 / fps and m.key_report and m.key_report[-1].lateness > 0:
-            lines.append(f"{m.name}: comes to rest at its last key "
-                         f"{m.key_report[-1].lateness:.2f} s late")
+    for m in motions:
+        if abs(m.speed[-1]) > 1e-9:
+            lines.append(f"{m.name}: still moving at {abs(m.speed[-1]) * 3.6:.1f} km/h when the "
+                         f"range ends ({m.time[-1]:.2f} s)")
+            continue
+        moving = np.flatnonzero(np.abs(m.speed) > 1e-9)
+        rest = m.time[moving[-1] + 1] if len(moving) and moving[-1] + 1 < len(m.time) else 0.0
+        if rest > last_key + 0.5 / m.fps:
+            lines.append(f"{m.name}: comes to rest at {rest:.2f} s, {rest - last_key:.2f} s "
+                         "after the last key")
     return lines
 
 

@@ -53,7 +53,8 @@ RATE_MARGIN = 2.0  # and this multiple of its steering rate (a soft cap)
 BRAKE_MARGIN = 0.8  # and brakes for it at this fraction of the braking limit
 MIN_TOP_SPEED = 6.0  # m/s: never slower than this for the steering's sake
 RATE_BASELINE = 1.5  # m of reference over which its curvature rate is measured
-EASE = 0.35  # |l''| <= EASE * kappa_max: how sharply the swing eases in and out
+TURN_SPAN = 1.0  # turning radii over which a turn's curvature is averaged
+EASE = 0.15  # |l''| <= EASE * kappa_max: how sharply the swing eases in and out
 STEP = 0.25  # m: grid spacing of a window (coarser for long windows)
 MAX_POINTS = 800
 
@@ -120,11 +121,20 @@ def solve_offset(k: np.ndarray, kmax: float, a: float, h: float, l: np.ndarray) 
     n = k.shape[0]
     left = np.zeros(n)
     right = np.zeros(n)
+    # A turn is as tight as its mean curvature over a stretch of TURN_SPAN / kmax: the
+    # corners of a squarish turn are cut rather than swung round (its heading change is
+    # what the car must make, over the length it can).
+    half = max(1, int(0.5 * TURN_SPAN / kmax / h))
+    csum = np.zeros(n + 1)
     for i in range(n):
-        if k[i] > kmax:
-            right[i] = 1.0 / kmax - 1.0 / k[i]  # a left turn pushes the car right
-        elif k[i] < -kmax:
-            left[i] = 1.0 / kmax + 1.0 / k[i]
+        csum[i + 1] = csum[i] + k[i]
+    for i in range(n):
+        lo, hi = max(0, i - half), min(n, i + half + 1)
+        mean = (csum[hi] - csum[lo]) / (hi - lo)
+        if mean > kmax:
+            right[i] = 1.0 / kmax - 1.0 / mean  # a left turn pushes the car right
+        elif mean < -kmax:
+            left[i] = 1.0 / kmax + 1.0 / mean
     out_left = np.zeros(n)
     out_right = np.zeros(n)
     envelope(left, h, a, out_left)
