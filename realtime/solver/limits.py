@@ -76,8 +76,9 @@ OUT_ROWS = 6
  R_TOP_SPEED) = range(9)
 REF_ROWS = 9
 # Slots of one vehicle's running state (STATE_SLOTS,).
-S_X, S_Y, S_HEADING, S_SPEED, S_STEER, S_PROGRESS, S_DIRECTION, S_RUN = range(8)
-STATE_SLOTS = 8
+# S_HINT: the reference table interval last looked up (lookups walk from it).
+S_X, S_Y, S_HEADING, S_SPEED, S_STEER, S_PROGRESS, S_DIRECTION, S_RUN, S_HINT = range(9)
+STATE_SLOTS = 9
 
 REJOIN_DISTANCE = 5e-4  # m
 REJOIN_HEADING = 1.5e-4  # rad (0.0086 deg)
@@ -105,25 +106,37 @@ def _at(value: float, limit: float) -> bool:
 
 
 @njit(cache=True)
-def _lookup(table: np.ndarray, n: int, s: float) -> tuple:
-    """The reference at distance s: x, y, heading, curvature, offset, stretch, top speed."""
+def _index(dist: np.ndarray, n: int, s: float, hint: int) -> int:
+    """Interval i of the sorted distances with dist[i] <= s < dist[i + 1], walked from the
+    last one found (progress moves a few points a frame), by bisection when far."""
+    i = min(max(hint, 0), n - 2)
+    for _ in range(16):
+        if i < n - 2 and dist[i + 1] <= s:
+            i += 1
+        elif i > 0 and dist[i] > s:
+            i -= 1
+        else:
+            return i
+    return bracket(dist, n, s)
+
+
+@njit(cache=True)
+def _lookup(table: np.ndarray, n: int, s: float, state: np.ndarray) -> tuple:
+    """The reference at distance s: x, y, heading, curvature, offset, stretch, top speed
+    (interpolated; the top speed is the lower of its two points)."""
     dist = table[R_DISTANCE]
-    if s <= dist[0]:
-        i, t = 0, 0.0
-    elif s >= dist[n - 1]:
-        i, t = n - 2, 1.0
-    else:
-        i = bracket(dist, n, s)
-        span = dist[i + 1] - dist[i]
-        t = (s - dist[i]) / span if span > 0 else 0.0
-    a = table[:, i]
-    b = table[:, i + 1]
-    return (a[R_X] + (b[R_X] - a[R_X]) * t, a[R_Y] + (b[R_Y] - a[R_Y]) * t,
-            a[R_HEADING] + (b[R_HEADING] - a[R_HEADING]) * t,
-            a[R_CURVATURE] + (b[R_CURVATURE] - a[R_CURVATURE]) * t,
-            a[R_OFFSET] + (b[R_OFFSET] - a[R_OFFSET]) * t,
-            a[R_STRETCH] + (b[R_STRETCH] - a[R_STRETCH]) * t,
-            min(a[R_TOP_SPEED], b[R_TOP_SPEED]))
+    i = _index(dist, n, s, int(state[S_HINT]))
+    state[S_HINT] = i
+    span = dist[i + 1] - dist[i]
+    t = min(max((s - dist[i]) / span, 0.0), 1.0) if span > 0 else 0.0
+    j = i + 1
+    return (table[R_X, i] + (table[R_X, j] - table[R_X, i]) * t,
+            table[R_Y, i] + (table[R_Y, j] - table[R_Y, i]) * t,
+            table[R_HEADING, i] + (table[R_HEADING, j] - table[R_HEADING, i]) * t,
+            table[R_CURVATURE, i] + (table[R_CURVATURE, j] - table[R_CURVATURE, i]) * t,
+            table[R_OFFSET, i] + (table[R_OFFSET, j] - table[R_OFFSET, i]) * t,
+            table[R_STRETCH, i] + (table[R_STRETCH, j] - table[R_STRETCH, i]) * t,
+            min(table[R_TOP_SPEED, i], table[R_TOP_SPEED, j]))
 
 
 @njit(cache=True)
@@ -175,7 +188,7 @@ def _intent_breaks(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarra
         to_stop = max(stops[r + 1] - intent[I_DISTANCE, j], 0.0)
         if sp_ref > stopping_speed(to_stop, lim[L_BRAKE]) + 1e-6:
             return True
-    _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j])
+    _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j], state)
     return abs(offset) > OFFSET_EPS
 
 
@@ -209,7 +222,7 @@ def _project(state: np.ndarray, table: np.ndarray, n: int, lo: float, hi: float,
     prog = start
     cdir = state[S_DIRECTION]
     for _ in range(3):
-        px, py, ph, pk, _, stretch, _ = _lookup(table, n, prog)
+        px, py, ph, pk, _, stretch, _ = _lookup(table, n, prog, state)
         tx, ty = -math.sin(ph) * cdir, math.cos(ph) * cdir
         along = (state[S_X] - px) * tx + (state[S_Y] - py) * ty
         ey = -(state[S_X] - px) * math.cos(ph) - (state[S_Y] - py) * math.sin(ph)
@@ -241,7 +254,7 @@ def _timing(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray, tabl
         target = v_ref + settle
     else:  # ahead of the intent: ease off, down to a wait when far ahead
         target = v_ref * max(0.0, 1.0 + lag / max(v_ref * AHEAD_TIME, 1e-9))
-    _, _, _, _, _, _, top = _lookup(table, n, state[S_PROGRESS])
+    _, _, _, _, _, _, top = _lookup(table, n, state[S_PROGRESS], state)
     target = min(target, top)  # slow enough for the steering to follow the reference
     if rests:
         target = min(target, stopping_speed_after(hi - state[S_PROGRESS], abs(state[S_SPEED]),
@@ -260,13 +273,13 @@ def _steering(state: np.ndarray, speed: float, lim: np.ndarray, table: np.ndarra
     cdir = state[S_DIRECTION]
     x, y, psi = state[S_X], state[S_Y], state[S_HEADING]
     prog = state[S_PROGRESS]
-    px, py, ph, _, _, stretch, _ = _lookup(table, n, prog)
+    px, py, ph, _, _, stretch, _ = _lookup(table, n, prog, state)
     # Feed-forward from a little ahead: half the time the steering needs to get to the
     # curvature there (rate-limited steering then meets the curve in the middle).
     ahead = 0.5 * speed * dt
     pk = 0.0
     for _ in range(3):
-        _, _, _, pk, _, _, _ = _lookup(table, n, min(hi, prog + ahead / stretch))
+        _, _, _, pk, _, _, _ = _lookup(table, n, min(hi, prog + ahead / stretch), state)
         need = abs(math.atan(wb * pk) - state[S_STEER]) / lim[L_STEER_RATE]
         ahead = speed * (0.5 * dt + min(0.5 * need, PREVIEW_CAP))
     ey = -(x - px) * math.cos(ph) - (y - py) * math.sin(ph)
@@ -278,7 +291,7 @@ def _steering(state: np.ndarray, speed: float, lim: np.ndarray, table: np.ndarra
         kcmd = pk - ey / (reach * reach) - 2.0 * cdir * epsi / reach
     else:
         look = min(hi, prog + reach + abs(ey))
-        gx, gy, _, _, _, _, _ = _lookup(table, n, look)
+        gx, gy, _, _, _, _, _ = _lookup(table, n, look, state)
         dx, dy = gx - x, gy - y
         dist = math.hypot(dx, dy)
         kcmd = pk
@@ -296,7 +309,7 @@ def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
              table: np.ndarray, n: int, dt: float) -> bool:
     """Indistinguishable from a feasible intent at frame j (and the reference is on it)."""
     dref = math.atan(lim[L_WHEELBASE] * intent[I_CURVATURE, j])
-    _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j])
+    _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j], state)
     return (
         math.hypot(state[S_X] - intent[I_X, j], state[S_Y] - intent[I_Y, j]) < REJOIN_DISTANCE
         and abs(_wrap(state[S_HEADING] - intent[I_HEADING, j])) < REJOIN_HEADING
@@ -326,7 +339,7 @@ def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
     state[S_X], state[S_Y], state[S_HEADING] = x, y, intent[I_HEADING, j] + _wrap(
         psi - intent[I_HEADING, j])
     state[S_SPEED], state[S_STEER] = cdir * sp1, steer1
-    _, _, _, _, _, stretch, _ = _lookup(table, n, state[S_PROGRESS])
+    _, _, _, _, _, stretch, _ = _lookup(table, n, state[S_PROGRESS], state)
     state[S_PROGRESS] = min(hi, state[S_PROGRESS] + 0.5 * (sp0 + sp1) * dt / stretch)
 
 
@@ -355,6 +368,7 @@ def integrate_zero_rig(
     frames = intent.shape[2]
     state = np.empty(STATE_SLOTS)
     for v in range(n_vehicles):
+        state[S_HINT] = 0
         lim, frm, table, n = limits[v], intent[v], reference[v], table_n[v]
         _copy_intent(frm, 0, state, lim[L_WHEELBASE])
         # The first key may already ask too much: start at the limit.
