@@ -76,9 +76,11 @@ OUT_ROWS = 6
  R_TOP_SPEED) = range(9)
 REF_ROWS = 9
 # Slots of one vehicle's running state (STATE_SLOTS,).
-# S_HINT: the reference table interval last looked up (lookups walk from it).
-S_X, S_Y, S_HEADING, S_SPEED, S_STEER, S_PROGRESS, S_DIRECTION, S_RUN, S_HINT = range(9)
-STATE_SLOTS = 9
+# S_HINT: the reference table interval last looked up (lookups walk from it); S_REF_*:
+# the reference at the progress, as the last projection found it.
+(S_X, S_Y, S_HEADING, S_SPEED, S_STEER, S_PROGRESS, S_DIRECTION, S_RUN, S_HINT, S_REF_X,
+ S_REF_Y, S_REF_HEADING, S_REF_STRETCH, S_REF_TOP) = range(14)
+STATE_SLOTS = 14
 
 REJOIN_DISTANCE = 5e-4  # m
 REJOIN_HEADING = 1.5e-4  # rad (0.0086 deg)
@@ -221,7 +223,7 @@ def _project(state: np.ndarray, table: np.ndarray, n: int, lo: float, hi: float,
     start = state[S_PROGRESS]
     prog = start
     cdir = state[S_DIRECTION]
-    for _ in range(3):
+    for _ in range(2):
         px, py, ph, pk, _, stretch, _ = _lookup(table, n, prog, state)
         tx, ty = -math.sin(ph) * cdir, math.cos(ph) * cdir
         along = (state[S_X] - px) * tx + (state[S_Y] - py) * ty
@@ -230,6 +232,9 @@ def _project(state: np.ndarray, table: np.ndarray, n: int, lo: float, hi: float,
         prog = min(max(prog + along / shrink, start - reach), start + reach)
         prog = min(max(prog, lo), hi)
     state[S_PROGRESS] = prog
+    px, py, ph, pk, _, stretch, top = _lookup(table, n, prog, state)
+    state[S_REF_X], state[S_REF_Y], state[S_REF_HEADING] = px, py, ph
+    state[S_REF_STRETCH], state[S_REF_TOP] = stretch, top
 
 
 @njit(cache=True)
@@ -254,8 +259,7 @@ def _timing(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray, tabl
         target = v_ref + settle
     else:  # ahead of the intent: ease off, down to a wait when far ahead
         target = v_ref * max(0.0, 1.0 + lag / max(v_ref * AHEAD_TIME, 1e-9))
-    _, _, _, _, _, _, top = _lookup(table, n, state[S_PROGRESS], state)
-    target = min(target, top)  # slow enough for the steering to follow the reference
+    target = min(target, state[S_REF_TOP])  # slow enough for the steering to follow
     if rests:
         target = min(target, stopping_speed_after(hi - state[S_PROGRESS], abs(state[S_SPEED]),
                                                   lim[L_BRAKE], dt))
@@ -273,7 +277,8 @@ def _steering(state: np.ndarray, speed: float, lim: np.ndarray, table: np.ndarra
     cdir = state[S_DIRECTION]
     x, y, psi = state[S_X], state[S_Y], state[S_HEADING]
     prog = state[S_PROGRESS]
-    px, py, ph, _, _, stretch, _ = _lookup(table, n, prog, state)
+    px, py, ph = state[S_REF_X], state[S_REF_Y], state[S_REF_HEADING]
+    stretch = state[S_REF_STRETCH]
     # Feed-forward from a little ahead: half the time the steering needs to get to the
     # curvature there (rate-limited steering then meets the curve in the middle).
     ahead = 0.5 * speed * dt
@@ -339,8 +344,8 @@ def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
     state[S_X], state[S_Y], state[S_HEADING] = x, y, intent[I_HEADING, j] + _wrap(
         psi - intent[I_HEADING, j])
     state[S_SPEED], state[S_STEER] = cdir * sp1, steer1
-    _, _, _, _, _, stretch, _ = _lookup(table, n, state[S_PROGRESS], state)
-    state[S_PROGRESS] = min(hi, state[S_PROGRESS] + 0.5 * (sp0 + sp1) * dt / stretch)
+    state[S_PROGRESS] = min(hi, state[S_PROGRESS] + 0.5 * (sp0 + sp1) * dt
+                            / state[S_REF_STRETCH])
 
 
 @njit(cache=True)
