@@ -10,6 +10,7 @@ import importlib
 
 SUITES = {
     "solver": "solver ms per call for 1, 10, 100 vehicles (300 frames, limits binding)",
+    "limits": "zero rig on infeasible keys beside the optimum; solve ms for 1 and 100 vehicles",
     "ground": "ground detection on the 200k-triangle terrain vs raw Embree throughput",
     "render": "render-loop frame time at 1280x720 for 1, 21, 100 vehicles (headless EGL)",
     "export": "export time per format for 21 vehicles x 300 frames",

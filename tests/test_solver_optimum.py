@@ -1,0 +1,49 @@
+"""The reference optimum: a feasible motion under the same limits, closer to the intent."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from realtime.bench.limits_cases import deviation, scenario
+from realtime.model.rig import Limits
+from realtime.model.take import DriverKey as K
+from realtime.solver import solve
+from realtime.solver.optimum import optimum
+
+
+@pytest.mark.parametrize("name", ["chicane", "short_stop"])
+def test_the_optimum_obeys_the_limits_and_beats_the_real_time_solver(name):
+    s = scenario(name)
+    m = solve(s.rig, s.keys)
+    o = optimum(s.rig, s.keys, m, max_iterations=60)
+    dt = 1.0 / m.fps
+    rig = s.rig
+    assert np.abs(o.steer).max() <= rig.max_steer + 1e-9
+    assert np.abs(np.diff(o.steer)).max() <= rig.max_steer_rate * dt + 1e-9
+    assert np.abs(o.speed).max() <= rig.max_speed + 1e-9
+    change = np.diff(np.abs(o.speed))
+    assert change.max() <= rig.max_accel * dt + 1e-9
+    assert change.min() >= -rig.max_brake * dt - 1e-9
+    # It rolls without slip: every step goes along the mean heading.
+    step = np.diff(o.xy, axis=0)
+    mid = 0.5 * (o.heading[1:] + o.heading[:-1])
+    cross = -np.sin(mid) * step[:, 1] - np.cos(mid) * step[:, 0]
+    assert np.abs(cross).max() < 1e-9
+    rt = deviation(m.time, m.zero_xy, m.heading, m.intent_xy, m.intent_heading, m.limit_flags,
+                   s.keys[-1])
+    best = deviation(o.time, o.xy, o.heading, m.intent_xy, m.intent_heading, m.limit_flags,
+                     s.keys[-1])
+    assert best.integral < rt.integral
+
+
+def test_on_feasible_keys_the_optimum_is_the_intent():
+    rig = scenario("chicane").rig
+    roomy = type(rig)(name="roomy", dimensions=rig.dimensions,
+                      limits=Limits(max_steer_deg=40.0, max_steer_rate_deg=400.0))
+    keys = (K(0.0, 0.0, 0.0, 0.0, speed_kmh=30), K(3.0, 0.0, 25.0, 0.0),
+            K(6.0, -8.0, 45.0, 40.0))
+    m = solve(roomy, keys)
+    assert m.limit_flags.max() == 0
+    o = optimum(roomy, keys, m, max_iterations=40)
+    assert np.linalg.norm(o.xy - m.intent_xy, axis=1).max() < 0.05
