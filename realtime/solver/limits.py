@@ -313,17 +313,18 @@ def _steering(state: np.ndarray, speed: float, lim: np.ndarray, table: np.ndarra
 def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
              table: np.ndarray, n: int, dt: float) -> bool:
     """Indistinguishable from a feasible intent at frame j (and the reference is on it)."""
-    dref = math.atan(lim[L_WHEELBASE] * intent[I_CURVATURE, j])
-    _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j], state)
-    return (
+    if not (
         math.hypot(state[S_X] - intent[I_X, j], state[S_Y] - intent[I_Y, j]) < REJOIN_DISTANCE
         and abs(_wrap(state[S_HEADING] - intent[I_HEADING, j])) < REJOIN_HEADING
         and abs(state[S_SPEED] - intent[I_SPEED, j]) < REJOIN_SPEED
         and intent[I_DIRECTION, j] == state[S_DIRECTION]
-        and abs(dref) <= lim[L_MAX_STEER]
-        and abs(dref - state[S_STEER]) <= lim[L_STEER_RATE] * dt
-        and abs(offset) <= OFFSET_EPS
-    )
+    ):
+        return False  # (checked first: the lookup below is only near the car)
+    dref = math.atan(lim[L_WHEELBASE] * intent[I_CURVATURE, j])
+    if abs(dref) > lim[L_MAX_STEER] or abs(dref - state[S_STEER]) > lim[L_STEER_RATE] * dt:
+        return False
+    _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j], state)
+    return abs(offset) <= OFFSET_EPS
 
 
 @njit(cache=True)
