@@ -148,7 +148,7 @@ def test_a_drive_and_the_solve_of_its_trajectory_agree():
     # The keys' path is only G1 (its curvature jumps at keys, so the steering rate bites
     # there): the zero rig leaves it briefly and comes back.
     err = np.hypot(m.zero_xy[:, 0] - drive_x, m.zero_xy[:, 1] - drive_y)
-    assert err.max() < 0.2
+    assert err.max() < 0.1
     # It steers like the drive did, within the same limits.
     assert np.abs(m.steer).max() <= SEDAN.max_steer + 1e-9
-    assert np.abs(m.steer).max() == pytest.approx(np.abs(t.steer).max(), abs=math.radians(3))
+    assert np.abs(m.steer).max() == pytest.approx(np.abs(t.steer).max(), abs=math.radians(2))
