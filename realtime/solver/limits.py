@@ -245,8 +245,11 @@ def _timing(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray, tabl
     run = int(state[S_RUN])
     same_run = int(intent[I_RUN, j]) == run
     v_ref = abs(intent[I_SPEED, j]) if same_run else 0.0
-    # Lag after the step, were the car to drive at the intent's speed through it.
-    ahead = state[S_PROGRESS] + 0.5 * (abs(state[S_SPEED]) + v_ref) * dt
+    # Progress is in the intent's distance; along a longer (bent) reference the car must
+    # drive that much faster to keep the intent's pace.
+    stretch = state[S_REF_STRETCH]
+    # Lag after the step, were the car to keep the intent's pace through it.
+    ahead = state[S_PROGRESS] + 0.5 * (abs(state[S_SPEED]) / stretch + v_ref) * dt
     lag = intent[I_DISTANCE, j] - ahead if same_run else hi - ahead
     gentle = min(lim[L_BRAKE], CATCH_UP_BRAKE)
     if not same_run or (v_ref == 0.0 and intent[I_DISTANCE, j] >= hi - 1e-9):
@@ -256,9 +259,9 @@ def _timing(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray, tabl
         # Brake gently onto the intent in finite time (a proportional approach would never
         # quite arrive), no faster than the catch-up gain once far behind.
         settle = min(stopping_speed(lag, gentle), max(CATCH_UP_GAIN * lag, gentle * dt))
-        target = v_ref + settle
+        target = (v_ref + settle) * stretch
     else:  # ahead of the intent: ease off, down to a wait when far ahead
-        target = v_ref * max(0.0, 1.0 + lag / max(v_ref * AHEAD_TIME, 1e-9))
+        target = v_ref * stretch * max(0.0, 1.0 + lag / max(v_ref * AHEAD_TIME, 1e-9))
     target = min(target, state[S_REF_TOP])  # slow enough for the steering to follow
     if rests:
         target = min(target, stopping_speed_after(hi - state[S_PROGRESS], abs(state[S_SPEED]),
