@@ -177,3 +177,17 @@ def test_feasible_keys_are_still_reproduced_exactly():
     m = solve(roomy, gentle)
     assert m.limit_flags.max() == 0
     assert np.abs(m.zero_xy - m.intent_xy).max() < 1e-9
+
+
+def test_the_swing_envelope_covers_the_need_and_bends_gently():
+    from realtime.solver.preview import envelope
+
+    h, a = 0.25, 0.05
+    s = np.arange(0.0, 60.0, h)
+    need = np.where(np.abs(s - 25.0) < 2.0, 1.5, 0.0) + np.where(np.abs(s - 33.0) < 1.0, 1.2, 0.0)
+    out = np.zeros_like(s)
+    envelope(need, h, a, out)
+    assert np.all(out >= need - 1e-12)
+    second = np.diff(out, 2) / h**2
+    assert np.abs(second).max() <= a * (1 + 1e-6) + 1e-9  # no kink where two bumps meet
+    assert out[0] == 0.0 and out[-1] == 0.0  # back on the intent at both ends

@@ -1,24 +1,30 @@
 """Anticipation: the reference the zero rig follows, bent from the intent only as far and
 as early as the steering limits force.
 
-Where the intent path asks for more curvature than the rig can steer, or for curvature
-that changes faster than its steering rate allows at the intent's speed, a window of the
-path around it is replaced by the closest path that the rig can follow: a lateral offset
-``l(s)`` from the intent (Frenet frame, ``l > 0`` left of the direction of travel) that
-minimises
+Where the intent turns tighter than the rig can steer, a window of its path (six turning
+radii either side) is replaced by a path the rig can follow: a lateral offset ``l(s)``
+from the intent (Frenet frame, ``l > 0`` left of the direction of travel).
 
-    sum l^2 + mu sum (l'')^2   subject to   |kappa(l)| <= kappa_max,
-                                            |d kappa / ds| <= steer_rate_kappa / v(s),
+- A turn counts as tight by its *mean* curvature over a turning radius of path, so the
+  corners of a squarish turn are cut, not swung round: what the car must make is the
+  turn's heading change, over the length it can.
+- Where that mean curvature ``k`` is beyond ``kappa_max``, the car must be out of the turn
+  by ``1 / kappa_max - 1 / k`` (a concentric arc there has curvature ``kappa_max``).
+- The offset eases in and out with ``|l''| <= EASE * kappa_max``: the least such function
+  above what is needed (an envelope of parabolic bumps with its valleys filled, the least
+  concave majorant of ``l - a s^2 / 2``). So the car swings out *before* a hairpin as well
+  as after it, and turns in early.
 
-with ``l = l' = 0`` at both ends of the window (so the car leaves and rejoins the intent
-tangentially and lands on stops). The curvature of the offset path is
-``kappa(l) ~ k / (1 - k l) + l''`` (``k`` the intent's curvature); the bounds are hinge
-penalties and the problem is solved by Gauss-Newton on the active set, each step one
-banded (half-bandwidth 3) Cholesky solve, so a window costs O(n) per iteration. This is a
-piecewise-jerk path optimisation in the manner of Apollo's, solved without a QP library.
-The result swings out before a hairpin as well as after it and turns in early.
+The bent table points get the offset path's position, heading ``psi + atan(l' / (1 - k
+l))``, curvature (from the bent polyline), offset and stretch (its length per unit of
+intent distance). Where the reference's curvature changes faster per metre than the
+steering rate can follow at speed, its top speed is capped (softly: ``RATE_MARGIN``
+times the rate, never below ``MIN_TOP_SPEED``) and braked for ahead.
 
-Everything runs compiled; outside the windows the reference is the intent exactly.
+This is a fast, closed-form stand-in for the optimal path (a curvature- and
+curvature-rate-bounded least-squares offset, as in Apollo's piecewise-jerk path
+optimiser); ``run.py bench limits`` measures how far from the optimum it is. Everything
+runs compiled, O(n) per window; outside the windows the reference is the intent exactly.
 """
 
 from __future__ import annotations
