@@ -1,24 +1,30 @@
 """Anticipation: the reference the zero rig follows, bent from the intent only as far and
 as early as the steering limits force.
 
-Where the intent path asks for more curvature than the rig can steer, or for curvature
-that changes faster than its steering rate allows at the intent's speed, a window of the
-path around it is replaced by the closest path that the rig can follow: a lateral offset
-``l(s)`` from the intent (Frenet frame, ``l > 0`` left of the direction of travel) that
-minimises
+Where the intent turns tighter than the rig can steer, a window of its path (six turning
+radii either side) is replaced by a path the rig can follow: a lateral offset ``l(s)``
+from the intent (Frenet frame, ``l > 0`` left of the direction of travel).
 
-    sum l^2 + mu sum (l'')^2   subject to   |kappa(l)| <= kappa_max,
-                                            |d kappa / ds| <= steer_rate_kappa / v(s),
+- A turn counts as tight by its *mean* curvature over a turning radius of path, so the
+  corners of a squarish turn are cut, not swung round: what the car must make is the
+  turn's heading change, over the length it can.
+- Where that mean curvature ``k`` is beyond ``kappa_max``, the car must be out of the turn
+  by ``1 / kappa_max - 1 / k`` (a concentric arc there has curvature ``kappa_max``).
+- The offset eases in and out with ``|l''| <= EASE * kappa_max``: the least such function
+  above what is needed (an envelope of parabolic bumps with its valleys filled, the least
+  concave majorant of ``l - a s^2 / 2``). So the car swings out *before* a hairpin as well
+  as after it, and turns in early.
 
-with ``l = l' = 0`` at both ends of the window (so the car leaves and rejoins the intent
-tangentially and lands on stops). The curvature of the offset path is
-``kappa(l) ~ k / (1 - k l) + l''`` (``k`` the intent's curvature); the bounds are hinge
-penalties and the problem is solved by Gauss-Newton on the active set, each step one
-banded (half-bandwidth 3) Cholesky solve, so a window costs O(n) per iteration. This is a
-piecewise-jerk path optimisation in the manner of Apollo's, solved without a QP library.
-The result swings out before a hairpin as well as after it and turns in early.
+The bent table points get the offset path's position, heading ``psi + atan(l' / (1 - k
+l))``, curvature (from the bent polyline), offset and stretch (its length per unit of
+intent distance). Where the reference's curvature changes faster per metre than the
+steering rate can follow at speed, its top speed is capped (softly: ``RATE_MARGIN``
+times the rate, never below ``MIN_TOP_SPEED``) and braked for ahead.
 
-Everything runs compiled; outside the windows the reference is the intent exactly.
+This is a fast, closed-form stand-in for the optimal path (a curvature- and
+curvature-rate-bounded least-squares offset, as in Apollo's piecewise-jerk path
+optimiser); ``run.py bench limits`` measures how far from the optimum it is. Everything
+runs compiled, O(n) per window; outside the windows the reference is the intent exactly.
 """
 
 from __future__ import annotations
@@ -53,7 +59,8 @@ RATE_MARGIN = 2.0  # and this multiple of its steering rate (a soft cap)
 BRAKE_MARGIN = 0.8  # and brakes for it at this fraction of the braking limit
 MIN_TOP_SPEED = 6.0  # m/s: never slower than this for the steering's sake
 RATE_BASELINE = 1.5  # m of reference over which its curvature rate is measured
-EASE = 0.35  # |l''| <= EASE * kappa_max: how sharply the swing eases in and out
+TURN_SPAN = 1.0  # turning radii over which a turn's curvature is averaged
+EASE = 0.15  # |l''| <= EASE * kappa_max: how sharply the swing eases in and out
 STEP = 0.25  # m: grid spacing of a window (coarser for long windows)
 MAX_POINTS = 800
 
@@ -120,11 +127,20 @@ def solve_offset(k: np.ndarray, kmax: float, a: float, h: float, l: np.ndarray) 
     n = k.shape[0]
     left = np.zeros(n)
     right = np.zeros(n)
+    # A turn is as tight as its mean curvature over a stretch of TURN_SPAN / kmax: the
+    # corners of a squarish turn are cut rather than swung round (its heading change is
+    # what the car must make, over the length it can).
+    half = max(1, int(0.5 * TURN_SPAN / kmax / h))
+    csum = np.zeros(n + 1)
     for i in range(n):
-        if k[i] > kmax:
-            right[i] = 1.0 / kmax - 1.0 / k[i]  # a left turn pushes the car right
-        elif k[i] < -kmax:
-            left[i] = 1.0 / kmax + 1.0 / k[i]
+        csum[i + 1] = csum[i] + k[i]
+    for i in range(n):
+        lo, hi = max(0, i - half), min(n, i + half + 1)
+        mean = (csum[hi] - csum[lo]) / (hi - lo)
+        if mean > kmax:
+            right[i] = 1.0 / kmax - 1.0 / mean  # a left turn pushes the car right
+        elif mean < -kmax:
+            left[i] = 1.0 / kmax + 1.0 / mean
     out_left = np.zeros(n)
     out_right = np.zeros(n)
     envelope(left, h, a, out_left)
