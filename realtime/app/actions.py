@@ -40,7 +40,9 @@ class Act(StrEnum):
     LAST_FRAME = "last_frame"
     TOGGLE_LOOP = "toggle_loop"
     DRIVE = "drive"  # start / stop driving the selected vehicle
-    RECORD = "record"  # reserved: live recording (the capture issue) plugs in here
+    RECORD = "record"  # arm / stop recording the selected vehicle
+    RECORD_SPEED = "record_speed"  # recording speed: 1x, 0.5x, 0.25x (slow motion)
+    USE_TAKE = "use_take"  # make one of the selected track's takes active (panel)
     EDIT = "edit"  # enter / leave edit mode
     NEXT_VEHICLE = "next_vehicle"
     PREVIOUS_VEHICLE = "previous_vehicle"
@@ -160,7 +162,8 @@ DEFAULT_BINDINGS: Mapping[Act, tuple[Binding, ...]] = {
     Act.LAST_FRAME: (_b("end", VIEW),),
     Act.TOGGLE_LOOP: (_b("l", ("play", "edit", "drive")),),
     Act.DRIVE: (_b("enter", ("play", "edit", "drive")), _b("kp_enter", ("play", "drive"))),
-    Act.RECORD: (_b("shift+r", ("play", "record")),),
+    Act.RECORD: (_b("shift+r", ("play", "record", "edit")),),
+    Act.RECORD_SPEED: (_b("ctrl+shift+r", ("play", "edit")),),
     Act.EDIT: (_b("e", ("play", "edit")),),
     Act.NEXT_VEHICLE: (_b("tab", ("play", "edit", "drive")),),
     Act.PREVIOUS_VEHICLE: (_b("shift+tab", ("play", "edit", "drive")),),

@@ -36,6 +36,7 @@ class Controls:
     handbrake: bool = False
     reverse: bool = False  # reverse gear selected
     reset: bool = False  # put the vehicle back at its start (one frame, on press)
+    record: bool = False  # start / stop recording (one frame, on press: the gamepad's Y)
 
     def __post_init__(self) -> None:
         for name, low in (("throttle", 0.0), ("brake", 0.0), ("steer", -1.0)):
@@ -57,9 +58,10 @@ class Action(StrEnum):
     HANDBRAKE = "handbrake"
     REVERSE_GEAR = "reverse_gear"  # toggles the gear on press
     RESET = "reset"  # fires once on press
+    RECORD = "record"  # fires once on press: arm / stop a recording
 
 
-TOGGLE_ACTIONS = (Action.REVERSE_GEAR, Action.RESET)
+TOGGLE_ACTIONS = (Action.REVERSE_GEAR, Action.RESET, Action.RECORD)
 
 DEFAULT_KEYS: Mapping[Action, tuple[int, ...]] = {
     Action.THROTTLE: (glfw.KEY_UP, glfw.KEY_W),
@@ -75,6 +77,7 @@ DEFAULT_BUTTONS: Mapping[Action, tuple[int, ...]] = {
     Action.HANDBRAKE: (glfw.GAMEPAD_BUTTON_A,),
     Action.REVERSE_GEAR: (glfw.GAMEPAD_BUTTON_B,),
     Action.RESET: (glfw.GAMEPAD_BUTTON_BACK,),
+    Action.RECORD: (glfw.GAMEPAD_BUTTON_Y,),
     Action.STEER_LEFT: (glfw.GAMEPAD_BUTTON_DPAD_LEFT,),
     Action.STEER_RIGHT: (glfw.GAMEPAD_BUTTON_DPAD_RIGHT,),
 }
@@ -293,6 +296,7 @@ class InputMapper:
             handbrake=Action.HANDBRAKE in held,
             reverse=self._reverse,
             reset=Action.RESET in pressed,
+            record=Action.RECORD in pressed,
         )
 
     def _gamepad_axes(self, axes: Sequence[float]) -> tuple[float, float, float]:

@@ -38,9 +38,12 @@ from realtime.app.cameras import CameraRig
 from realtime.app.events import EventQueue, KeyPress, Mouse
 from realtime.app.input import Controls, ControlScript, GlfwInputPoller
 from realtime.app.overlaycache import OverlayCache
+from realtime.app.recordmode import RecordMode
 from realtime.app.simclock import FIXED_DT, SimClock
 from realtime.app.solving import solve_tracks
 from realtime.capture.drive import LiveVehicle
+from realtime.capture.journal import journal_path
+from realtime.capture.recording import recovered_take
 from realtime.errors import RealtimeError
 from realtime.model.scene import Scene
 from realtime.render.context import Window
@@ -110,6 +113,7 @@ class RunResult:
     playing: bool = True
     undo: str | None = None
     key_report: list[dict] = field(default_factory=list)
+    recordings: list[dict] = field(default_factory=list)  # each recording: track, take, drive
 
 
 @dataclass
@@ -186,7 +190,9 @@ class App:
 
         self.viewport = Viewport(self)
         self.overlays = OverlayCache(self.view.renderer)
+        self.recorder = RecordMode(self)
         self._check_autosave()
+        self._check_recording()
         if drive is not None:
             self.select(self._track_index(drive))
             self.start_drive()
@@ -223,6 +229,8 @@ class App:
     def select(self, index: int) -> None:
         if self.state.mode == "drive":
             self.stop_drive()
+        if self.state.mode == "record":
+            self.recorder.stop()
         index %= len(self.scene.tracks)
         if index != self.state.selected:
             self.state.selected_keys = frozenset()
@@ -254,9 +262,14 @@ class App:
             return
         if self.state.mode == "drive":
             self.stop_drive()
+        if self.state.mode == "record":
+            self.recorder.stop()
         self.viewport.cancel()
         if mode == "drive":
             self.start_drive()
+            return
+        if mode == "record":
+            self.recorder.arm()
             return
         self.state.mode = mode
         if mode == "edit":
@@ -291,6 +304,12 @@ class App:
             if not yes:
                 edit.autosave_path(self.scene.take_path).unlink(missing_ok=True)
             self.state.quit = True
+        elif question == "recording":
+            if yes:
+                self.recover_recording()
+            else:
+                journal_path(self.scene.take_path).unlink(missing_ok=True)
+                self.say("the unfinished recording was discarded")
         elif question == "recover":
             if yes and self.autosave is not None:
                 self.do_edit(edit.recover(self.history.doc, self.autosave))
@@ -360,6 +379,41 @@ class App:
                               self.state.show_paths, self.state.show_keys,
                               self.viewport.selection_lines())
 
+    def use_take(self, number: int) -> None:
+        """Make take ``number`` of the selected track active (undoable)."""
+        i = self.state.selected
+        track = self.history.doc.tracks[i]
+        if number == track.active_take:
+            return
+        try:
+            after = track.use_take(number)
+        except KeyError as exc:
+            self.say(str(exc.args[0]))
+            return
+        if self.do_edit(edit.ReplaceTrack(i, track, after, label=f"use take {number}")):
+            self.say(f"{track.name}: take {number} ({len(after.keys)} keys)")
+
+    def _check_recording(self) -> None:
+        """An unfinished recording (its journal) from a crash is offered back."""
+        if journal_path(self.scene.take_path).exists() and self.state.question is None:
+            self.state.question = "recording"
+            self.say("An unfinished recording was found: Y recovers it as a new take, "
+                     "N discards it")
+
+    def recover_recording(self) -> None:
+        try:
+            take, recovered = recovered_take(self.scene.take_path, self.history.doc.take)
+        except RealtimeError as exc:
+            self.say(f"cannot recover the recording: {exc}")
+            return
+        i = self._track_index(recovered.track)
+        cmd = edit.ReplaceTrack(i, self.history.doc.tracks[i], take.tracks[i],
+                                label=f"recover recording of {recovered.track}")
+        if self.do_edit(cmd) and self.save():
+            journal_path(self.scene.take_path).unlink(missing_ok=True)
+            self.say(f"recovered {recovered.seconds:.1f} s of {recovered.track}: "
+                     f"{recovered.keys} keys")
+
     def save(self) -> bool:
         doc = self.history.doc
         try:
@@ -428,7 +482,9 @@ class App:
             Act.LAST_FRAME: lambda _: pb.scrub(pb.last_frame),
             Act.TOGGLE_LOOP: toggle("loop"),
             Act.DRIVE: lambda _: self.set_mode("play" if state.mode == "drive" else "drive"),
-            Act.RECORD: lambda _: self.say("recording is not built yet (drive with Enter)"),
+            Act.RECORD: lambda _: self.set_mode("play" if state.mode == "record" else "record"),
+            Act.RECORD_SPEED: lambda v: self.recorder.cycle_speed(v),  # type: ignore[arg-type]
+            Act.USE_TAKE: lambda v: self.use_take(int(v)),  # type: ignore[arg-type]
             Act.EDIT: lambda _: self.set_mode("play" if state.mode == "edit" else "edit"),
             Act.NEXT_VEHICLE: lambda _: self.select(state.selected + 1),
             Act.PREVIOUS_VEHICLE: lambda _: self.select(state.selected - 1),
@@ -496,7 +552,7 @@ class App:
             controls = self.script.at(self.sim_time)
         else:
             text = self.ui is not None and self.ui.text_focus()
-            keyboard = self.state.mode == "drive" and not text
+            keyboard = self.state.mode in ("drive", "record") and not text
             controls = self.poller.poll(frame_dt, keyboard=keyboard)
         return FrameInput(controls, events.keys, events.mouse, requests,
                           events.close_requested)
@@ -515,18 +571,23 @@ class App:
             act = self.actions.resolve(press.key, press.mods, self.context(), press.repeat)
             if act is not None:
                 self.perform(Request(act))
+        if frame.controls.record and self.state.question is None:
+            self.perform(Request(Act.RECORD))
         if frame.close_requested:
             self.request_quit()
         self.viewport.update(frame.mouse)
         if self.state.message and self.clock() > self.state.message_until:
             self.state.message = ""
+        self.recorder.frame()
         self._maybe_autosave()
 
     def step(self, dt: float, controls: Controls) -> None:
         """One fixed step: playhead, live vehicle, cameras. Never draws."""
         self.sim_time += dt
         self.playback.step(dt)
-        if self.live is not None:
+        if self.state.mode == "record":
+            self.recorder.step(dt, controls)
+        elif self.live is not None:
             if controls.reset:
                 # The car goes back to where driving began, and the take's time with it,
                 # so the other tracks stay in step with the recording.
@@ -666,7 +727,8 @@ class App:
                          camera=self.cameras.describe(), show_ui=self.state.show_ui,
                          playback_time=self.playback.time, playing=self.playback.playing,
                          undo=self.history.undo_label, key_report=report,
-                         view=self.scaled.describe(), sim_ratio=self.sim_clock.ratio)
+                         view=self.scaled.describe(), sim_ratio=self.sim_clock.ratio,
+                         recordings=self.recorder.finished)
 
     def _count_fps(self, frame_dt: float) -> None:
         times = self.state.frame_ms

@@ -40,14 +40,21 @@ class RecordMode:
         self.track_index = 0
         self._rate = 1.0  # the playback rate before recording (slow motion changes it)
         self._drawn_keys = -1
+        self.finished: list[dict] = []  # what each recording drove and became (run report)
 
     @property
     def active(self) -> bool:
         return self.session is not None and self.session.phase is not Phase.IDLE
 
-    def cycle_speed(self) -> None:
-        i = TIME_SCALES.index(self.time_scale) if self.time_scale in TIME_SCALES else 0
-        self.time_scale = TIME_SCALES[(i + 1) % len(TIME_SCALES)]
+    def cycle_speed(self, speed: float | None = None) -> None:
+        """Set the recording speed (slow motion), or step to the next of TIME_SCALES."""
+        if speed is None:
+            i = TIME_SCALES.index(self.time_scale) if self.time_scale in TIME_SCALES else 0
+            speed = TIME_SCALES[(i + 1) % len(TIME_SCALES)]
+        if float(speed) not in TIME_SCALES:
+            self.app.say(f"recording speed must be one of {TIME_SCALES}")
+            return
+        self.time_scale = float(speed)
         self.app.say(f"recording speed {self.time_scale:g}x (keys at true take time)")
 
     def toggle(self) -> None:
@@ -85,6 +92,10 @@ class RecordMode:
         if session is None:
             return
         app = self.app
+        if session.holding:  # the count-down waits at the start of the take
+            session.wait(dt)
+            app.playback.time = max(0.0, session.start - session.settings.countdown)
+            return
         if session.phase is Phase.COUNTDOWN and session.update(app.playback.time):
             app.live = session.car
             app.poller.mapper.reset_state(reverse=session.car.reverse)
@@ -118,6 +129,7 @@ class RecordMode:
         if session is None:
             return
         self.session = None
+        session_car = session.car
         app.live = None
         app.playback.rate = self._rate
         app.state.mode = "play"
@@ -133,6 +145,12 @@ class RecordMode:
         after = take.tracks[i]
         cmd = edit.ReplaceTrack(i, doc.tracks[i], after,
                                 label=f"record take {after.active_take} of {after.name}")
+        traj = session_car.trajectory()
+        self.finished.append({
+            "track": after.name, "take": after.active_take, "keys": len(after.keys),
+            "drive": {name: getattr(traj, name).tolist()
+                      for name in ("time", "x", "y", "psi", "speed", "steer", "limit_flags")},
+        })
         if app.do_edit(cmd) and app.save():
             session.saved()
             app.say(f"{after.name}: take {after.active_take} recorded, "

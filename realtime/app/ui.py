@@ -34,6 +34,7 @@ FONT_SIZE = 16.0
 LIMIT_RGBA = (*LIMIT_COLOR[:3], 1.0)  # the legend shows the overlay colours, opaque
 INTENT_RGBA = (*INTENT_COLOR[:3], 1.0)
 FEASIBLE_RGBA = (*FEASIBLE_COLOR[:3], 1.0)
+REC_RGBA = (1.0, 0.25, 0.25, 1.0)  # recording: the HUD line and the keys it fits
 LATE_S = 0.05  # a key reached later than this is reported late
 MISS_M = 0.25  # a key passed farther than this is reported missed
 LIMIT_HELP = {
@@ -104,6 +105,10 @@ class UiView:
     view_quality: str = ""  # the 3D view's internal resolution and tier
     sim_ratio: float = 1.0  # simulated time per wall-clock time
     keeps_up: bool = True  # False: frames are so slow that time runs below real time
+    record_status: str = ""  # count-down, or recording time, keys and error
+    record_speed: float = 1.0  # slow-motion recording: 1, 0.5 or 0.25
+    takes: tuple[tuple[int, str, int, str], ...] = ()  # selected track: number, source, keys
+    active_take: int | None = None
     drag_status: str = ""  # "grab along X  5 m" while a drag goes on
     mouse: tuple[float, float] = (0.0, 0.0)
 
@@ -141,6 +146,10 @@ class UiView:
             mouse=(app.viewport.mouse.x, app.viewport.mouse.y),
             view_quality=app.scaled.describe(), sim_ratio=app.sim_clock.ratio,
             keeps_up=app.sim_clock.keeps_up,
+            record_status=app.recorder.status(), record_speed=app.recorder.time_scale,
+            takes=tuple((r.take, r.source, len(r.keys), r.note)
+                        for r in app.shown_doc.tracks[app.state.selected].takes),
+            active_take=app.shown_doc.tracks[app.state.selected].active_take,
         )
 
 
@@ -259,7 +268,8 @@ class Ui:
         motion = view.motions[i]
         if view.live is not None:
             speed, steer, flags_now = view.live["speed"], view.live["steer"], view.live["flags"]
-            mode = "DRIVE" + (" (reverse gear)" if view.live["reverse"] else "")
+            mode = ("RECORD" if view.mode == "record" else "DRIVE") \
+                + (" (reverse gear)" if view.live["reverse"] else "")
         else:
             f = min(max(view.frame, 0), motion.frame_count - 1)
             speed, steer = float(motion.speed[f]), float(motion.steer[f])
@@ -269,6 +279,8 @@ class Ui:
         imgui.text_colored((*view.colors[i], 1.0), view.names[i])
         imgui.same_line()
         imgui.text_disabled(f"  {mode}" + ("   unsaved" if view.dirty else ""))
+        if view.record_status:
+            imgui.text_colored(REC_RGBA, view.record_status)
         imgui.text(f"{abs(speed) / KMH:6.1f} km/h   steer {math.degrees(steer):+5.1f} deg")
         active = limit_names(flags_now)
         if active:
@@ -295,6 +307,34 @@ class Ui:
             imgui.same_line()
             imgui.progress_bar(view.brake, (110, 14), "brake")
         imgui.end()
+
+    def _record_section(self, view: UiView, out: list) -> None:
+        """Record the selected vehicle (Shift+R, gamepad Y), its speed, and its takes."""
+        imgui = self.imgui
+        imgui.separator_text("Record (Shift+R)")
+        recording = view.mode == "record"
+        if imgui.button("Stop recording" if recording else "Record"):
+            out.append(Request(Act.RECORD))
+        imgui.same_line()
+        imgui.begin_disabled(recording)
+        for speed in (1.0, 0.5, 0.25):
+            imgui.same_line()
+            if imgui.radio_button(f"{speed:g}x", view.record_speed == speed) \
+                    and view.record_speed != speed:
+                out.append(Request(Act.RECORD_SPEED, speed))
+        imgui.end_disabled()
+        if imgui.is_item_hovered():
+            imgui.set_tooltip("slow motion: drive the world slowed down, keys land at true "
+                              "take time")
+        if not view.takes:
+            imgui.text_disabled("takes: none recorded yet")
+            return
+        imgui.text_disabled("takes (earlier ones are kept):")
+        for number, source, keys, note in view.takes:
+            label = f"take {number}: {source}, {keys} keys" + (f" ({note})" if note else "")
+            if imgui.selectable(f"{label}##take{number}", number == view.active_take)[0] \
+                    and number != view.active_take:
+                out.append(Request(Act.USE_TAKE, number))
 
     def _scene_panel(self, view: UiView, out: list) -> None:
         imgui = self.imgui
@@ -332,6 +372,7 @@ class Ui:
                                   "keep the vehicle from the keys' timing (see Keys)")
         if view.gamepad:
             imgui.text_disabled(f"gamepad: {view.gamepad}")
+        self._record_section(view, out)
         imgui.separator_text("Camera (C)")
         for mode in ("chase", "orbit", "top", "scene"):
             if imgui.radio_button(mode, view.camera == mode):

@@ -154,33 +154,41 @@ class Recovered:
     truncated: bool
 
 
-def recover_recording(take_path: str | Path) -> Recovered:
-    """Turn the unfinished recording journaled beside ``take_path`` into a new take
-    ("recovered"), save the take atomically and remove the journal."""
+def recovered_take(take_path: str | Path, take: Take) -> tuple[Take, Recovered]:
+    """``take`` with the unfinished recording journaled beside ``take_path`` fitted and
+    added as a new take ("recovered"); nothing is written."""
     import numpy as np
 
     from realtime.capture.journal import read_journal
     from realtime.capture.keyfit import Samples, fit_keys
     from realtime.errors import FileFormatError
     from realtime.model.rig import load_rig
-    from realtime.model.take import load_take, save_take
 
     take_path = Path(take_path)
     journal = read_journal(journal_path(take_path))
     head = journal.header
-    take = load_take(take_path)
     if len(journal.samples) < 2:
         raise FileFormatError(journal.path, None, "the recording holds fewer than two "
                               "samples; nothing to recover (delete the journal)")
     rig = load_rig((take_path.parent / head.rig).resolve())
-    known = {f for f in FitSettings.__dataclass_fields__}
+    known = set(FitSettings.__dataclass_fields__)
     settings = FitSettings(**{k: v for k, v in head.settings.items() if k in known})
     s = journal.samples
     samples = Samples.of(s[:, 0], s[:, 1], s[:, 2], s[:, 3], s[:, 4], s[:, 5].astype(np.int64))
     keys = fit_keys(samples, rig, settings)
-    take = add_recorded_take(take, head.track, head.rig, keys, head.start, head.punch_out,
-                             head.new_track, source="recovered")
+    result = add_recorded_take(take, head.track, head.rig, keys, head.start, head.punch_out,
+                               head.new_track, source="recovered")
+    return result, Recovered(result, head.track, len(keys), len(s),
+                             float(s[-1, 0] - s[0, 0]), journal.truncated)
+
+
+def recover_recording(take_path: str | Path) -> Recovered:
+    """Turn the unfinished recording journaled beside ``take_path`` into a new take
+    ("recovered"), save the take atomically and remove the journal."""
+    from realtime.model.take import load_take, save_take
+
+    take_path = Path(take_path)
+    take, recovered = recovered_take(take_path, load_take(take_path))
     save_take(take, take_path)
-    journal.path.unlink(missing_ok=True)
-    return Recovered(take, head.track, len(keys), len(s), float(s[-1, 0] - s[0, 0]),
-                     journal.truncated)
+    journal_path(take_path).unlink(missing_ok=True)
+    return recovered

@@ -56,6 +56,7 @@ class RecordSession:
         self.start = 0.0
         self.punch_out: float | None = None
         self.recording: Recording | None = None
+        self.hold = 0.0  # s of count-down still to wait before the take plays
         self._finished: Recording | None = None  # stopped, its take not yet saved
 
     @property
@@ -73,15 +74,29 @@ class RecordSession:
             raise ValueError(f"punch-out {punch_out:g} s must come after the start {start:g} s")
         self.target, self.start, self.punch_out = target, float(start), punch_out
         self.phase = Phase.COUNTDOWN
-        return max(0.0, self.start - self.settings.countdown)
+        jump = max(0.0, self.start - self.settings.countdown)
+        # What the take cannot pre-roll (a start near 0) the count-down waits out first.
+        self.hold = self.settings.countdown - (self.start - jump)
+        return jump
 
     def countdown_left(self, playhead: float) -> float:
-        return max(0.0, self.start - playhead) if self.phase is Phase.COUNTDOWN else 0.0
+        if self.phase is not Phase.COUNTDOWN:
+            return 0.0
+        return max(0.0, self.hold) + max(0.0, self.start - playhead)
+
+    @property
+    def holding(self) -> bool:
+        """The count-down waits with the take stopped (it cannot pre-roll that far)."""
+        return self.phase is Phase.COUNTDOWN and self.hold > 0
+
+    def wait(self, dt: float) -> None:
+        """Wall time passing while :attr:`holding`."""
+        self.hold -= dt
 
     def update(self, playhead: float) -> bool:
         """During the countdown: start recording once the playhead reaches the start.
         Returns True on the frame recording starts."""
-        if self.phase is not Phase.COUNTDOWN or playhead < self.start - 1e-9:
+        if self.phase is not Phase.COUNTDOWN or self.holding or playhead < self.start - 1e-9:
             return False
         target = self.target
         motion = target.motion

@@ -64,7 +64,7 @@ PROGRAMS = ("mesh", "depth", "terrain", "terrain_fast", "line", "sky")
 STAT_NAMES = ("vehicle_triangles", "shadow_triangles", "terrain_triangles", "draw_calls",
               "instances", "instances_drawn", "line_segments", "line_chunks",
               "line_chunks_drawn")
-LINE_LAYERS = {"intent": 2.2, "overlay": 1.0, "live": 1.4, "edit": 2.0}
+LINE_LAYERS = {"intent": 2.2, "overlay": 1.0, "live": 1.4, "edit": 2.0, "record": 1.8}
 BODY_DEFAULT = (0.85, 0.85, 0.85)
 WHEEL_DEFAULT = (0.12, 0.12, 0.13)
 # The most a vehicle level of detail may move a silhouette on screen, in pixels.
