@@ -75,14 +75,37 @@ def ground_frames(frames, per_vehicle, geometry, rig, data, mark, fallback, roun
     scratch = block[S_FIT:S_FIT + 12].reshape(4, 3)
     rest_v = block[S_REST:S_REST + 12].reshape(4, 3)
     tolerance2 = tolerance * tolerance  # shifts are compared squared: libm's hypot is slow
+    # The steps below that read or write the outputs per frame or per wheel are written out
+    # here, not as inlined helpers: a helper taking those arrays made the kernel 3-15%
+    # slower (numba counts references to its array arguments on every call); the ones
+    # that remain (_predict, _fit_frame, _move_wheels, _store_frame) measured free.
     for n in frames:
         veh = n // per_vehicle
+        # A held frame: frame n - 1's answer (nothing when that one is not solved yet).
         if held[n] and (fallback[n] == fallback[n - 1]
                         or (math.isnan(fallback[n]) and math.isnan(fallback[n - 1]))):
-            _copy_previous(n, position, rotation, centre, suspension, contact, found, used,
-                           mean0)
+            used[n] = used[n - 1]
+            mean0[n] = mean0[n - 1]
+            if used[n] > 0:
+                for i in range(3):
+                    position[n, i] = position[n - 1, i]
+                    for j in range(3):
+                        rotation[n, i, j] = rotation[n - 1, i, j]
+                for w in range(4):
+                    suspension[n, w] = suspension[n - 1, w]
+                    found[n, w] = found[n - 1, w]
+                    for i in range(3):
+                        centre[n, w, i] = centre[n - 1, w, i]
+                        contact[n, w, i] = contact[n - 1, w, i]
             continue
-        _start_frame(n, veh, wx0, wy0, hx, hy, rest, follows, used, centre, wx, wy, rest_v)
+        # The first guess: the wheels at rest on the zero rig, or where _predict puts them.
+        for w in range(4):
+            wx[w] = wx0[n, w]
+            wy[w] = wy0[n, w]
+            for i in range(3):
+                rest_v[w, i] = rest[veh, w, i]
+        if follows[n] and used[n - 1] > 0:
+            _predict(n, follows[n - 1] and used[n - 2] > 0, wx0, wy0, hx, hy, centre, wx, wy)
         fb = fallback[n]
         used[n] = 0
         for rnd in range(rounds):
@@ -102,7 +125,17 @@ def ground_frames(frames, per_vehicle, geometry, rig, data, mark, fallback, roun
                     settle(verts, cand, m, r, hw, best)
                 if left >= 0:
                     finish_wheel(data, left, wx[w], wy[w], ax, ay, r, hw, verts, cand, best)
-                if _record_contact(n, w, wx[w], wy[w], ax, ay, best, found, contact, want):
+                # The contact in world space, and the centre height this wheel asks for.
+                hit = math.isfinite(best[B_HEIGHT])
+                found[n, w] = hit
+                d, u = best[B_ALONG], best[B_ACROSS]
+                contact[n, w, 0] = wx[w] + d * ax + u * ay
+                contact[n, w, 1] = wy[w] + d * ay - u * ax
+                contact[n, w, 2] = best[B_CONTACT_Z]
+                want[w, 0] = wx[w]
+                want[w, 1] = wy[w]
+                want[w, 2] = best[B_HEIGHT] if hit else 0.0
+                if hit:
                     count += 1
                     qsum += want[w, 2] - rest_v[w, 2]
             if rnd == 0:
@@ -123,54 +156,6 @@ def ground_frames(frames, per_vehicle, geometry, rig, data, mark, fallback, roun
             _store_frame(n, veh, pos, rot, susp, wheel, radius, position, rotation, centre,
                          suspension, contact, found)
     return mark
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _copy_previous(n, position, rotation, centre, suspension, contact, found, used, mean0):
-    """A held frame: frame n - 1's answer (nothing when that one is not solved yet)."""
-    used[n] = used[n - 1]
-    mean0[n] = mean0[n - 1]
-    if used[n] > 0:
-        for i in range(3):
-            position[n, i] = position[n - 1, i]
-            for j in range(3):
-                rotation[n, i, j] = rotation[n - 1, i, j]
-        for w in range(4):
-            suspension[n, w] = suspension[n - 1, w]
-            found[n, w] = found[n - 1, w]
-            for i in range(3):
-                centre[n, w, i] = centre[n - 1, w, i]
-                contact[n, w, i] = contact[n - 1, w, i]
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _start_frame(n, veh, wx0, wy0, hx, hy, rest, follows, used, centre, wx, wy, rest_v):
-    """Frame n's first guess of where its wheels stand (at rest on the zero rig, or as
-    :func:`_predict` says when it follows a solved frame) and its vehicle's wheel rest."""
-    for w in range(4):
-        wx[w] = wx0[n, w]
-        wy[w] = wy0[n, w]
-        for i in range(3):
-            rest_v[w, i] = rest[veh, w, i]
-    if follows[n] and used[n - 1] > 0:
-        _predict(n, follows[n - 1] and used[n - 2] > 0, wx0, wy0, hx, hy, centre, wx, wy)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _record_contact(n, w, x, y, fx, fy, best, found, contact, want):
-    """Wheel w's settled contact ``best`` at (x, y) rolling along (fx, fy): into ``found``,
-    ``contact`` (world) and ``want`` (the centre it asks for; height 0 when nothing is
-    under it). Returns whether it found terrain."""
-    hit = math.isfinite(best[B_HEIGHT])
-    found[n, w] = hit
-    d, u = best[B_ALONG], best[B_ACROSS]
-    contact[n, w, 0] = x + d * fx + u * fy
-    contact[n, w, 1] = y + d * fy - u * fx
-    contact[n, w, 2] = best[B_CONTACT_Z]
-    want[w, 0] = x
-    want[w, 1] = y
-    want[w, 2] = best[B_HEIGHT] if hit else 0.0
-    return hit
 
 
 @njit(cache=True, error_model="numpy", inline="always")
