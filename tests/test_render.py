@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 from realtime.model.scene import load_scene
+from realtime.render import renderer as renderer_module
 from realtime.render.offscreen import OffscreenTarget
 from realtime.render.renderer import PROGRAMS, active_uniforms
 from realtime.render.sceneview import SceneView
+from realtime.render.shaders import set_uniforms
 from realtime.solver.scene import solve_scene
 from tests.render_scenes import straight_scene
 
@@ -94,13 +96,21 @@ def test_moving_the_vehicle_moves_it_in_the_image(gl, view):
     assert abs(np.linalg.norm(moved) - np.linalg.norm(predicted)) < 0.15 * np.linalg.norm(predicted)
 
 
-def test_every_program_compiles_and_every_uniform_is_set(gl, view):
+def test_every_program_compiles_and_every_uniform_is_set(gl, view, monkeypatch):
+    # Watch every uniform the renderer writes (the real writes still happen).
+    written: dict[int, set[str]] = {}
+
+    def watched(program, **values):
+        written.setdefault(program.glo, set()).update(k for k in values if k in program)
+        set_uniforms(program, **values)
+
+    monkeypatch.setattr(renderer_module, "set_uniforms", watched)
     render(gl, view, 10)
-    renderer = view.renderer
     for name in PROGRAMS:
-        used = active_uniforms(renderer.shaders.get(name))
+        program = view.renderer.shaders.get(name)
+        used = active_uniforms(program)
         assert used, f"program {name} has no uniforms?"
-        missing = used - renderer.uniforms_set[name]
+        missing = used - written.get(program.glo, set())
         assert not missing, f"program {name}: uniforms never set: {sorted(missing)}"
 
 

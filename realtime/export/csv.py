@@ -1,7 +1,8 @@
 """Per-frame channels of baked motion, and the CSV file ``run.py solve --out`` writes.
 
-The channel table is the one place that turns a :class:`Motion` into named columns in
-file units (degrees, metres, m/s); the CSV and .chan exporters both read it.
+:func:`motion_channels` is the one place that turns a :class:`Motion` into named columns
+in file units (degrees, metres, m/s): ``run.py solve --out`` and the export's channel
+table (:mod:`realtime.export.table`) both write these columns.
 """
 
 from __future__ import annotations

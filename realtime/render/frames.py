@@ -38,10 +38,6 @@ class MotionFrames:
         self.wheels = np.stack([_pad(m.wheels, f) for m in motions])  # (V, F, 4, 4, 4)
         self.limit_flags = np.stack([_pad(m.limit_flags.astype(np.int64), f) for m in motions])
 
-    @property
-    def vehicle_count(self) -> int:
-        return len(self.motions)
-
     def clamp(self, frame: int) -> int:
         return int(min(max(frame, 0), self.frame_count - 1))
 

@@ -225,7 +225,6 @@ class SceneRenderer:
         # the intent path wide underneath, the feasible path and gizmos on top of it.
         self.line_layers = {name: (LineLayer(ctx, self.shaders.get("line")), scale)
                             for name, scale in LINE_LAYERS.items()}
-        self.uniforms_set: dict[str, set[str]] = {name: set() for name in PROGRAMS}
         self.draw_vehicles = True  # False: terrain and overlays only (tests, ground views)
         self.stats: dict[str, int] = dict.fromkeys(STAT_NAMES, 0)  # of the last render
         self.road_texture: moderngl.Texture | None = None
@@ -454,9 +453,7 @@ class SceneRenderer:
         ctx.enable_only(moderngl.NOTHING)
 
     def _set(self, name: str, **values: object) -> None:
-        program = self.shaders.get(name)
-        set_uniforms(program, **values)
-        self.uniforms_set[name].update(k for k in values if k in program)
+        set_uniforms(self.shaders.get(name), **values)
 
     def release(self) -> None:
         for group in self.groups:

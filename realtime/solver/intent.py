@@ -61,8 +61,6 @@ class IntentBlock:
     table: np.ndarray  # (V, TABLE_ROWS, N): rows T_* distance, x, y, heading, curvature, dir
     table_count: np.ndarray  # (V,)
     key_distance: np.ndarray  # (V, K)
-    key_slope: np.ndarray  # (V, K)
-    key_count: np.ndarray  # (V,) keys including a virtual run-out key
     run_start: np.ndarray  # (V, R + 1) distance where each run starts (last: where it ends)
     run_direction: np.ndarray  # (V, R)
     run_rests: np.ndarray  # (V, R) 1 where the run ends at rest
@@ -121,8 +119,7 @@ def _unwrap(previous: float, angle: float) -> float:
 @njit(cache=True)
 def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time: np.ndarray,
                   frames: np.ndarray, table: np.ndarray, table_count: np.ndarray,
-                  key_distance: np.ndarray, key_slope: np.ndarray, key_count: np.ndarray,
-                  run_start: np.ndarray, run_direction: np.ndarray,
+                  key_distance: np.ndarray, run_start: np.ndarray, run_direction: np.ndarray,
                   run_rests: np.ndarray) -> None:
     n_v, k_max = keys.shape[0], keys.shape[1]
     n = TABLE_SAMPLES
@@ -137,9 +134,7 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
         kv = keys[v]
         count = _prepare(kv, counts[v], coast[v], control, direction, length, table_s, start,
                          slope)
-        key_count[v] = count
         key_distance[v, :count] = start[:count]
-        key_slope[v, :count] = slope[:count]
         times = kv[:, K_T]
         # Runs between stops.
         n_stops = 0
@@ -207,13 +202,11 @@ def intent_block(keys_list: Sequence[Sequence[DriverKey]], time: np.ndarray,
     table = np.zeros((n_v, TABLE_ROWS, (k_max - 1) * TABLE_SAMPLES))
     table_count = np.zeros(n_v, dtype=np.int64)
     key_distance = np.zeros((n_v, k_max))
-    key_slope = np.zeros((n_v, k_max))
-    key_count = np.zeros(n_v, dtype=np.int64)
     run_start = np.zeros((n_v, k_max))
     run_direction = np.ones((n_v, k_max - 1))
     run_rests = np.ones((n_v, k_max - 1))
     intent_kernel(packed, counts, np.asarray(coast_decel, dtype=float),
                   np.asarray(time, dtype=float), frames, table, table_count, key_distance,
-                  key_slope, key_count, run_start, run_direction, run_rests)
-    return IntentBlock(packed, counts, frames, table, table_count, key_distance, key_slope,
-                       key_count, run_start, run_direction, run_rests)
+                  run_start, run_direction, run_rests)
+    return IntentBlock(packed, counts, frames, table, table_count, key_distance, run_start,
+                       run_direction, run_rests)

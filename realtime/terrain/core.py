@@ -294,12 +294,6 @@ class Terrain:
             raise ValueError("method 'grid' needs a heightfield terrain; this one is a mesh")
         return self.heightfield is not None and method != "mesh"
 
-    def to_trimesh(self):
-        """The surface as a ``trimesh.Trimesh`` (for rendering and export)."""
-        import trimesh
-
-        return trimesh.Trimesh(self.vertices, self.faces, process=False)
-
 
 def check_mesh(path: Path | None, vertices, faces) -> tuple[np.ndarray, np.ndarray]:
     """Validate and clean triangle arrays; errors name the file and the problem."""
