@@ -2,7 +2,8 @@
 and the one private X server for the window tests.
 
 Only this file creates a GL context for the test session (moderngl's own test layout):
-``gl`` gives the session context and fails a test that leaves a GL error behind.
+``gl`` gives the session context, reset to the default GL state before and after each
+test, and fails a test that leaves a GL error behind.
 ``xvfb`` starts Xvfb on a free display number and gives its ``DISPLAY`` name.
 """
 
@@ -30,12 +31,29 @@ def gl_session() -> moderngl.Context:
     ctx.release()
 
 
+def reset_state(ctx: moderngl.Context) -> None:
+    """GL state back to its defaults (as moderngl's own tests do between tests), so a test
+    that leaves blending, culling or a depth test behind cannot change the next."""
+    ctx.enable_only(moderngl.NOTHING)
+    ctx.blend_func = moderngl.DEFAULT_BLENDING
+    ctx.blend_equation = moderngl.FUNC_ADD
+    ctx.depth_func = "<"
+    ctx.front_face = "ccw"
+    ctx.cull_face = "back"
+    ctx.wireframe = False
+    ctx.polygon_offset = 0.0, 0.0
+    ctx.point_size = 1.0
+
+
 @pytest.fixture
 def gl(gl_session: moderngl.Context) -> moderngl.Context:
-    """The session EGL context; GL errors before or after the test fail it."""
+    """The session EGL context in its default state; GL errors before or after the test
+    fail it."""
     assert gl_session.error == "GL_NO_ERROR", "a GL error was pending before this test"
+    reset_state(gl_session)
     yield gl_session
     assert gl_session.error == "GL_NO_ERROR", "the test left a GL error behind"
+    reset_state(gl_session)
 
 
 @pytest.fixture(scope="session")

@@ -12,6 +12,7 @@ from realtime.model.scene import load_scene
 from realtime.model.take import DriverKey
 from realtime.render import overlays
 from realtime.render.camera import View, overview_view, top_view
+from realtime.render.offscreen import OffscreenTarget
 from realtime.render.renderer import SceneRenderer
 from realtime.render.sceneview import SceneView, vehicle_parts
 from realtime.render.shaders import SHADER_DIR, ShaderError, ShaderRegistry
@@ -123,7 +124,6 @@ def test_camera_projects_target_to_the_centre_and_frames_points():
 def test_heightfield_road_cover_is_painted_as_asphalt(gl):
     """A heightfield's road cover shows as a grey road with light edge lines, exactly where
     the cover is, and a terrain without one draws no road."""
-    from realtime.render.offscreen import OffscreenTarget
     from realtime.terrain import HeightField, Terrain
 
     g = np.linspace(-20.0, 20.0, 81)
@@ -156,3 +156,25 @@ def test_heightfield_road_cover_is_painted_as_asphalt(gl):
     assert edge.max() > 1.5 * road.mean(), "no edge line inside the road's border"
     bare = draw(None)[40:60].mean(axis=0)
     assert bare[np.abs(x) < 3.0].mean() > 1.5 * road.mean(), "a road drawn without cover"
+
+
+def test_release_frees_only_what_each_part_created(gl, tmp_path):
+    """A renderer keeps a shader registry it was handed, a view keeps a renderer it was
+    handed: both still draw after the borrower is released."""
+    registry = ShaderRegistry(gl)
+    scene = load_scene(straight_scene(tmp_path / "s"))
+    motions = solve_scene(scene)
+    SceneRenderer(gl, shadow_size=64, registry=registry).release()
+    renderer = SceneRenderer(gl, shadow_size=64, registry=registry)  # the registry still works
+    SceneView(gl, scene, motions, renderer=renderer).release()
+    view = SceneView(gl, scene, motions, renderer=renderer)  # and so does the renderer
+    target = OffscreenTarget(gl, 64, 48, samples=0)
+    try:
+        view.draw(10, view.camera("overview", 10, 64 / 48), target.fbo, (64, 48))
+        assert target.read().std() > 1.0  # something was drawn
+    finally:
+        target.release()
+        view.release()
+        renderer.release()
+        registry.release()
+    assert not registry.programs  # its owner released it

@@ -202,13 +202,17 @@ class LineLayer:
 
 
 class SceneRenderer:
-    """GPU side of a scene: call ``set_terrain``, ``set_vehicles``, then ``render`` per frame."""
+    """GPU side of a scene: call ``set_terrain``, ``set_vehicles``, then ``render`` per frame.
+
+    ``release()`` frees what the renderer created: a ``registry`` handed in stays its
+    owner's to release (it may serve other renderers)."""
 
     def __init__(self, ctx: moderngl.Context, shadow_size: int = 2048, look: Look | None = None,
                  registry: ShaderRegistry | None = None) -> None:
         self.ctx = ctx
         self.look = look or Look()
-        self.shaders = registry or ShaderRegistry(ctx)
+        self._owns_shaders = registry is None
+        self.shaders = registry if registry is not None else ShaderRegistry(ctx)
         for name in PROGRAMS:
             self.shaders.get(name)
         self.shadow_size = int(shadow_size)
@@ -468,7 +472,8 @@ class SceneRenderer:
         self.sky_vao.release()
         self.shadow_fbo.release()
         self.shadow_map.release()
-        self.shaders.release()
+        if self._owns_shaders:
+            self.shaders.release()
 
 
 def active_uniforms(program: moderngl.Program) -> set[str]:

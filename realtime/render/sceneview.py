@@ -44,7 +44,10 @@ def vehicle_parts(tracks: Sequence[SceneTrack]) -> list[tuple[trimesh.Trimesh, l
 
 
 class SceneView:
-    """GPU-ready scene: ``draw(frame, view, fbo, size)`` for any frame of the take."""
+    """GPU-ready scene: ``draw(frame, view, fbo, size)`` for any frame of the take.
+
+    ``release()`` frees the renderer only when the view created it; one handed in as
+    ``renderer`` stays its owner's (it may draw other scenes)."""
 
     def __init__(self, ctx: moderngl.Context, scene: Scene, motions: Sequence[Motion],
                  shadow_size: int = 2048, renderer: SceneRenderer | None = None) -> None:
@@ -53,7 +56,9 @@ class SceneView:
         if len(self.motions) != len(scene.tracks):
             raise ValueError(f"{len(self.motions)} motions for {len(scene.tracks)} tracks")
         self.frames = MotionFrames(self.motions)
-        self.renderer = renderer or SceneRenderer(ctx, shadow_size=shadow_size)
+        self._owns_renderer = renderer is None
+        self.renderer = renderer if renderer is not None else SceneRenderer(
+            ctx, shadow_size=shadow_size)
         self.renderer.set_terrain(scene.terrain)
         self.renderer.set_vehicles(vehicle_parts(scene.tracks),
                                    np.array([t.color for t in scene.tracks]))
@@ -108,4 +113,5 @@ class SceneView:
         self.renderer.render(view, fbo, size)
 
     def release(self) -> None:
-        self.renderer.release()
+        if self._owns_renderer:
+            self.renderer.release()
