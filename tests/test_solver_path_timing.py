@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
+import pytest
 from solver_cases import FREE, GENTLE, THREE_POINT
 
 from realtime.model.take import DriverKey as K
@@ -91,3 +94,19 @@ def test_heading_follows_the_tangent_and_reverse_faces_away() -> None:
     along = np.sum(step * forward(mid), axis=1)
     assert np.all(np.sign(along[steady]) == sign[1:][steady])
     assert np.any(sign < 0) and np.any(sign > 0)
+
+
+def test_bad_keys_name_the_track_and_the_key():
+    good = [K(0.0, 0.0, 0.0), K(2.0, 0.0, 10.0)]
+    cases = [
+        ([], "track 'bus' has no keys"),
+        ([good[0], K(float("nan"), 0.0, 5.0)], "track 'bus', key 1: t must be a finite"),
+        ([good[0], K(1.0, 0.0, float("inf"))], "track 'bus', key 1: y must be a finite"),
+        ([good[1], good[0]], "track 'bus', key 1: time 0 s is not after key 0's 2 s"),
+        ([good[0], K(0.0, 5.0, 5.0)], "track 'bus', key 1: time 0 s is not after"),
+    ]
+    for keys, message in cases:
+        with pytest.raises(ValueError, match=re.escape(message)):
+            pack_keys([good, keys], names=["car", "bus"])
+    with pytest.raises(ValueError, match=re.escape("track 1 has no keys")):
+        pack_keys([good, []])

@@ -14,6 +14,7 @@ brakes to rest at ``coast_decel`` rather than stopping dead; that extra key is v
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -66,20 +67,51 @@ class IntentBlock:
     run_rests: np.ndarray  # (V, R) 1 where the run ends at rest
 
 
-def pack_keys(keys_list: Sequence[Sequence[DriverKey]]) -> tuple[np.ndarray, np.ndarray]:
-    """Keys as (V, K + 1, KEY_COLUMNS) (one spare row per vehicle) and counts (V,)."""
+def pack_keys(keys_list: Sequence[Sequence[DriverKey]],
+              names: Sequence[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Keys as (V, K + 1, KEY_COLUMNS) (one spare row per vehicle) and counts (V,).
+
+    Raises ValueError naming the track (``names[v]``, else its number) and the key when a
+    track has no keys, a key's time, position or heading is not a finite number, or the
+    times do not increase."""
+    def track(v: int) -> str:
+        return f"track {names[v]!r}" if names is not None else f"track {v}"
+
     counts = np.array([max(2, len(k)) for k in keys_list], dtype=np.int64)
     packed = np.full((len(keys_list), int(counts.max()) + 1, KEY_COLUMNS), np.nan)
     for v, keys in enumerate(keys_list):
         if not keys:
-            raise ValueError("a track needs at least one key")
+            check_track_keys(keys, track(v))
         rows = [(k.t, k.x, k.y, k.heading, np.nan if k.tan_in is None else k.tan_in,
                  np.nan if k.tan_out is None else k.tan_out, float(k.reverse),
                  np.nan if k.speed is None else k.speed) for k in keys]
         if len(rows) == 1:  # a parked vehicle: hold its one key
             rows.append((rows[0][0] + 1.0, *rows[0][1:4], np.nan, np.nan, 0.0, np.nan))
         packed[v, : len(rows)] = rows
+    # Checked in bulk; the first bad track is then checked key by key for the message.
+    given = np.arange(packed.shape[1]) < np.array([len(k) for k in keys_list])[:, None]
+    finite = np.isfinite(packed[:, :, [K_T, K_X, K_Y, K_HEADING]]).all(axis=2) | ~given
+    rising = (np.diff(packed[:, :, K_T], axis=1) > 0) | ~given[:, 1:]
+    bad = ~(finite.all(axis=1) & rising.all(axis=1))
+    if bad.any():
+        v = int(np.argmax(bad))
+        check_track_keys(keys_list[v], track(v))
     return packed, counts
+
+
+def check_track_keys(keys: Sequence[DriverKey], track: str) -> None:
+    """What the solver needs of one track's keys, or a ValueError saying which key fails."""
+    if not keys:
+        raise ValueError(f"{track} has no keys; a track needs at least one key")
+    for k, key in enumerate(keys):
+        for field in ("t", "x", "y", "heading_deg"):
+            value = getattr(key, field)
+            if not isinstance(value, numbers.Real) or not math.isfinite(value):
+                raise ValueError(f"{track}, key {k}: {field} must be a finite number, got "
+                                 f"{value!r}")
+        if k > 0 and key.t <= keys[k - 1].t:
+            raise ValueError(f"{track}, key {k}: time {key.t:g} s is not after key {k - 1}'s "
+                             f"{keys[k - 1].t:g} s; key times must increase")
 
 
 @njit(cache=True)
@@ -195,8 +227,9 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
 
 
 def intent_block(keys_list: Sequence[Sequence[DriverKey]], time: np.ndarray,
-                 coast_decel: np.ndarray) -> IntentBlock:
-    packed, counts = pack_keys(keys_list)
+                 coast_decel: np.ndarray, names: Sequence[str] | None = None) -> IntentBlock:
+    """Every vehicle's intent at ``time`` (F,); ``names`` name the tracks in errors."""
+    packed, counts = pack_keys(keys_list, names)
     n_v, k_max = packed.shape[:2]
     frames = np.zeros((n_v, FRAME_ROWS, len(time)))
     table = np.zeros((n_v, TABLE_ROWS, (k_max - 1) * TABLE_SAMPLES))

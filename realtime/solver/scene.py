@@ -5,9 +5,14 @@ from __future__ import annotations
 from realtime.model.motion import Motion
 from realtime.model.scene import Scene
 from realtime.solver import solve_many
+from realtime.solver.intent import check_track_keys
 
 
 def solve_scene(scene: Scene) -> list[Motion]:
-    """Every track of the scene solved on its terrain, one motion per track, in track order."""
+    """Every track of the scene solved on its terrain, one motion per track, in track order.
+
+    A track whose keys the solver cannot take raises ValueError naming it and the key."""
+    for track in scene.tracks:
+        check_track_keys(track.keys, f"track {track.name!r}")
     return solve_many(scene.rigs, scene.keys, terrain=scene.terrain, fps=scene.fps,
                       names=[t.name for t in scene.tracks])
