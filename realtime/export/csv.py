@@ -15,10 +15,11 @@ from pathlib import Path
 import numpy as np
 
 from realtime.model.atomic import write_atomic
+from realtime.model.conventions import WHEEL_NAMES
 from realtime.model.motion import Motion
 from realtime.model.transforms import body_angles
 
-WHEELS = ("fl", "fr", "rl", "rr")
+WHEELS = tuple(name.lower() for name in WHEEL_NAMES)  # column suffixes: fl, fr, rl, rr
 COLUMNS = (
     "vehicle", "frame", "time", "x", "y", "z", "heading_deg", "pitch_deg", "roll_deg", "speed",
     "steer_deg", *(f"steer_{w}_deg" for w in WHEELS[:2]), *(f"spin_{w}_deg" for w in WHEELS),
