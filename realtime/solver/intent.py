@@ -87,15 +87,13 @@ def pack_keys(keys_list: Sequence[Sequence[DriverKey]],
                  np.nan if k.speed is None else k.speed) for k in keys]
         if len(rows) == 1:  # a parked vehicle: hold its one key
             rows.append((rows[0][0] + 1.0, *rows[0][1:4], np.nan, np.nan, 0.0, np.nan))
+        previous = -math.inf
+        for t, x, y, heading, *_ in rows[: len(keys)]:
+            if not (t > previous and math.isfinite(t) and math.isfinite(x)
+                    and math.isfinite(y) and math.isfinite(heading)):
+                check_track_keys(keys, track(v))  # says which key, and why
+            previous = t
         packed[v, : len(rows)] = rows
-    # Checked in bulk; the first bad track is then checked key by key for the message.
-    given = np.arange(packed.shape[1]) < np.array([len(k) for k in keys_list])[:, None]
-    finite = np.isfinite(packed[:, :, [K_T, K_X, K_Y, K_HEADING]]).all(axis=2) | ~given
-    rising = (np.diff(packed[:, :, K_T], axis=1) > 0) | ~given[:, 1:]
-    bad = ~(finite.all(axis=1) & rising.all(axis=1))
-    if bad.any():
-        v = int(np.argmax(bad))
-        check_track_keys(keys_list[v], track(v))
     return packed, counts
 
 
