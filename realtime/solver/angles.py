@@ -6,4 +6,4 @@ from numba import njit
 
 from realtime.model.conventions import wrap_angle as _wrap_angle
 
-wrap_angle = njit(cache=True)(_wrap_angle)
+wrap_angle = njit(cache=True, inline="always")(_wrap_angle)

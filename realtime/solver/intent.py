@@ -88,11 +88,11 @@ def pack_keys(keys_list: Sequence[Sequence[DriverKey]],
         if len(rows) == 1:  # a parked vehicle: hold its one key
             rows.append((rows[0][0] + 1.0, *rows[0][1:4], np.nan, np.nan, 0.0, np.nan))
         previous = -math.inf
-        for t, x, y, heading, *_ in rows[: len(keys)]:
-            if not (t > previous and math.isfinite(t) and math.isfinite(x)
-                    and math.isfinite(y) and math.isfinite(heading)):
+        for row in rows[: len(keys)]:
+            # One test per key on good input (a NaN or inf anywhere makes the sum one).
+            if not (row[0] > previous and math.isfinite(row[0] + row[1] + row[2] + row[3])):
                 check_track_keys(keys, track(v))  # says which key, and why
-            previous = t
+            previous = row[0]
         packed[v, : len(rows)] = rows
     return packed, counts
 
