@@ -52,10 +52,6 @@ class MotionFrames:
         self.limit_flags[index] = motion.limit_flags
         return self
 
-    @property
-    def vehicle_count(self) -> int:
-        return len(self.motions)
-
     def clamp(self, frame: int) -> int:
         return int(min(max(frame, 0), self.frame_count - 1))
 

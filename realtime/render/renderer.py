@@ -207,13 +207,17 @@ class LineLayer:
 
 
 class SceneRenderer:
-    """GPU side of a scene: call ``set_terrain``, ``set_vehicles``, then ``render`` per frame."""
+    """GPU side of a scene: call ``set_terrain``, ``set_vehicles``, then ``render`` per frame.
+
+    ``release()`` frees what the renderer created: a ``registry`` handed in stays its
+    owner's to release (it may serve other renderers)."""
 
     def __init__(self, ctx: moderngl.Context, shadow_size: int = 2048, look: Look | None = None,
                  registry: ShaderRegistry | None = None) -> None:
         self.ctx = ctx
         self.look = look or Look()
-        self.shaders = registry or ShaderRegistry(ctx)
+        self._owns_shaders = registry is None
+        self.shaders = registry if registry is not None else ShaderRegistry(ctx)
         for name in PROGRAMS:
             self.shaders.get(name)
         self.shadow_map = self.shadow_fbo = None
@@ -236,7 +240,6 @@ class SceneRenderer:
         # the intent path wide underneath, the feasible path and gizmos on top of it.
         self.line_layers = {name: (LineLayer(ctx, self.shaders.get("line")), scale)
                             for name, scale in LINE_LAYERS.items()}
-        self.uniforms_set: dict[str, set[str]] = {name: set() for name in PROGRAMS}
         self.draw_vehicles = True  # False: terrain and overlays only (tests, ground views)
         self.stats: dict[str, int] = dict.fromkeys(STAT_NAMES, 0)  # of the last render
         self.road_texture: moderngl.Texture | None = None
@@ -553,9 +556,7 @@ class SceneRenderer:
         timer.lap("overlays")
 
     def _set(self, name: str, **values: object) -> None:
-        program = self.shaders.get(name)
-        set_uniforms(program, **values)
-        self.uniforms_set[name].update(k for k in values if k in program)
+        set_uniforms(self.shaders.get(name), **values)
 
     def release(self) -> None:
         for group in self.groups:
@@ -573,7 +574,8 @@ class SceneRenderer:
         self.sky_vao.release()
         self.shadow_fbo.release()
         self.shadow_map.release()
-        self.shaders.release()
+        if self._owns_shaders:
+            self.shaders.release()
 
 
 def _linear(color: tuple[float, float, float]) -> tuple[float, float, float]:

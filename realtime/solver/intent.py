@@ -14,6 +14,7 @@ brakes to rest at ``coast_decel`` rather than stopping dead; that extra key is v
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -61,27 +62,54 @@ class IntentBlock:
     table: np.ndarray  # (V, TABLE_ROWS, N): rows T_* distance, x, y, heading, curvature, dir
     table_count: np.ndarray  # (V,)
     key_distance: np.ndarray  # (V, K)
-    key_slope: np.ndarray  # (V, K)
-    key_count: np.ndarray  # (V,) keys including a virtual run-out key
     run_start: np.ndarray  # (V, R + 1) distance where each run starts (last: where it ends)
     run_direction: np.ndarray  # (V, R)
     run_rests: np.ndarray  # (V, R) 1 where the run ends at rest
 
 
-def pack_keys(keys_list: Sequence[Sequence[DriverKey]]) -> tuple[np.ndarray, np.ndarray]:
-    """Keys as (V, K + 1, KEY_COLUMNS) (one spare row per vehicle) and counts (V,)."""
+def pack_keys(keys_list: Sequence[Sequence[DriverKey]],
+              names: Sequence[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Keys as (V, K + 1, KEY_COLUMNS) (one spare row per vehicle) and counts (V,).
+
+    Raises ValueError naming the track (``names[v]``, else its number) and the key when a
+    track has no keys, a key's time, position or heading is not a finite number, or the
+    times do not increase."""
+    def track(v: int) -> str:
+        return f"track {names[v]!r}" if names is not None else f"track {v}"
+
     counts = np.array([max(2, len(k)) for k in keys_list], dtype=np.int64)
     packed = np.full((len(keys_list), int(counts.max()) + 1, KEY_COLUMNS), np.nan)
     for v, keys in enumerate(keys_list):
         if not keys:
-            raise ValueError("a track needs at least one key")
+            check_track_keys(keys, track(v))
         rows = [(k.t, k.x, k.y, k.heading, np.nan if k.tan_in is None else k.tan_in,
                  np.nan if k.tan_out is None else k.tan_out, float(k.reverse),
                  np.nan if k.speed is None else k.speed) for k in keys]
         if len(rows) == 1:  # a parked vehicle: hold its one key
             rows.append((rows[0][0] + 1.0, *rows[0][1:4], np.nan, np.nan, 0.0, np.nan))
+        previous = -math.inf
+        for row in rows[: len(keys)]:
+            # One test per key on good input (a NaN or inf anywhere makes the sum one).
+            if not (row[0] > previous and math.isfinite(row[0] + row[1] + row[2] + row[3])):
+                check_track_keys(keys, track(v))  # says which key, and why
+            previous = row[0]
         packed[v, : len(rows)] = rows
     return packed, counts
+
+
+def check_track_keys(keys: Sequence[DriverKey], track: str) -> None:
+    """What the solver needs of one track's keys, or a ValueError saying which key fails."""
+    if not keys:
+        raise ValueError(f"{track} has no keys; a track needs at least one key")
+    for k, key in enumerate(keys):
+        for field in ("t", "x", "y", "heading_deg"):
+            value = getattr(key, field)
+            if not isinstance(value, numbers.Real) or not math.isfinite(value):
+                raise ValueError(f"{track}, key {k}: {field} must be a finite number, got "
+                                 f"{value!r}")
+        if k > 0 and key.t <= keys[k - 1].t:
+            raise ValueError(f"{track}, key {k}: time {key.t:g} s is not after key {k - 1}'s "
+                             f"{keys[k - 1].t:g} s; key times must increase")
 
 
 @njit(cache=True)
@@ -148,8 +176,7 @@ def _hold_curvature(seg: int, t: float, times: np.ndarray, control: np.ndarray,
 @njit(cache=True)
 def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time: np.ndarray,
                   frames: np.ndarray, table: np.ndarray, table_count: np.ndarray,
-                  key_distance: np.ndarray, key_slope: np.ndarray, key_count: np.ndarray,
-                  run_start: np.ndarray, run_direction: np.ndarray,
+                  key_distance: np.ndarray, run_start: np.ndarray, run_direction: np.ndarray,
                   run_rests: np.ndarray) -> None:
     n_v, k_max = keys.shape[0], keys.shape[1]
     n = TABLE_SAMPLES
@@ -164,9 +191,7 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
         kv = keys[v]
         count = _prepare(kv, counts[v], coast[v], control, direction, length, table_s, start,
                          slope)
-        key_count[v] = count
         key_distance[v, :count] = start[:count]
-        key_slope[v, :count] = slope[:count]
         times = kv[:, K_T]
         # Runs between stops.
         n_stops = 0
@@ -230,20 +255,19 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
 
 
 def intent_block(keys_list: Sequence[Sequence[DriverKey]], time: np.ndarray,
-                 coast_decel: np.ndarray) -> IntentBlock:
-    packed, counts = pack_keys(keys_list)
+                 coast_decel: np.ndarray, names: Sequence[str] | None = None) -> IntentBlock:
+    """Every vehicle's intent at ``time`` (F,); ``names`` name the tracks in errors."""
+    packed, counts = pack_keys(keys_list, names)
     n_v, k_max = packed.shape[:2]
     frames = np.zeros((n_v, FRAME_ROWS, len(time)))
     table = np.zeros((n_v, TABLE_ROWS, (k_max - 1) * TABLE_SAMPLES))
     table_count = np.zeros(n_v, dtype=np.int64)
     key_distance = np.zeros((n_v, k_max))
-    key_slope = np.zeros((n_v, k_max))
-    key_count = np.zeros(n_v, dtype=np.int64)
     run_start = np.zeros((n_v, k_max))
     run_direction = np.ones((n_v, k_max - 1))
     run_rests = np.ones((n_v, k_max - 1))
     intent_kernel(packed, counts, np.asarray(coast_decel, dtype=float),
                   np.asarray(time, dtype=float), frames, table, table_count, key_distance,
-                  key_slope, key_count, run_start, run_direction, run_rests)
-    return IntentBlock(packed, counts, frames, table, table_count, key_distance, key_slope,
-                       key_count, run_start, run_direction, run_rests)
+                  run_start, run_direction, run_rests)
+    return IntentBlock(packed, counts, frames, table, table_count, key_distance, run_start,
+                       run_direction, run_rests)
