@@ -29,13 +29,26 @@ def test_record_a_take_in_the_window(xvfb, tmp_path):  # noqa: F811
         ["sleep", "1"],
         ["keyup", "w"],
         ["key", "shift+r"],  # stop: the take is fitted and saved
+        ["key", "shift+n"],  # a second vehicle beside the first, selected
+        ["key", "space", "Home"],
+        ["key", "shift+r"],  # record it while the first plays its new take
+        ["sleep", "2"],
+        ["keydown", "w"],
+        ["sleep", "3"],
+        ["keyup", "w"],
+        ["key", "shift+r"],
         ["key", "Escape"],  # quits: nothing unsaved
     ]
     report = session(xvfb, scene, steps, ["--camera", "above"], tmp_path / "run.json")
     assert report["quit"] and not report["dirty"]
-    assert len(report["recordings"]) == 1
+    assert len(report["recordings"]) == 2
     recording = report["recordings"][0]
-    track = load_take(scene / "take.take.json").tracks[0]
+    saved = load_take(scene / "take.take.json")
+    track = saved.tracks[0]
+    # The chase is built one car at a time: the added vehicle has its own recorded take.
+    assert len(saved.tracks) == 2 and report["recordings"][1]["track"] == saved.tracks[1].name
+    assert [r.source for r in saved.tracks[1].takes] == ["hand", "drive"]  # parked, driven
+    assert saved.tracks[1].keys[-1].t - saved.tracks[1].keys[0].t > 2.0
     assert [r.source for r in track.takes] == ["hand", "drive"]
     assert track.active_take == 2 == recording["take"]
     assert [k.x for k in track.takes[0].keys] == [k["x"] for k in STRAIGHT]  # kept
@@ -50,3 +63,23 @@ def test_record_a_take_in_the_window(xvfb, tmp_path):  # noqa: F811
     tolerance = FitSettings().tolerance
     assert result.intent_position_error <= tolerance + 1e-6
     assert result.max_position_error <= tolerance + 1e-3, result.summary()
+
+
+def test_adding_a_vehicle_is_one_undoable_edit(tmp_path):
+    from realtime.app import edit
+
+    scene = load_scene(straight_scene(tmp_path / "scene"))
+    doc = edit.Document(scene.take, tuple(t.rig for t in scene.tracks),
+                        tuple(str(t.rig_path) for t in scene.tracks))
+    history = edit.History(doc)
+    cmd = edit.add_vehicle(doc, scene.take_path, 0, 3.0, 4.0, 90.0, 1.5)
+    history.do(cmd)
+    added = history.doc.tracks[-1]
+    assert len(history.doc.tracks) == 2 and added.name != doc.tracks[0].name
+    assert (added.keys[0].x, added.keys[0].y, added.keys[0].t) == (3.0, 4.0, 1.5)
+    assert (scene.take_path.parent / added.rig).resolve() == scene.tracks[0].rig_path.resolve()
+    history.undo()
+    assert history.doc == doc
+    history.redo()
+    edit.save_document(history.doc, scene.take_path)
+    assert load_take(scene.take_path).tracks[1] == added

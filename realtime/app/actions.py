@@ -43,6 +43,7 @@ class Act(StrEnum):
     RECORD = "record"  # arm / stop recording the selected vehicle
     RECORD_SPEED = "record_speed"  # recording speed: 1x, 0.5x, 0.25x (slow motion)
     USE_TAKE = "use_take"  # make one of the selected track's takes active (panel)
+    ADD_VEHICLE = "add_vehicle"  # a parked vehicle with a scene rig, to record next
     EDIT = "edit"  # enter / leave edit mode
     NEXT_VEHICLE = "next_vehicle"
     PREVIOUS_VEHICLE = "previous_vehicle"
@@ -164,6 +165,7 @@ DEFAULT_BINDINGS: Mapping[Act, tuple[Binding, ...]] = {
     Act.DRIVE: (_b("enter", ("play", "edit", "drive")), _b("kp_enter", ("play", "drive"))),
     Act.RECORD: (_b("shift+r", ("play", "record", "edit")),),
     Act.RECORD_SPEED: (_b("ctrl+shift+r", ("play", "edit")),),
+    Act.ADD_VEHICLE: (_b("shift+n", ("play", "edit")),),
     Act.EDIT: (_b("e", ("play", "edit")),),
     Act.NEXT_VEHICLE: (_b("tab", ("play", "edit", "drive")),),
     Act.PREVIOUS_VEHICLE: (_b("shift+tab", ("play", "edit", "drive")),),

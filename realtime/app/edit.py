@@ -125,6 +125,48 @@ class ReplaceRig:
 
 
 @dataclass(frozen=True)
+class AddTrack:
+    """A new vehicle: ``track`` driven by ``rig`` (from ``rig_file``) joins the take last."""
+
+    track: Track
+    rig: Rig
+    rig_file: str
+    label: str = "add vehicle"
+
+    def apply(self, doc: Document) -> Document:
+        if self.track.name in doc.take.names:
+            raise StaleEdit(f"{self.label}: a track named {self.track.name!r} exists")
+        take = replace(doc.take, tracks=(*doc.take.tracks, self.track))
+        return replace(doc, take=take, rigs=(*doc.rigs, self.rig),
+                       rig_files=(*doc.rig_files, self.rig_file))
+
+    def undo(self, doc: Document) -> Document:
+        if not doc.tracks or doc.tracks[-1] != self.track:
+            raise StaleEdit(f"undo {self.label}: track {self.track.name!r} changed since")
+        take = replace(doc.take, tracks=doc.take.tracks[:-1])
+        return replace(doc, take=take, rigs=doc.rigs[:-1], rig_files=doc.rig_files[:-1])
+
+    def touched(self, doc: Document) -> tuple[int, ...]:
+        return (len(doc.tracks) - 1,) if self.track in doc.tracks else ()
+
+
+def add_vehicle(doc: Document, take_path: str | Path, rig_index: int, x: float, y: float,
+                heading_deg: float, t: float = 0.0) -> AddTrack:
+    """A parked vehicle with the rig of track ``rig_index`` at (x, y): one key, so it
+    holds there until it is recorded or keyed; named after the rig, numbered."""
+    import os
+
+    rig, rig_file = doc.rigs[rig_index], doc.rig_files[rig_index]
+    names = set(doc.take.names)
+    n = 2
+    while f"{rig.name}_{n}" in names:
+        n += 1
+    ref = Path(os.path.relpath(rig_file, Path(take_path).resolve().parent)).as_posix()
+    track = Track(f"{rig.name}_{n}", ref, (DriverKey(t, x, y, heading_deg),))
+    return AddTrack(track, rig, rig_file, label=f"add vehicle {track.name}")
+
+
+@dataclass(frozen=True)
 class Batch:
     """Several commands as one undo step (undone in reverse order)."""
 

@@ -354,6 +354,9 @@ class App:
     def show(self, doc: edit.Document, touched: tuple[int, ...]) -> None:
         """Put ``doc`` on screen: re-solve only ``touched`` tracks, ground included."""
         self.shown_doc = doc
+        if len(doc.tracks) != len(self.scene.tracks):
+            self._sync_tracks(doc)
+            touched = ()
         for i in touched:
             self.scene.tracks[i] = replace(self.scene.tracks[i], keys=doc.tracks[i].keys,
                                            rig=doc.rigs[i])
@@ -378,6 +381,44 @@ class App:
                               [t.color for t in self.scene.tracks], self.view.selected, focus,
                               self.state.show_paths, self.state.show_keys,
                               self.viewport.selection_lines())
+
+    def _sync_tracks(self, doc: edit.Document) -> None:
+        """A vehicle was added or removed: the scene, the solves and the drawn vehicles
+        follow the document."""
+        from realtime.model.scene import PALETTE, SceneTrack
+        from realtime.render.frames import MotionFrames
+        from realtime.render.sceneview import vehicle_parts
+
+        tracks = list(self.scene.tracks[: len(doc.tracks)])
+        for i in range(len(tracks), len(doc.tracks)):
+            tr = doc.tracks[i]
+            tracks.append(SceneTrack(tr.name, doc.rigs[i], tr.keys, Path(doc.rig_files[i]),
+                                     None, PALETTE[i % len(PALETTE)]))
+        self.scene.tracks = tracks
+        self.scene.take = doc.take
+        motions = solve_tracks(doc, self.scene.terrain)
+        self.view.motions = motions
+        self.view.frames = MotionFrames(motions)
+        self.view.renderer.set_vehicles(vehicle_parts(tracks), np.array([t.color for t in tracks]))
+        self.overlays = OverlayCache(self.view.renderer)
+        if self.state.selected >= len(tracks):
+            self.state.selected = len(tracks) - 1
+            self.view.selected = self.state.selected
+
+    def add_vehicle(self, rig_index: int | None = None) -> None:
+        """A parked vehicle with the selected (or given) track's rig, beside the selected
+        vehicle where it is now; drag its key in edit mode, then record it."""
+        i = self.state.selected
+        doc = self.history.doc
+        pose = self.current_pose().chassis[i]
+        right = pose[:2, 0] / max(np.linalg.norm(pose[:2, 0]), 1e-9)
+        x, y = pose[:2, 3] + 4.0 * right
+        heading = math.degrees(math.atan2(-pose[0, 1], pose[1, 1]))
+        cmd = edit.add_vehicle(doc, self.scene.take_path, i if rig_index is None else rig_index,
+                               float(x), float(y), heading, self.playback.time)
+        if self.do_edit(cmd):
+            self.select(len(self.history.doc.tracks) - 1)
+            self.say(f"added {cmd.track.name}: Shift+R records it (Ctrl+Z removes it)")
 
     def use_take(self, number: int) -> None:
         """Make take ``number`` of the selected track active (undoable)."""
@@ -485,6 +526,7 @@ class App:
             Act.RECORD: lambda _: self.set_mode("play" if state.mode == "record" else "record"),
             Act.RECORD_SPEED: lambda v: self.recorder.cycle_speed(v),  # type: ignore[arg-type]
             Act.USE_TAKE: lambda v: self.use_take(int(v)),  # type: ignore[arg-type]
+            Act.ADD_VEHICLE: lambda v: self.add_vehicle(None if v is None else int(v)),  # type: ignore[arg-type]
             Act.EDIT: lambda _: self.set_mode("play" if state.mode == "edit" else "edit"),
             Act.NEXT_VEHICLE: lambda _: self.select(state.selected + 1),
             Act.PREVIOUS_VEHICLE: lambda _: self.select(state.selected - 1),

@@ -326,6 +326,11 @@ class Ui:
         if imgui.is_item_hovered():
             imgui.set_tooltip("slow motion: drive the world slowed down, keys land at true "
                               "take time")
+        if imgui.button("Add vehicle (Shift+N)"):
+            out.append(Request(Act.ADD_VEHICLE, None))
+        if imgui.is_item_hovered():
+            imgui.set_tooltip("a parked vehicle with this one's rig, beside it: move its key "
+                              "in edit mode, then record it")
         if not view.takes:
             imgui.text_disabled("takes: none recorded yet")
             return
