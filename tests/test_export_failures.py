@@ -55,15 +55,16 @@ def test_read_only_file_is_kept(tmp_path, scene, name):
     assert listing(tmp_path) == [name]
 
 
-def test_read_only_bin_of_gltf_is_kept(tmp_path, scene):
+def test_read_only_gltf_keeps_its_pair(tmp_path, scene):
+    """The .bin is written under a name of its own first; a .gltf that cannot be replaced
+    leaves the old pair as it was and no new .bin beside it."""
     target = tmp_path / "cars.gltf"
-    target.write_text("old json")
-    (tmp_path / "cars.bin").write_text("old bin")
-    (tmp_path / "cars.bin").chmod(0o444)
-    with pytest.raises(RealtimeError, match="cars.bin: file is read-only"):
-        write_gltf(scene, target)
-    assert target.read_text() == "old json"
-    assert listing(tmp_path) == ["cars.bin", "cars.gltf"]
+    write_gltf(scene, target)
+    before = listing(tmp_path)
+    target.chmod(0o444)
+    with pytest.raises(RealtimeError, match="cars.gltf: file is read-only"):
+        write_gltf(synthetic_scene(count=2, frames=4), target)
+    assert listing(tmp_path) == before
 
 
 def test_read_only_chan_file_stops_the_whole_export(tmp_path, scene):

@@ -64,6 +64,10 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     fmt = export_format(args.format, out)
     check_target(out, folder=fmt == "chan")  # fail before the solve, not after it
+    if fmt == "chan":
+        from realtime.export.chan import check_chan_folder
+
+        check_chan_folder(out)
     start = time.perf_counter()
     scene = load_scene(args.scene)
     if args.vehicle:

@@ -26,7 +26,7 @@ import numpy as np
 from realtime.errors import FileFormatError, RealtimeError
 from realtime.export.bake import ExportScene
 from realtime.export.nodes import NodeTrack, vehicle_nodes, world_transforms
-from realtime.model.atomic import atomic_folder
+from realtime.model.atomic import atomic_folder, check_target, safe_file_name
 
 UPS = ("y", "z")
 SPACES = ("local", "world")
@@ -36,13 +36,21 @@ ROTATION_ORDER = "XYZ"
 def chan_file(vehicle: str, node: NodeTrack) -> str:
     """The file of ``node`` relative to the export folder."""
     rest = node.name[len(vehicle):].strip("/")
-    leaf = rest.replace("/", "_") if rest else _safe(vehicle)
+    leaf = _safe(rest.replace("/", "_")) if rest else _safe(vehicle)
     return f"{_safe(vehicle)}/{leaf}.chan"
 
 
 def _safe(name: str) -> str:
-    bad = '<>:"/\\|?*'
-    return "".join("_" if c in bad or ord(c) < 32 else c for c in name)
+    return safe_file_name(name, "vehicle")
+
+
+def check_chan_folder(folder: Path) -> None:
+    """Refuse an existing folder that is not empty and holds no earlier export: the export
+    swaps the whole folder, which must never take a user's other files with it."""
+    check_target(folder, folder=True)
+    if folder.is_dir() and any(folder.iterdir()) and not (folder / "export.json").is_file():
+        raise RealtimeError(f"{folder}: folder holds other files and no export.json of an "
+                            "earlier .chan export; give a new or empty folder")
 
 
 def write_chan(scene: ExportScene, folder: str | Path, *, up: str = "y",
@@ -59,6 +67,7 @@ def write_chan(scene: ExportScene, folder: str | Path, *, up: str = "y",
     folder = Path(folder)
     if folder.suffix.lower() == ".chan":
         raise RealtimeError(f"{folder}: .chan export writes a folder of files; give a folder")
+    check_chan_folder(folder)
     frames = scene.frames
     manifest: dict = {
         **scene.metadata(),

@@ -12,6 +12,8 @@ Frame rate and frame range are recorded in ``asset.extras``.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +31,7 @@ from realtime.export.nodes import (
     points_to_y_up,
     vehicle_nodes,
 )
-from realtime.model.atomic import atomic_files
+from realtime.model.atomic import atomic_files, check_target, glob_escape
 
 FLOAT, UINT32 = 5126, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
@@ -39,7 +41,11 @@ GENERATOR = "realtime-vehicles export (pygltflib)"
 
 
 def write_gltf(scene: ExportScene, path: str | Path) -> list[Path]:
-    """Write ``scene`` to ``path`` (.glb, or .gltf with a .bin beside it); return the files."""
+    """Write ``scene`` to ``path`` (.glb, or .gltf with a .bin beside it); return the files.
+
+    The ``.bin`` is named ``STEM.HASH.bin`` after its content, so a ``.gltf`` and the buffer
+    it names always belong together, even when the export is killed halfway.
+    """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".glb", ".gltf"):
@@ -50,12 +56,45 @@ def write_gltf(scene: ExportScene, path: str | Path) -> list[Path]:
         with atomic_files(path) as (tmp,):
             tmp.write_bytes(b"".join(doc.save_to_bytes()))
         return [path]
-    bin_path = path.with_suffix(".bin")
-    doc, blob = build_gltf(scene, bin_uri=bin_path.name)
-    with atomic_files(bin_path, path) as (tmp_bin, tmp_gltf):
+    check_target(path)
+    old_bins = _referenced_bins(path)
+    stem = glob_escape(path.stem)
+    for stray in [*path.parent.glob(f".{stem}.{'?' * 12}.{'?' * 8}.tmp.bin"),
+                  *path.parent.glob(f"{stem}.{'?' * 12}.bin")]:
+        if stray not in old_bins:  # left by a killed export: named by no .gltf
+            stray.unlink(missing_ok=True)
+    doc, blob = build_gltf(scene, bin_uri="")
+    bin_path = path.with_name(f"{path.stem}.{hashlib.sha256(blob).hexdigest()[:12]}.bin")
+    doc.buffers[0].uri = bin_path.name
+    text = doc.gltf_to_json()
+    # The .bin has a name of its own (its content's hash), so the .gltf, renamed last, is
+    # the one switch: a kill before it leaves the old pair, after it the new pair.
+    with atomic_files(bin_path) as (tmp_bin,):
         tmp_bin.write_bytes(blob)
-        tmp_gltf.write_text(doc.gltf_to_json(), encoding="utf-8")
+    try:
+        with atomic_files(path) as (tmp_gltf,):
+            tmp_gltf.write_text(text, encoding="utf-8")
+    except BaseException:
+        if bin_path not in old_bins:
+            bin_path.unlink(missing_ok=True)
+        raise
+    for old in old_bins - {bin_path}:
+        old.unlink(missing_ok=True)
     return [path, bin_path]
+
+
+def _referenced_bins(path: Path) -> set[Path]:
+    """The buffer files an earlier ``.gltf`` at ``path`` names, if they lie beside it."""
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        uris = [b.get("uri", "") for b in doc.get("buffers", [])]
+    except (OSError, ValueError, AttributeError, TypeError):
+        return set()
+    found = set()
+    for uri in uris:
+        if isinstance(uri, str) and uri.endswith(".bin") and Path(uri).name == uri:
+            found.add(path.with_name(uri))
+    return found
 
 
 class _Buffer:

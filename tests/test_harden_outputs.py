@@ -1,0 +1,155 @@
+"""Outputs never land outside their target or over the wrong thing, and multi-file
+outputs appear whole or not at all, even when the writer is killed (SIGKILL) mid-way."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import random
+import signal
+import time
+from pathlib import Path
+
+import pytest
+from test_export_common import read_gltf, synthetic_scene
+
+from realtime.errors import RealtimeError
+from realtime.export.bake import ExportScene, VehicleExport
+from realtime.export.chan import read_chan, write_chan
+from realtime.export.csv import write_csv
+from realtime.export.gltf import write_gltf
+from realtime.model.atomic import check_target, safe_file_name, write_atomic
+
+KILL_TRIALS = 12  # per writer; the long profile (README) runs more
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    return synthetic_scene(count=1, frames=6), synthetic_scene(count=2, frames=9)
+
+
+def named(scene: ExportScene, name: str) -> ExportScene:
+    v = scene.vehicles[0]
+    motion = dataclasses.replace(v.motion, name=name)
+    return ExportScene(name=scene.name, fps=scene.fps, source=scene.source,
+                       vehicles=(VehicleExport(motion, v.body, v.wheels, v.color),))
+
+
+def test_device_and_fifo_targets_are_refused(tmp_path):
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    for target in (Path("/dev/null"), fifo):
+        with pytest.raises(RealtimeError, match="device, FIFO or socket"):
+            check_target(target)
+    assert fifo.exists() and not fifo.is_file()
+    with pytest.raises(RealtimeError, match="root folder"):
+        check_target("/", folder=True)
+
+
+def test_solve_out_onto_a_fifo_leaves_it(tmp_path, scenes):
+    fifo = tmp_path / "motion.csv"
+    os.mkfifo(fifo)
+    with pytest.raises(RealtimeError, match="device, FIFO"):
+        write_csv([scenes[0].vehicles[0].motion], fifo)
+    assert not fifo.is_file()
+
+
+@pytest.mark.parametrize("bad", ["..", ".", "a/../../b", "x" * 400, "\udcff", "", "con\0x"])
+def test_user_names_become_plain_file_names(bad):
+    name = safe_file_name(bad)
+    assert name and name not in (".", "..") and "/" not in name and "\0" not in name
+    assert len(name.encode("utf-8")) <= 200
+
+
+@pytest.mark.parametrize("bad", ["..", "../..", "a/../b", "-", "x" * 300])
+def test_chan_with_hostile_track_name_stays_inside_out(tmp_path, scenes, bad):
+    out = tmp_path / "out" / "chan"
+    out.parent.mkdir()
+    files = write_chan(named(scenes[0], bad), out)
+    inside = out.resolve()
+    for f in files:
+        assert inside in f.resolve().parents
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["chan"]
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+def test_chan_refuses_a_folder_of_other_files(tmp_path, scenes):
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(RealtimeError, match="no export.json"):
+        write_chan(scenes[0], tmp_path)
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
+def test_gltf_pair_always_matches_and_old_bin_goes(tmp_path, scenes):
+    target = tmp_path / "cars.gltf"
+    write_gltf(scenes[0], target)
+    write_gltf(scenes[1], target)
+    doc, blob = read_gltf(target)
+    assert len(blob) == doc["buffers"][0]["byteLength"]
+    want = sorted(["cars.gltf", doc["buffers"][0]["uri"]])
+    assert sorted(p.name for p in tmp_path.iterdir()) == want
+
+
+def _kill_trials(tmp_path: Path, write, check, clean=None, trials: int = KILL_TRIALS) -> int:
+    """Fork a child writing ``write(i)`` in a loop, SIGKILL it at a random moment,
+    ``check()`` what is on disk; return how many kills landed while writing."""
+    rng = random.Random(16)
+    write(0)  # an old version on disk
+    for trial in range(trials):
+        pid = os.fork()
+        if pid == 0:  # child: write forever, alternating contents
+            try:
+                i = 1
+                while True:
+                    write(i)
+                    i += 1
+            finally:
+                os._exit(0)
+        time.sleep(rng.uniform(0.0, 0.08))
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        check()
+        write(trial)  # a rerun replaces cleanly, leftovers included
+        check()
+        if clean is not None:
+            clean()
+        leftovers = [p.name for p in tmp_path.rglob(".*tmp*")]
+        assert leftovers == [], f"trial {trial}: temporaries left: {leftovers}"
+    return trials
+
+
+def test_killed_gltf_export_leaves_a_matching_pair(tmp_path, scenes):
+    target = tmp_path / "cars.gltf"
+
+    def check():
+        doc, blob = read_gltf(target)
+        assert len(blob) == doc["buffers"][0]["byteLength"]
+
+    def clean():
+        bins = sorted(p.name for p in tmp_path.glob("*.bin"))
+        assert bins == [read_gltf(target)[0]["buffers"][0]["uri"]], f"stray buffers: {bins}"
+
+    _kill_trials(tmp_path, lambda i: write_gltf(scenes[i % 2], target), check, clean)
+
+
+def test_killed_chan_export_never_mixes_old_and_new(tmp_path, scenes):
+    out = tmp_path / "chan"
+
+    def check():
+        manifest = json.loads((out / "export.json").read_text())
+        lengths = {len(read_chan(out / n["file"])) for n in manifest["nodes"]}
+        frames = manifest["frame_end"] - manifest["frame_start"] + 1
+        assert lengths == {frames}, f"mixed export: {lengths} rows, manifest says {frames}"
+
+    _kill_trials(tmp_path, lambda i: write_chan(scenes[i % 2], out), check)
+
+
+def test_killed_save_keeps_old_or_new(tmp_path):
+    target = tmp_path / "take.json"
+    texts = ["old " * 1000, "new " * 200000]
+
+    def check():
+        assert target.read_text() in texts
+
+    _kill_trials(tmp_path, lambda i: write_atomic(target, texts[i % 2]), check)
