@@ -68,11 +68,7 @@ def load_car_model(rig: Rig, model_path: str | Path | None = None, *,
     if model_path is None:
         if rig.geometry is None:
             return placeholder_car_model(rig)
-        base = Path(rig.source).parent if rig.source else Path(".")
-        path = base / rig.geometry.model
-        if not path.exists():
-            where = rig.source or rig.name
-            raise FileFormatError(where, "geometry.model", f"model file {path} not found")
+        path = resolve_model_path(rig)
         geometry = load_geometry(path)
         binding = rig.geometry
     else:
@@ -82,6 +78,33 @@ def load_car_model(rig: Rig, model_path: str | Path | None = None, *,
         geometry = load_geometry(path)
         binding = fit_geometry(geometry).geometry
     return model_from_binding(rig, geometry, binding, fit_to_rig=fit_to_rig)
+
+
+BUNDLED_MODELS = Path(__file__).resolve().parent.parent / "scenes" / "models"
+
+
+def resolve_model_path(rig: Rig) -> Path:
+    """The model file of the rig's ``[geometry]`` binding.
+
+    The path is relative to the rig file. A scene copied elsewhere loses what lay beside
+    it (the bundled rigs name ``../../models/...``), so a missing file is looked up by its
+    name in a ``models`` folder of the rig's folder or any folder above it, then among the
+    bundled models; only then is it an error naming the rig, the field and the places tried.
+    """
+    assert rig.geometry is not None
+    base = Path(rig.source).parent if rig.source else Path(".")
+    path = base / rig.geometry.model
+    if path.is_file():
+        return path
+    name = Path(rig.geometry.model).name
+    places = [base, *(folder / "models" for folder in [base, *base.resolve().parents]),
+              BUNDLED_MODELS]
+    for folder in places:
+        if (folder / name).is_file():
+            return folder / name
+    where = rig.source or rig.name
+    raise FileFormatError(where, "geometry.model", f"model file {path} not found (nor "
+                          f"{name} in a models folder above the rig or among the bundled models)")
 
 
 def _select(geometry: ModelGeometry, refs: tuple[str, ...], where: str) -> np.ndarray:

@@ -22,3 +22,7 @@ class FileFormatError(RealtimeError, ValueError):
         self.problem = problem
         where = [p for p in (self.path, field) if p]
         super().__init__(": ".join([*where, problem]))
+
+
+class InputError(RealtimeError, ValueError):
+    """A value given through the Python API (or a command's option) that is not allowed."""

@@ -10,6 +10,7 @@ import time
 import numpy as np
 
 from realtime.errors import RealtimeError
+from realtime.model.bounds import MAX_FPS
 from realtime.model.conventions import KMH
 from realtime.model.motion import Motion
 from realtime.model.scene import load_scene
@@ -48,9 +49,9 @@ def run(args: argparse.Namespace) -> int:
     from realtime.solver import settle_report, solve_many
 
     scene = load_scene(args.scene)
-    fps = args.fps or scene.fps
-    if fps <= 0:
-        raise RealtimeError(f"--fps must be positive, got {fps}")
+    fps = scene.fps if args.fps is None else args.fps
+    if not 0 < fps <= MAX_FPS:  # NaN and inf fail too
+        raise RealtimeError(f"--fps must lie in (0, {MAX_FPS:g}], got {fps}")
     start = time.perf_counter()
     motions = solve_many(scene.rigs, scene.keys, terrain=scene.terrain, fps=fps,
                          names=[t.name for t in scene.tracks])

@@ -19,16 +19,14 @@ Omitted dimensions take the template's defaults (a mid-size sedan); omitted limi
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import tomli_w
 
-from realtime.errors import FileFormatError
 from realtime.model.atomic import write_atomic
 from realtime.model.conventions import KMH
-from realtime.model.fields import FORMAT_VERSION, FieldReader, read_text
+from realtime.model.fields import FORMAT_VERSION, FieldReader, parse_document, read_text
 from realtime.model.geometry import RigGeometry
 
 SECONDARY_MODES = ("reference", "timeline")
@@ -239,10 +237,7 @@ def rig_to_dict(rig: Rig) -> dict:
 
 def load_rig(path: str | Path) -> Rig:
     path = Path(path)
-    try:
-        data = tomllib.loads(read_text(path))
-    except tomllib.TOMLDecodeError as exc:
-        raise FileFormatError(path, None, f"not valid TOML: {exc}") from None
+    data = parse_document(path, read_text(path), "toml")
     return rig_from_dict(data, path)
 
 

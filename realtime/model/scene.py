@@ -18,14 +18,13 @@ Paths are relative to the scene folder; the take's rig paths to the take's folde
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 from realtime.errors import FileFormatError
-from realtime.model.fields import FieldReader, read_text
+from realtime.model.fields import FieldReader, parse_document, read_text
 from realtime.model.rig import Rig, load_rig
 from realtime.model.take import DriverKey, Take, load_take
 
@@ -110,10 +109,7 @@ def resolve_scene_file(path: str | Path) -> Path:
 
 def scene_take_path(file: Path) -> Path:
     """The take file a ``scene.toml`` names (without loading the rest of the scene)."""
-    try:
-        data = tomllib.loads(read_text(file))
-    except tomllib.TOMLDecodeError as exc:
-        raise FileFormatError(file, None, f"not valid TOML: {exc}") from None
+    data = parse_document(file, read_text(file), "toml")
     return file.parent / FieldReader(file, data).string("take", required=True)
 
 
@@ -121,10 +117,7 @@ def load_scene(path: str | Path) -> Scene:
     """Load and validate a scene folder (or its ``scene.toml``), its take and its rigs."""
     file = resolve_scene_file(path)
     folder = file.parent
-    try:
-        data = tomllib.loads(read_text(file))
-    except tomllib.TOMLDecodeError as exc:
-        raise FileFormatError(file, None, f"not valid TOML: {exc}") from None
+    data = parse_document(file, read_text(file), "toml")
     top = FieldReader(file, data)
     top.format_version()
     top.reject_unknown(

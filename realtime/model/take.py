@@ -22,8 +22,19 @@ from pathlib import Path
 
 from realtime.errors import FileFormatError
 from realtime.model.atomic import write_atomic
+from realtime.model.bounds import (
+    MAX_COORD,
+    MAX_FPS,
+    MAX_HANDLE,
+    MAX_KEY_TIME,
+    MAX_KEYS,
+    MAX_SPEED_KMH,
+    MAX_TRACKS,
+    MIN_KEY_GAP,
+    frame_limit_problem,
+)
 from realtime.model.conventions import KMH
-from realtime.model.fields import FORMAT_VERSION, FieldReader, read_text
+from realtime.model.fields import FORMAT_VERSION, FieldReader, parse_document, read_text
 
 KEY_FIELDS = {"t", "x", "y", "heading_deg", "tan_in", "tan_out", "reverse", "speed_kmh"}
 TAKE_SOURCES = ("hand", "drive", "keyfit", "punch-in", "recovered")
@@ -206,6 +217,8 @@ class Take:
 
 
 def check_key_times(keys: tuple[DriverKey, ...], path: str | Path, where: str) -> None:
+    if len(keys) > MAX_KEYS:
+        raise FileFormatError(path, f"{where}.keys", f"{len(keys)} keys; at most {MAX_KEYS}")
     for i in range(1, len(keys)):
         if keys[i].t <= keys[i - 1].t:
             problem = "duplicate" if keys[i].t == keys[i - 1].t else "unsorted"
@@ -214,19 +227,25 @@ def check_key_times(keys: tuple[DriverKey, ...], path: str | Path, where: str) -
                 f"{problem} key time {keys[i].t:g} after {keys[i - 1].t:g}; "
                 "keys must have strictly increasing times",
             )
+        if keys[i].t - keys[i - 1].t < MIN_KEY_GAP:
+            raise FileFormatError(
+                path, f"{where}.keys[{i}].t",
+                f"key time {keys[i].t!r} is less than {MIN_KEY_GAP:g} s after "
+                f"{keys[i - 1].t!r}; keys must be at least {MIN_KEY_GAP:g} s apart",
+            )
 
 
 def key_from_dict(reader: FieldReader) -> DriverKey:
     reader.reject_unknown(KEY_FIELDS)
     return DriverKey(
-        t=reader.number("t", required=True, non_negative=True),
-        x=reader.number("x", required=True),
-        y=reader.number("y", required=True),
-        heading_deg=reader.number("heading_deg", required=True),
-        tan_in=reader.number("tan_in", positive=True),
-        tan_out=reader.number("tan_out", positive=True),
+        t=reader.number("t", required=True, non_negative=True, high=MAX_KEY_TIME),
+        x=reader.number("x", required=True, low=-MAX_COORD, high=MAX_COORD),
+        y=reader.number("y", required=True, low=-MAX_COORD, high=MAX_COORD),
+        heading_deg=reader.number("heading_deg", required=True, low=-1e6, high=1e6),
+        tan_in=reader.number("tan_in", positive=True, high=MAX_HANDLE),
+        tan_out=reader.number("tan_out", positive=True, high=MAX_HANDLE),
         reverse=reader.boolean("reverse"),
-        speed_kmh=reader.number("speed_kmh", non_negative=True),
+        speed_kmh=reader.number("speed_kmh", non_negative=True, high=MAX_SPEED_KMH),
     )
 
 
@@ -234,6 +253,8 @@ def _keys_from(reader: FieldReader, path: str | Path, where: str) -> tuple[Drive
     raw_keys = reader.data.get("keys")
     if not isinstance(raw_keys, list) or not raw_keys:
         raise reader.fail("keys", "expected a non-empty list of keys")
+    if len(raw_keys) > MAX_KEYS:
+        raise reader.fail("keys", f"{len(raw_keys)} keys; at most {MAX_KEYS}")
     keys = tuple(
         key_from_dict(FieldReader(path, k, f"{where}.keys[{ki}]"))
         for ki, k in enumerate(raw_keys)
@@ -280,11 +301,13 @@ def take_from_dict(data: object, path: str | Path = "<take>") -> Take:
     top = FieldReader(path, data)
     top.format_version()
     top.reject_unknown({"format", "fps", "tracks", "georeference"})
-    fps = top.number("fps", 24.0, positive=True)
+    fps = top.number("fps", 24.0, positive=True, high=MAX_FPS)
     georeference = top.table("georeference")
     raw_tracks = top.data.get("tracks")
     if not isinstance(raw_tracks, list) or not raw_tracks:
         raise top.fail("tracks", "expected a non-empty list of tracks")
+    if len(raw_tracks) > MAX_TRACKS:
+        raise top.fail("tracks", f"{len(raw_tracks)} tracks; at most {MAX_TRACKS}")
     tracks = []
     names: set[str] = set()
     for ti, raw in enumerate(raw_tracks):
@@ -292,6 +315,8 @@ def take_from_dict(data: object, path: str | Path = "<take>") -> Take:
         tr = FieldReader(path, raw, where)
         tr.reject_unknown({"name", "rig", "keys", "takes", "active_take"})
         name = tr.string("name", required=True)
+        if not name.isprintable() or any(0xD800 <= ord(c) < 0xE000 for c in name):
+            raise tr.fail("name", f"expected printable text, got {name!r}")
         if name in names:
             raise tr.fail("name", f"duplicate track name {name!r}")
         names.add(name)
@@ -299,6 +324,10 @@ def take_from_dict(data: object, path: str | Path = "<take>") -> Take:
         takes, active = _takes_from(tr, path, where, keys)
         tracks.append(Track(name=name, rig=tr.string("rig", required=True), keys=keys,
                             takes=takes, active_take=active))
+    last = max(tr.keys[-1].t for tr in tracks)
+    too_long = frame_limit_problem(fps, last)
+    if too_long:
+        raise top.fail("fps", too_long)
     return Take(fps=fps, tracks=tuple(tracks), source=str(path),
                 georeference=dict(georeference.data) if georeference is not None else None)
 
@@ -322,10 +351,7 @@ def take_to_dict(take: Take) -> dict:
 
 def load_take(path: str | Path) -> Take:
     path = Path(path)
-    try:
-        data = json.loads(read_text(path))
-    except json.JSONDecodeError as exc:
-        raise FileFormatError(path, None, f"not valid JSON: {exc}") from None
+    data = parse_document(path, read_text(path), "json")
     return take_from_dict(data, path)
 
 

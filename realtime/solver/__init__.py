@@ -12,12 +12,14 @@ from dataclasses import replace
 
 import numpy as np
 
+from realtime.errors import InputError
+from realtime.model.bounds import MAX_FPS, MAX_FRAMES, frame_limit_problem
 from realtime.model.motion import KeyReport, Motion
 from realtime.model.rig import Rig
 from realtime.model.take import DriverKey
 from realtime.solver.assemble import assemble
 from realtime.solver.ground import ground_stage
-from realtime.solver.intent import IntentBlock, intent_block
+from realtime.solver.intent import IntentBlock, check_keys, intent_block
 from realtime.solver.layout import I_HEADING, I_X, I_Y
 from realtime.solver.limits import OUT_ROWS, integrate_zero_rig, limit_rows
 from realtime.solver.preview import reference_table
@@ -40,6 +42,13 @@ def frame_count_for(keys_list: Sequence[Keys], fps: float) -> int:
     return int(np.floor(last * fps + 1e-9)) + 1
 
 
+def check_fps(fps: float) -> float:
+    """``fps`` if it is a usable frame rate (finite, positive, at most MAX_FPS)."""
+    if not isinstance(fps, int | float) or not 0 < fps <= MAX_FPS:  # NaN fails too
+        raise InputError(f"fps must lie in (0, {MAX_FPS:g}], got {fps}")
+    return float(fps)
+
+
 def solve(rig: Rig, keys: Keys, terrain: object | None = None, fps: float = 24.0,
           frames: int | None = None) -> Motion:
     """Solve one vehicle: frames 0..frames-1 at ``fps`` (default: see :func:`solve_many`)."""
@@ -60,10 +69,15 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
         raise ValueError(f"{len(rigs)} rigs but {len(keys_list)} key lists")
     if not rigs:
         return []
-    if fps <= 0:
-        raise ValueError(f"fps must be positive, got {fps}")
-    if frames is not None and int(frames) < 1:
-        raise ValueError(f"frames must be at least 1, got {frames}")
+    check_fps(fps)
+    if frames is not None and not 1 <= int(frames) <= MAX_FRAMES:
+        raise InputError(f"frames must lie in [1, {MAX_FRAMES}], got {frames}")
+    for v, keys in enumerate(keys_list):
+        check_keys(keys, v)
+    if frames is None:
+        too_long = frame_limit_problem(fps, max(k[-1].t for k in keys_list if len(k)))
+        if too_long:
+            raise InputError(too_long)
     names = list(names) if names is not None else [r.name for r in rigs]
     arrays = RigArrays.from_rigs(list(rigs))
     limits = limit_rows(arrays.wheelbase, arrays.max_speed, arrays.max_steer,

@@ -20,6 +20,16 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from realtime.errors import InputError as KeyInputError
+from realtime.model.bounds import (
+    MAX_COORD,
+    MAX_HANDLE,
+    MAX_KEY_TIME,
+    MAX_KEYS,
+    MAX_SPEED_KMH,
+    MIN_KEY_GAP,
+    MIN_MOVING_SPEED,
+)
 from realtime.model.take import DriverKey
 from realtime.solver.angles import wrap_angle
 from realtime.solver.layout import (
@@ -68,8 +78,55 @@ class IntentBlock:
     run_rests: np.ndarray  # (V, R) 1 where the run ends at rest
 
 
+def check_keys(keys: Sequence[DriverKey], track: int) -> None:
+    """Refuse keys the solver cannot honour (callers of the Python API are not checked by a
+    loader): non-finite or out-of-range values, unsorted, duplicate or too close times."""
+    if len(keys) > MAX_KEYS:
+        raise KeyInputError(f"track {track}: {len(keys)} keys; at most {MAX_KEYS}")
+    previous = None
+    for i, k in enumerate(keys):
+        where = f"track {track}: key {i}"
+        values = {"t": k.t, "x": k.x, "y": k.y, "heading_deg": k.heading_deg,
+                  "tan_in": k.tan_in, "tan_out": k.tan_out, "speed_kmh": k.speed_kmh}
+        for name, value in values.items():
+            if value is None and name in ("tan_in", "tan_out", "speed_kmh"):
+                continue
+            if not isinstance(value, int | float) or not math.isfinite(value):
+                raise KeyInputError(f"{where}: {name} must be a finite number, got {value!r}")
+        if not 0.0 <= k.t <= MAX_KEY_TIME:
+            raise KeyInputError(f"{where}: t must lie in [0, {MAX_KEY_TIME:g}] s, got {k.t:g}")
+        if abs(k.x) > MAX_COORD or abs(k.y) > MAX_COORD:
+            raise KeyInputError(f"{where}: x and y must lie within {MAX_COORD:g} m of the "
+                                f"origin, got ({k.x:g}, {k.y:g})")
+        if abs(k.heading_deg) > 1e6:
+            raise KeyInputError(f"{where}: heading_deg {k.heading_deg:g} is out of range")
+        for name in ("tan_in", "tan_out"):
+            value = getattr(k, name)
+            if value is not None and not 0.0 < value <= MAX_HANDLE:
+                raise KeyInputError(f"{where}: {name} must lie in (0, {MAX_HANDLE:g}] m, "
+                                    f"got {value:g}")
+        if k.speed_kmh is not None and not 0.0 <= k.speed_kmh <= MAX_SPEED_KMH:
+            raise KeyInputError(f"{where}: speed_kmh must lie in [0, {MAX_SPEED_KMH:g}], "
+                                f"got {k.speed_kmh:g}")
+        if previous is not None and not k.t - previous >= MIN_KEY_GAP:
+            problem = ("unsorted" if k.t < previous else "duplicate" if k.t == previous
+                       else f"less than {MIN_KEY_GAP:g} s after the key before")
+            raise KeyInputError(f"{where}: time {k.t!r} is {problem} ({previous!r}); keys "
+                                f"need strictly increasing times, {MIN_KEY_GAP:g} s apart")
+        previous = k.t
+
+
+def _speed(k: DriverKey) -> float:
+    """The pinned speed in m/s (NaN where free); a crawl below MIN_MOVING_SPEED is a stop."""
+    if k.speed is None:
+        return np.nan
+    return 0.0 if k.speed < MIN_MOVING_SPEED else k.speed
+
+
 def pack_keys(keys_list: Sequence[Sequence[DriverKey]]) -> tuple[np.ndarray, np.ndarray]:
     """Keys as (V, K + 1, KEY_COLUMNS) (one spare row per vehicle) and counts (V,)."""
+    for v, keys in enumerate(keys_list):
+        check_keys(keys, v)
     counts = np.array([max(2, len(k)) for k in keys_list], dtype=np.int64)
     packed = np.full((len(keys_list), int(counts.max()) + 1, KEY_COLUMNS), np.nan)
     for v, keys in enumerate(keys_list):
@@ -77,7 +134,7 @@ def pack_keys(keys_list: Sequence[Sequence[DriverKey]]) -> tuple[np.ndarray, np.
             raise ValueError("a track needs at least one key")
         rows = [(k.t, k.x, k.y, k.heading, np.nan if k.tan_in is None else k.tan_in,
                  np.nan if k.tan_out is None else k.tan_out, float(k.reverse),
-                 np.nan if k.speed is None else k.speed) for k in keys]
+                 _speed(k)) for k in keys]
         if len(rows) == 1:  # a parked vehicle: hold its one key
             rows.append((rows[0][0] + 1.0, *rows[0][1:4], np.nan, np.nan, 0.0, np.nan))
         packed[v, : len(rows)] = rows
@@ -96,7 +153,8 @@ def _prepare(keys: np.ndarray, count: int, coast: float, control: np.ndarray,
             start[i + 1] = start[i] + length[i]
         build_slopes(keys[:, K_T], start, direction, keys[:, K_SPEED], count, slope)
         end_speed = slope[count - 1]
-        if attempt == 1 or end_speed <= 0.0:
+        # A run-out shorter than a millisecond would be a key on top of the last: a stop.
+        if attempt == 1 or end_speed <= 0.0 or end_speed / coast < 1e-3:
             return count
         last = keys[count - 1]
         run_out = end_speed * end_speed / (2.0 * coast)
