@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import re
 import sys
 
 from realtime.errors import RealtimeError
@@ -50,11 +52,35 @@ def main(argv: list[str] | None = None) -> int:
     known = set(COMMANDS) | {"app"}
     if not argv or (argv[0] not in known and argv[0] not in ("-h", "--help")):
         argv = ["app", *argv]
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(join_axis_values(argv))
     try:
-        return int(_module(args.command).run(args) or 0)
+        code = int(_module(args.command).run(args) or 0)
+        sys.stdout.flush()
+        return code
     except RealtimeError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:  # stdout closed early (``| head``): stop quietly, like cat
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+
+
+AXIS_OPTIONS = ("--up", "--forward")
+
+
+def join_axis_values(argv: list[str]) -> list[str]:
+    """``--forward -X`` as ``--forward=-X``: argparse would take ``-X`` for an option."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        if argv[i] in AXIS_OPTIONS and i + 1 < len(argv) and re.fullmatch(r"-[XYZxyz]",
+                                                                           argv[i + 1]):
+            out.append(f"{argv[i]}={argv[i + 1].upper()}")
+            i += 2
+            continue
+        out.append(argv[i])
+        i += 1
+    return out

@@ -18,6 +18,7 @@ MAX_COORD = 1e6  # m: |x|, |y| of a key, terrain extent (1000 km: float64 keeps 
 MAX_SPEED_KMH = 2_000.0  # a pinned key speed
 MIN_MOVING_SPEED = 1e-3  # m/s: a pinned speed below this is a stop
 MAX_HANDLE = 1e5  # m: a Bezier handle length
+MAX_RIG_SIZE = 100.0  # m: any rig dimension (wheelbase, track, wheel radius, ...)
 MAX_HEIGHT = 1e5  # m: |terrain height|
 MAX_TEXT_BYTES = 64 * 1024 * 1024  # a TOML, JSON, CSV or GPX file
 MAX_BINARY_BYTES = 1024 * 1024 * 1024  # a terrain array or model file

@@ -25,6 +25,7 @@ from pathlib import Path
 import tomli_w
 
 from realtime.model.atomic import write_atomic
+from realtime.model.bounds import MAX_RIG_SIZE, MAX_SPEED_KMH
 from realtime.model.conventions import KMH
 from realtime.model.fields import FORMAT_VERSION, FieldReader, parse_document, read_text
 from realtime.model.geometry import RigGeometry
@@ -173,22 +174,23 @@ def rig_from_dict(data: dict, path: str | Path = "<rig>") -> Rig:
     top = FieldReader(path, data)
     top.format_version()
     top.reject_unknown({"format", "name", "dimensions", "limits", "secondary", "geometry"})
-    positive = {"positive": True}
+    size = {"positive": True, "high": MAX_RIG_SIZE}
     dims_reader = top.table("dimensions") or FieldReader(path, {}, "dimensions")
     dims = _read_section(
         dims_reader, Dimensions,
-        {f.name: positive for f in fields(Dimensions)} | {"ride_height": {"non_negative": True}},
+        {f.name: size for f in fields(Dimensions)}
+        | {"ride_height": {"non_negative": True, "high": MAX_RIG_SIZE}},
     )
     lim_reader = top.table("limits") or FieldReader(path, {}, "limits")
     limits = _read_section(
         lim_reader, Limits,
         {
-            "max_speed_kmh": positive,
+            "max_speed_kmh": {"positive": True, "high": MAX_SPEED_KMH},
             "max_steer_deg": {"positive": True, "high": 89.0, "low": 0.0},
-            "turning_circle": positive,
-            "max_steer_rate_deg": positive,
-            "max_accel": positive,
-            "max_brake": positive,
+            "turning_circle": {"positive": True, "high": 1e4},
+            "max_steer_rate_deg": {"positive": True, "high": 1e5},
+            "max_accel": {"positive": True, "high": 1e3},
+            "max_brake": {"positive": True, "high": 1e3},
             "ackermann": {"low": 0.0, "high": 1.0},
         },
     )
@@ -206,11 +208,11 @@ def rig_from_dict(data: dict, path: str | Path = "<rig>") -> Rig:
             "pitch_limit_deg": {"non_negative": True, "high": 45.0},
             "roll_limit_deg": {"non_negative": True, "high": 45.0},
             "yaw_limit_deg": {"non_negative": True, "high": 45.0},
-            "frequency": positive,
+            "frequency": {"positive": True, "high": 100.0},
             "damping": {"positive": True, "high": 10.0},
             "mode": {"choices": SECONDARY_MODES},
-            "reference_accel": positive,
-            "reference_lateral_accel": positive,
+            "reference_accel": {"positive": True, "high": 1e3},
+            "reference_lateral_accel": {"positive": True, "high": 1e3},
         },
     )
     geo_reader = top.table("geometry")

@@ -20,10 +20,13 @@ from pathlib import Path
 import numpy as np
 
 from realtime.errors import FileFormatError
+from realtime.model.bounds import MAX_BINARY_BYTES
+from realtime.model.fields import open_regular
 from realtime.terrain.core import RayHits, Terrain, check_mesh
 from realtime.terrain.heightfield import (
     HeightField,
     check_heightfield,
+    load_npy,
     load_npz,
     load_png,
     save_npz,
@@ -48,10 +51,9 @@ def load_terrain(path: str | Path, **options) -> Terrain:
     if ext not in MESH_FORMATS + GRID_FORMATS:
         raise FileFormatError(path, None, f"unsupported terrain format {ext or '(none)'!r}; "
                               f"expected one of {', '.join(MESH_FORMATS + GRID_FORMATS)}")
-    if not path.exists():
+    if not path.exists() and not path.is_symlink():
         raise FileFormatError(path, None, "terrain file not found")
-    if not path.is_file():
-        raise FileFormatError(path, None, "is a folder, expected a terrain file")
+    path, _size = open_regular(path, MAX_BINARY_BYTES)
     scale = _number(path, options, "scale", 1.0)
     up = options.get("up", "+Z")
     if up not in UP_AXES:
@@ -82,11 +84,7 @@ def _heightfield(path: Path, ext: str, options: dict) -> HeightField:
         return load_png(path, spacing, _number(path, options, "height_scale", 10.0))
     if "height_scale" in options:
         raise FileFormatError(path, "terrain_options.height_scale", "only for PNG heightfields")
-    try:
-        heights = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        problem = f"cannot read as a NumPy .npy heightfield: {exc}"
-        raise FileFormatError(path, None, problem) from None
+    heights = load_npy(path)
     return check_heightfield(path, heights, (0.0, 0.0), (spacing, spacing))
 
 
@@ -119,8 +117,8 @@ def _to_z_up(vertices: np.ndarray, up: str) -> np.ndarray:
 
 def _number(path: Path, options: dict, name: str, default: float) -> float:
     value = options.get(name, default)
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) \
-            or value <= 0:
+    bad = isinstance(value, bool) or not isinstance(value, int | float)
+    if bad or not math.isfinite(value) or not 0 < value <= 1e4:
         raise FileFormatError(path, f"terrain_options.{name}",
-                              f"expected a number greater than zero, got {value!r}")
+                              f"expected a number greater than zero and at most 1e4, got {value!r}")
     return float(value)

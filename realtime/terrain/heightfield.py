@@ -13,12 +13,14 @@ renderer to paint, 0.5 on the road's edge); or a grayscale ``.png`` (8 or 16 bit
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from realtime.errors import FileFormatError
+from realtime.model.bounds import MAX_COORD, MAX_GRID_SAMPLES, MAX_GRID_SIDE, MAX_HEIGHT
 
 HEIGHTFIELD_FORMAT = 1
 
@@ -101,13 +103,24 @@ def check_heightfield(path: str | Path | None, heights: np.ndarray, origin, spac
                               f"got shape {heights.shape}")
     if not np.issubdtype(heights.dtype, np.number):
         raise FileFormatError(path, "heights", f"expected numbers, got {heights.dtype}")
+    if heights.size > MAX_GRID_SAMPLES or max(heights.shape) > MAX_GRID_SIDE:
+        raise FileFormatError(path, "heights", f"grid of shape {heights.shape} is too big; at "
+                              f"most {MAX_GRID_SIDE} a side and {MAX_GRID_SAMPLES} in all")
     heights = heights.astype(float)
     if not np.all(np.isfinite(heights)):
         bad = np.argwhere(~np.isfinite(heights))[0]
         raise FileFormatError(path, "heights", f"non-finite height at row {bad[0]}, "
                               f"column {bad[1]} (every height must be a finite number)")
+    if np.abs(heights).max() > MAX_HEIGHT:
+        raise FileFormatError(path, "heights", f"heights must lie within {MAX_HEIGHT:g} m, got "
+                              f"{np.abs(heights).max():g}")
     origin = _pair(path, "origin", origin, positive=False)
     spacing = _pair(path, "spacing", spacing, positive=True)
+    if max(abs(origin[0]), abs(origin[1])) > MAX_COORD:
+        raise FileFormatError(path, "origin", f"must lie within {MAX_COORD:g} m, got {origin}")
+    if not all(1e-3 <= d <= 1e4 for d in spacing):
+        raise FileFormatError(path, "spacing", f"grid spacing must lie in [0.001, 1e4] m, got "
+                              f"{spacing}")
     if road is not None:
         road = np.asarray(road)
         if road.shape != heights.shape or not np.issubdtype(road.dtype, np.number):
@@ -130,18 +143,55 @@ def _pair(path, field: str, value, positive: bool) -> tuple[float, float]:
     return float(arr[0]), float(arr[1])
 
 
-def load_npz(path: Path) -> HeightField:
+def _check_header(path: Path, name: str, handle) -> None:
+    """Read an .npy header from ``handle``; refuse a shape too big before any data is read."""
+    version = np.lib.format.read_magic(handle)
+    read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+            else np.lib.format.read_array_header_2_0)
+    shape, _fortran, dtype = read(handle, max_header_size=10_000)
+    count = math.prod(shape)
+    if dtype.hasobject:
+        raise FileFormatError(path, name, "holds Python objects; expected numbers")
+    if len(shape) > 2 or count > MAX_GRID_SAMPLES or any(n > MAX_GRID_SIDE for n in shape):
+        raise FileFormatError(path, name, f"array of shape {shape} is too big; at most "
+                              f"{MAX_GRID_SIDE} samples a side and {MAX_GRID_SAMPLES} in all")
+
+
+def load_npy(path: Path) -> np.ndarray:
+    """The array of an .npy file, its header checked (shape, size) before the data is read."""
     try:
+        with open(path, "rb") as f:
+            _check_header(path, "heights", f)
+        return np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as exc:
+        problem = f"cannot read as a NumPy .npy heightfield: {exc}"
+        raise FileFormatError(path, None, problem) from None
+
+
+def load_npz(path: Path) -> HeightField:
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            members = archive.infolist()
+            if len(members) > 16:
+                raise FileFormatError(path, None, f"{len(members)} arrays; a heightfield .npz "
+                                      "holds at most heights, origin, spacing, road, format")
+            for info in members:
+                with archive.open(info) as handle:
+                    _check_header(path, info.filename.removesuffix(".npy"), handle)
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError) as exc:
-        problem = f"cannot read as a NumPy .npz heightfield: {exc}"
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, NotImplementedError) as exc:
+        problem = f"cannot read as a NumPy .npz heightfield: {exc or type(exc).__name__}"
         raise FileFormatError(path, None, problem) from None
     for key in ("heights", "origin", "spacing"):
         if key not in arrays:
             raise FileFormatError(path, key, "missing array (a heightfield .npz holds heights "
                                   "(ny, nx), origin (x, y) and spacing (dx, dy))")
-    if "format" in arrays and int(arrays["format"]) != HEIGHTFIELD_FORMAT:
+    if "format" in arrays and (arrays["format"].size != 1
+                               or not np.issubdtype(arrays["format"].dtype, np.number)
+                               or int(arrays["format"]) != HEIGHTFIELD_FORMAT):
         raise FileFormatError(path, "format", f"unknown format {arrays['format']!r}; this "
                               f"version reads format {HEIGHTFIELD_FORMAT}")
     return check_heightfield(path, arrays["heights"], arrays["origin"], arrays["spacing"],
@@ -166,8 +216,15 @@ def load_png(path: Path, spacing: float, height_scale: float) -> HeightField:
     try:
         with Image.open(path) as image:
             mode = image.mode
+            width, height = image.size  # from the header: nothing decoded yet
+            if width * height > MAX_GRID_SAMPLES or max(width, height) > MAX_GRID_SIDE:
+                raise FileFormatError(path, None, f"image of {width} x {height} pixels is too "
+                                      f"big; at most {MAX_GRID_SIDE} a side and "
+                                      f"{MAX_GRID_SAMPLES} pixels in all")
             pixels = np.asarray(image.convert("I") if mode not in ("L", "I;16", "I") else image)
-    except (OSError, UnidentifiedImageError) as exc:
+    except Image.DecompressionBombError as exc:
+        raise FileFormatError(path, None, f"image too big: {exc}") from None
+    except (OSError, ValueError, UnidentifiedImageError) as exc:
         raise FileFormatError(path, None, f"cannot read as a PNG heightfield: {exc}") from None
     if mode not in ("L", "I;16", "I"):
         raise FileFormatError(path, None,
