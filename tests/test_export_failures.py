@@ -84,7 +84,7 @@ def test_error_while_writing_leaves_nothing(tmp_path, scene, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(pygltflib.GLTF2, "gltf_to_json", broken)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(RealtimeError, match="cannot write: disk full; nothing was written"):
         write_gltf(scene, tmp_path / "cars.gltf")
     assert listing(tmp_path) == []
 

@@ -66,14 +66,13 @@ def write_gltf(scene: ExportScene, path: str | Path) -> list[Path]:
     doc, blob = build_gltf(scene, bin_uri="")
     bin_path = path.with_name(f"{path.stem}.{hashlib.sha256(blob).hexdigest()[:12]}.bin")
     doc.buffers[0].uri = bin_path.name
-    text = doc.gltf_to_json()
     # The .bin has a name of its own (its content's hash), so the .gltf, renamed last, is
     # the one switch: a kill before it leaves the old pair, after it the new pair.
     with atomic_files(bin_path) as (tmp_bin,):
         tmp_bin.write_bytes(blob)
     try:
         with atomic_files(path) as (tmp_gltf,):
-            tmp_gltf.write_text(text, encoding="utf-8")
+            tmp_gltf.write_text(doc.gltf_to_json(), encoding="utf-8")
     except BaseException:
         if bin_path not in old_bins:
             bin_path.unlink(missing_ok=True)

@@ -48,7 +48,7 @@ def check_target(path: str | Path, *, folder: bool = False) -> Path:
             path, None, "file is read-only; nothing was written (make it writable or choose "
             "another path)",
         )
-    if not os.access(parent, os.W_OK | os.X_OK):
+    if not os.access(parent, os.W_OK | os.X_OK) or not _writable(parent):
         raise FileFormatError(path, None, f"folder {parent} is not writable; nothing was written")
     return path
 
@@ -118,16 +118,27 @@ def atomic_files(*targets: str | Path) -> Iterator[list[Path]]:
         _remove_stale(p, f".{glob_escape(p.stem)}.{'?' * 8}.tmp{glob_escape(p.suffix)}")
     temps: list[Path] = []
     try:
-        temps = [temp_beside(p) for p in paths]
-        yield temps
-        for target in paths:  # checked again: the file may have changed meanwhile
-            check_target(target)
-        for tmp, target in zip(temps, paths, strict=True):
-            _finish(tmp, target)
-            os.replace(tmp, target)
+        with _write_errors(paths[0]):
+            temps = [temp_beside(p) for p in paths]
+            yield temps
+            for target in paths:  # checked again: the file may have changed meanwhile
+                check_target(target)
+            for tmp, target in zip(temps, paths, strict=True):
+                _finish(tmp, target)
+                os.replace(tmp, target)
     finally:
         for tmp in temps:
             tmp.unlink(missing_ok=True)
+
+
+@contextmanager
+def _write_errors(path: Path) -> Iterator[None]:
+    """An OS error while writing (a full or read-only disk) as one clear line."""
+    try:
+        yield
+    except OSError as exc:
+        raise FileFormatError(path, None, f"cannot write: {exc.strerror or exc}; nothing was "
+                              "written (the old file, if any, is unchanged)") from None
 
 
 def write_atomic(path: str | Path, data: str | bytes) -> None:
@@ -150,30 +161,33 @@ def atomic_folder(target: str | Path) -> Iterator[Path]:
     """
     path = check_target(target, folder=True)
     _remove_stale(path, f".{glob_escape(path.name)}.{'?' * 8}.tmp")
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    with _write_errors(path):
+        tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
     try:
-        yield tmp
-        files = sorted(p for p in tmp.rglob("*") if p.is_file())
-        if path.exists():
-            check_target(path, folder=True)
+        with _write_errors(path):
+            yield tmp
+            files = sorted(p for p in tmp.rglob("*") if p.is_file())
+            if path.exists():
+                check_target(path, folder=True)
+                for f in files:
+                    dest = path / f.relative_to(tmp)
+                    if dest.is_dir():
+                        raise FileFormatError(dest, None,
+                                              "is a folder where an export file belongs")
+                    if dest.exists() and not _writable(dest):
+                        raise FileFormatError(dest, None, "file is read-only; nothing was written")
+                _carry_over(path, tmp)
             for f in files:
-                dest = path / f.relative_to(tmp)
-                if dest.is_dir():
-                    raise FileFormatError(dest, None, "is a folder where an export file belongs")
-                if dest.exists() and not _writable(dest):
-                    raise FileFormatError(dest, None, "file is read-only; nothing was written")
-            _carry_over(path, tmp)
-        for f in files:
-            _finish(f, path / f.relative_to(tmp))
-        mode = stat.S_IMODE(path.stat().st_mode) if path.exists() else 0o777 & ~_umask()
-        for folder in [*(p for p in tmp.rglob("*") if p.is_dir()), tmp]:
-            folder.chmod(mode)
-        _fsync_dir(tmp)
-        if not path.exists():
-            os.replace(tmp, path)
-        else:
-            _swap(tmp, path)  # tmp now holds the old export, removed below
-        _fsync_dir(path.parent)
+                _finish(f, path / f.relative_to(tmp))
+            mode = stat.S_IMODE(path.stat().st_mode) if path.exists() else 0o777 & ~_umask()
+            for folder in [*(p for p in tmp.rglob("*") if p.is_dir()), tmp]:
+                folder.chmod(mode)
+            _fsync_dir(tmp)
+            if not path.exists():
+                os.replace(tmp, path)
+            else:
+                _swap(tmp, path)  # tmp now holds the old export, removed below
+            _fsync_dir(path.parent)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -18,6 +18,8 @@ Paths are relative to the scene folder; the take's rig paths to the take's folde
 
 from __future__ import annotations
 
+import os
+import stat
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -99,10 +101,17 @@ class Scene:
 
 
 def resolve_scene_file(path: str | Path) -> Path:
-    path = Path(path)
-    if path.is_dir():
-        path = path / "scene.toml"
-    if not path.exists():
+    from realtime.model.atomic import check_path
+
+    path = check_path(path)
+    try:
+        if stat.S_ISDIR(path.stat().st_mode):
+            path = path / "scene.toml"
+    except FileNotFoundError:
+        pass
+    except OSError as exc:  # a symlink loop, a name too long
+        raise FileFormatError(path, None, f"cannot read: {exc.strerror or exc}") from None
+    if not os.path.lexists(path):
         raise FileFormatError(path, None, "scene not found (expected a folder with scene.toml)")
     return path
 

@@ -15,11 +15,13 @@ naming the file, the field and what is expected.
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
 
 from realtime.errors import FileFormatError
+from realtime.model.atomic import check_path
 from realtime.model.bounds import MAX_BINARY_BYTES
 from realtime.model.fields import open_regular
 from realtime.terrain.core import RayHits, Terrain, check_mesh
@@ -42,7 +44,7 @@ UP_AXES = ("+Z", "+Y", "-Y")
 
 def load_terrain(path: str | Path, **options) -> Terrain:
     """Load and validate a terrain file (see the module docstring for the options)."""
-    path = Path(path)
+    path = check_path(path)
     unknown = sorted(set(options) - OPTIONS)
     if unknown:
         raise FileFormatError(path, f"terrain_options.{unknown[0]}",
@@ -51,7 +53,7 @@ def load_terrain(path: str | Path, **options) -> Terrain:
     if ext not in MESH_FORMATS + GRID_FORMATS:
         raise FileFormatError(path, None, f"unsupported terrain format {ext or '(none)'!r}; "
                               f"expected one of {', '.join(MESH_FORMATS + GRID_FORMATS)}")
-    if not path.exists() and not path.is_symlink():
+    if not os.path.lexists(path):
         raise FileFormatError(path, None, "terrain file not found")
     path, _size = open_regular(path, MAX_BINARY_BYTES)
     scale = _number(path, options, "scale", 1.0)
