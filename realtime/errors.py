@@ -26,3 +26,7 @@ class FileFormatError(RealtimeError, ValueError):
 
 class InputError(RealtimeError, ValueError):
     """A value given through the Python API (or a command's option) that is not allowed."""
+
+
+class SolveError(RealtimeError):
+    """The solver could not produce a finite result for valid input (a bug to report)."""

@@ -12,7 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from realtime.errors import InputError
+from realtime.errors import InputError, SolveError
 from realtime.model.bounds import MAX_FPS, MAX_FRAMES, frame_limit_problem
 from realtime.model.motion import KeyReport, Motion
 from realtime.model.rig import Rig
@@ -105,7 +105,25 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
         intent_xy = block.frames[i, I_X:I_Y + 1].T
         motions.append(_motion(names[i], fps, time, pose, i, intent_xy,
                                block.frames[i, I_HEADING], flags[i], report))
+    for m in motions:
+        check_finite(m)
     return motions
+
+
+FINITE_FIELDS = ("chassis", "body", "wheels", "heading", "speed", "accel", "curvature", "steer",
+                 "wheel_steer", "wheel_spin", "suspension", "secondary", "zero_xy", "contact")
+
+
+def check_finite(motion: Motion) -> None:
+    """The last guard of "never NaN": a non-finite value anywhere in the result is an error
+    naming the vehicle, the channel and the first frame, never a silent exit code 0."""
+    for name in FINITE_FIELDS:
+        values = getattr(motion, name)
+        bad = ~np.isfinite(values.reshape(len(values), -1)).all(axis=1)
+        if bad.any():
+            frame = int(np.argmax(bad))
+            raise SolveError(f"{motion.name}: the solve gave non-finite {name} from frame "
+                             f"{frame} ({motion.time[frame]:.3f} s); please report this scene")
 
 
 def settle_report(motions: Sequence[Motion], keys_list: Sequence[Keys]) -> list[str]:

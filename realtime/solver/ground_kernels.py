@@ -276,6 +276,30 @@ def _fill_frame(want, found, n, count, qsum, rest, fallback, q):
             want[w, 2] = fill + rest[w, 2]
 
 
+MIN_UP = math.cos(math.radians(80.0))  # the chassis tilts at most 80 degrees
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _tilt_limited(nx, ny, nz):
+    """The ground net's normal as a unit vector at most 80 degrees from vertical.
+
+    Wheel heights tens of metres apart (a ridged or noisy heightfield) or a tiny
+    wheelbase under a wide track can make the net's diagonals near parallel or tip the
+    normal past horizontal; every later step divides by its vertical part, so it is kept
+    upright (its horizontal direction kept) rather than let a frame turn NaN."""
+    length = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if not length > 1e-12:  # degenerate net (coincident wheels): level
+        return 0.0, 0.0, 1.0
+    nx, ny, nz = nx / length, ny / length, nz / length
+    if nz >= MIN_UP:
+        return nx, ny, nz
+    side = math.sqrt(nx * nx + ny * ny)
+    if not side > 1e-12:
+        return 0.0, 0.0, 1.0
+    scale = math.sqrt(1.0 - MIN_UP * MIN_UP) / side
+    return nx * scale, ny * scale, MIN_UP
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _fit_frame(want, x, y, hx, hy, rest, travel, position, rotation, suspension, wheel, q):
     """The chassis fit for one frame (``q`` (4, 3) scratch): the ground net's normal is the
@@ -289,8 +313,7 @@ def _fit_frame(want, x, y, hx, hy, rest, travel, position, rotation, suspension,
     a0, a1, a2 = q[1, 0] - q[2, 0], q[1, 1] - q[2, 1], q[1, 2] - q[2, 2]
     b0, b1, b2 = q[0, 0] - q[3, 0], q[0, 1] - q[3, 1], q[0, 2] - q[3, 2]
     nx, ny, nz = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-    length = math.sqrt(nx * nx + ny * ny + nz * nz)
-    nx, ny, nz = nx / length, ny / length, nz / length
+    nx, ny, nz = _tilt_limited(nx, ny, nz)
     f0, f1, f2 = hx, hy, -(nx * hx + ny * hy) / nz
     length = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
     f0, f1, f2 = f0 / length, f1 / length, f2 / length
