@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from realtime.errors import FileFormatError
+from realtime.model.fields import read_bytes
 
 JOURNAL_SUFFIX = ".journal"
 FLUSH_INTERVAL = 0.5  # s of recording between syncs: a kill loses less than a second
@@ -106,11 +107,9 @@ def read_journal(path: str | Path) -> Journal:
     """Read a journal; a last line cut short is dropped, anything else wrong is an
     error naming the line."""
     path = Path(path)
-    if not path.is_file():
+    if not os.path.isfile(path):
         raise FileFormatError(path, None, "no recording journal here (or not a regular file)")
-    if path.stat().st_size > MAX_JOURNAL_BYTES:
-        raise FileFormatError(path, None, f"journal larger than {MAX_JOURNAL_BYTES} bytes")
-    lines = path.read_bytes().split(b"\n")
+    lines = read_bytes(path, MAX_JOURNAL_BYTES).split(b"\n")
     truncated = False
     if lines and lines[-1] == b"":
         lines.pop()
@@ -118,7 +117,7 @@ def read_journal(path: str | Path) -> Journal:
     for number, raw in enumerate(lines, start=1):
         try:
             records.append(json.loads(raw.decode("utf-8")))
-        except (UnicodeDecodeError, json.JSONDecodeError):
+        except (ValueError, RecursionError):  # bad UTF-8 or JSON, numbers too long
             if number == len(lines):
                 truncated = True
                 break

@@ -10,6 +10,7 @@ piece, and pieces of different nodes never merge. Components are numbered in fil
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,6 +19,8 @@ import numpy as np
 import trimesh
 
 from realtime.errors import FileFormatError
+from realtime.model.bounds import MAX_BINARY_BYTES
+from realtime.model.fields import open_regular
 
 
 @dataclass
@@ -101,10 +104,11 @@ class ModelGeometry:
 def load_scene(path: str | Path) -> trimesh.Scene:
     """Read a model file with trimesh as a scene; clear errors for missing or bad files."""
     path = Path(path)
-    if not path.exists():
+    if not os.path.lexists(path):
         raise FileFormatError(path, None, "model file not found")
     if path.is_dir():
         raise FileFormatError(path, None, "is a folder, expected a model file (glb, obj, ...)")
+    path, _size = open_regular(path, MAX_BINARY_BYTES)
     try:
         loaded = trimesh.load(path, force="scene", process=False)
     except Exception as exc:  # trimesh raises many types for corrupt files
