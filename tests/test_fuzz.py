@@ -93,7 +93,8 @@ def _sample_files(tmp: Path) -> dict[str, tuple[object, bytes]]:
         "terrain.npy": (load_terrain, hf.getvalue()),
         "terrain.npz": (load_terrain, npz.getvalue()),
         "terrain.png": (load_terrain, png.getvalue()),
-        "terrain.obj": (load_terrain, b"v 0 0 0\nv 10 0 0\nv 0 10 0\nv 10 10 1\nf 1 2 3\nf 2 4 3\n"),
+        "terrain.obj": (load_terrain,
+                        b"v 0 0 0\nv 10 0 0\nv 0 10 0\nv 10 10 1\nf 1 2 3\nf 2 4 3\n"),
         "journal.jsonl": (read_journal, journal),
         "model.obj": (load_geometry, b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
     }
