@@ -243,3 +243,25 @@ def test_solve_out_onto_read_only_folder_is_one_line(tmp_path, capsys):
         assert "device" in err
     finally:
         out.chmod(0o755)
+
+
+def test_heightfield_loading_memory_stays_near_the_mesh_size(tmp_path):
+    """A 4000 x 4000 heightfield once peaked at 8.3 GB (about 500 bytes a sample); the
+    vertices and triangles themselves take 72 bytes a sample."""
+    import tracemalloc
+
+    from realtime.terrain.heightfield import HeightField, save_npz
+
+    n = 600
+    path = tmp_path / "big.npz"
+    heights = np.random.default_rng(0).normal(0, 1, (n, n)).astype(np.float32)
+    save_npz(path, HeightField(heights, (0.0, 0.0), (1.0, 1.0), None))
+    del heights
+    tracemalloc.start()
+    try:
+        terrain = load_terrain(path)
+        _current, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert terrain.heightfield.shape == (n, n)
+    assert peak / (n * n) < 150, f"{peak / (n * n):.0f} bytes a sample"

@@ -23,6 +23,7 @@ _MARK_LIMIT = int(np.iinfo(np.int32).max)  # walk marks are int32 stamps
 # Columns of Terrain.triangles (M, TRIANGLE_COLUMNS): x, y, z of each corner, then slopes
 TRI_SLOPE_X, TRI_SLOPE_Y = 9, 10
 TRIANGLE_COLUMNS = 11
+CHUNK = 1 << 18  # triangles checked at once
 
 
 @dataclass(frozen=True)
@@ -43,9 +44,13 @@ class Terrain:
     """A driveable surface: ``vertices`` (N, 3) and ``faces`` (M, 3), optionally a grid."""
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, *,
-                 heightfield: HeightField | None = None, source: str | Path | None = None):
+                 heightfield: HeightField | None = None, source: str | Path | None = None,
+                 trusted: bool = False):
         self.source = None if source is None else Path(source)
-        self.vertices, self.faces = check_mesh(self.source, vertices, faces)
+        if trusted:  # built here from a checked grid: finite, no degenerate triangle
+            self.vertices, self.faces = vertices, faces
+        else:
+            self.vertices, self.faces = check_mesh(self.source, vertices, faces)
         self.heightfield = heightfield
         self.bounds = np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
         self._offset = self.bounds.mean(axis=0)
@@ -56,7 +61,7 @@ class Terrain:
     @classmethod
     def from_heightfield(cls, field: HeightField, source: str | Path | None = None) -> Terrain:
         vertices, faces = field.mesh_arrays()
-        return cls(vertices, faces, heightfield=field, source=source)
+        return cls(vertices, faces, heightfield=field, source=source, trusted=True)
 
     def __repr__(self) -> str:
         kind = "heightfield" if self.heightfield is not None else "mesh"
@@ -339,11 +344,15 @@ def check_mesh(path: Path | None, vertices, faces) -> tuple[np.ndarray, np.ndarr
     integer = np.issubdtype(faces.dtype, np.integer)
     if not integer or faces.min() < 0 or faces.max() >= len(vertices):
         raise FileFormatError(path, "faces", f"triangle indices must lie in 0..{len(vertices) - 1}")
-    faces = faces.astype(np.int64)
-    tri = vertices[faces]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    faces = faces.astype(np.int64, copy=False)
     extent = float(np.ptp(vertices, axis=0).max())
-    keep = area > (1e-9 * max(extent, 1e-9)) ** 2
+    keep = np.empty(len(faces), dtype=bool)
+    for start in range(0, len(faces), CHUNK):  # in chunks: memory stays a few times the mesh
+        tri = vertices[faces[start:start + CHUNK]]
+        area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+                                    axis=1)
+        keep[start:start + CHUNK] = area > (1e-9 * max(extent, 1e-9)) ** 2
     if not np.any(keep):
         raise FileFormatError(path, None, "all triangles have zero area (nothing to drive on)")
-    return np.ascontiguousarray(vertices), np.ascontiguousarray(faces[keep])
+    faces = faces if keep.all() else faces[keep]
+    return np.ascontiguousarray(vertices), np.ascontiguousarray(faces)

@@ -77,16 +77,17 @@ class HeightField:
     def mesh_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """Vertices (ny*nx, 3) and faces (2*(ny-1)*(nx-1), 3), counter-clockwise from above."""
         ny, nx = self.heights.shape
-        xs = self.origin[0] + np.arange(nx) * self.spacing[0]
-        ys = self.origin[1] + np.arange(ny) * self.spacing[1]
-        gx, gy = np.meshgrid(xs, ys)
-        vertices = np.stack([gx, gy, self.heights], axis=-1).reshape(-1, 3)
-        i, j = np.meshgrid(np.arange(ny - 1), np.arange(nx - 1), indexing="ij")
-        v00 = (i * nx + j).ravel()
-        v10, v01, v11 = v00 + 1, v00 + nx, v00 + nx + 1
+        vertices = np.empty((ny, nx, 3))
+        vertices[..., 0] = self.origin[0] + np.arange(nx) * self.spacing[0]
+        vertices[..., 1] = (self.origin[1] + np.arange(ny) * self.spacing[1])[:, None]
+        vertices[..., 2] = self.heights
+        v00 = (np.arange(ny - 1)[:, None] * nx + np.arange(nx - 1)).ravel()
         faces = np.empty((2 * len(v00), 3), dtype=np.int64)
-        faces[0::2] = np.stack([v00, v10, v11], axis=1)
-        faces[1::2] = np.stack([v00, v11, v01], axis=1)
+        faces[0::2, 0] = faces[1::2, 0] = v00
+        faces[0::2, 1] = v00 + 1
+        faces[0::2, 2] = faces[1::2, 1] = v00 + nx + 1
+        faces[1::2, 2] = v00 + nx
+        vertices = vertices.reshape(-1, 3)
         return vertices, faces
 
     def scaled(self, scale: float) -> HeightField:
