@@ -58,6 +58,14 @@ class ControlTrack:
 
 
 def parse_controls(text: str, path: str | Path = "<controls>") -> ControlTrack:
+    """Read the CSV ``text`` (see :func:`_parse_controls`); a malformed CSV is a clear error."""
+    try:
+        return _parse_controls(text, path)
+    except csv.Error as exc:
+        raise FileFormatError(path, None, f"not a readable CSV: {exc}") from None
+
+
+def _parse_controls(text: str, path: str | Path = "<controls>") -> ControlTrack:
     """Read a controls CSV; errors name the file, the line and the column."""
     reader = csv.reader(io.StringIO(text))
     try:
@@ -68,7 +76,7 @@ def parse_controls(text: str, path: str | Path = "<controls>") -> ControlTrack:
     header = [h.strip() for h in header]
     if header != list(CONTROL_COLUMNS):
         raise FileFormatError(path, "line 1", f"header must be {','.join(CONTROL_COLUMNS)}, "
-                              f"got {','.join(header)}")
+                              f"got {','.join(header)!r}")
     times: list[float] = []
     inputs: list[DriverInput] = []
     for row in reader:

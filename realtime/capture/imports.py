@@ -41,6 +41,14 @@ class Imported:
 
 
 def parse_trajectory_csv(text: str, path: str | Path = "<trajectory>") -> Imported:
+    """A ``t,x,y[,heading_deg]`` CSV (:func:`_parse_trajectory_csv`); broken CSV: clear error."""
+    try:
+        return _parse_trajectory_csv(text, path)
+    except csv.Error as exc:
+        raise FileFormatError(path, None, f"not a readable CSV: {exc}") from None
+
+
+def _parse_trajectory_csv(text: str, path: str | Path = "<trajectory>") -> Imported:
     """Read a ``t,x,y[,heading_deg]`` CSV; errors name the file, line and column."""
     reader = csv.reader(io.StringIO(text))
     try:
@@ -50,7 +58,7 @@ def parse_trajectory_csv(text: str, path: str | Path = "<trajectory>") -> Import
                               "(and optionally heading_deg)") from None
     if header not in (["t", "x", "y"], ["t", "x", "y", "heading_deg"]):
         raise FileFormatError(path, "line 1", "header must be t,x,y or t,x,y,heading_deg, "
-                              f"got {','.join(header)}")
+                              f"got {','.join(header)!r}")
     rows: list[list[float]] = []
     for row in reader:
         line = reader.line_num

@@ -164,7 +164,9 @@ def load_npy(path: Path) -> np.ndarray:
         with open(path, "rb") as f:
             _check_header(path, "heights", f)
         return np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError) as exc:
+    except FileFormatError:
+        raise
+    except Exception as exc:  # NumPy's header parser raises SyntaxError, ValueError, ...
         problem = f"cannot read as a NumPy .npy heightfield: {exc}"
         raise FileFormatError(path, None, problem) from None
 
@@ -183,7 +185,9 @@ def load_npz(path: Path) -> HeightField:
                     _check_header(path, info.filename.removesuffix(".npy"), handle)
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, NotImplementedError) as exc:
+    except FileFormatError:
+        raise
+    except Exception as exc:  # zipfile and NumPy raise many types for broken archives
         problem = f"cannot read as a NumPy .npz heightfield: {exc or type(exc).__name__}"
         raise FileFormatError(path, None, problem) from None
     for key in ("heights", "origin", "spacing"):
@@ -212,7 +216,7 @@ def save_npz(path: str | Path, field: HeightField) -> None:
 
 
 def load_png(path: Path, spacing: float, height_scale: float) -> HeightField:
-    from PIL import Image, UnidentifiedImageError
+    from PIL import Image
 
     try:
         with Image.open(path) as image:
@@ -225,7 +229,9 @@ def load_png(path: Path, spacing: float, height_scale: float) -> HeightField:
             pixels = np.asarray(image.convert("I") if mode not in ("L", "I;16", "I") else image)
     except Image.DecompressionBombError as exc:
         raise FileFormatError(path, None, f"image too big: {exc}") from None
-    except (OSError, ValueError, UnidentifiedImageError) as exc:
+    except FileFormatError:
+        raise
+    except Exception as exc:  # Pillow raises OSError, SyntaxError, ... for broken PNGs
         raise FileFormatError(path, None, f"cannot read as a PNG heightfield: {exc}") from None
     if mode not in ("L", "I;16", "I"):
         raise FileFormatError(path, None,
