@@ -44,6 +44,11 @@ def run(args: argparse.Namespace) -> int:
     result = fit_model(args.model, up=args.up, forward=args.forward, units=args.units,
                        name=args.name, template=template)
     print(result.report())
+    if result.confidence.get("forward", 1.0) < 0.6:
+        forward = result.geometry.forward
+        other = ("-" if forward[0] == "+" else "+") + forward[1]
+        print(f"  low confidence in the front: if the model faces the other way, run again "
+              f"with --forward {other}")
     if result.overall < 0.6:
         print("  low confidence: check the axes above and pass --up/--forward/--units "
               "if they are wrong")

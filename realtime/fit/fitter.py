@@ -237,10 +237,53 @@ def _forward_sign(geometry, axles, low_axle, high_axle, f_idx, u_idx, up_sign):
     # Cabin behind the middle and the longer overhang at the back both point away from +f.
     score = -(2.0 * cabin + overhang)
     sign = 1.0 if score >= 0 else -1.0
-    conf = float(min(1.0, 0.4 + 2.0 * abs(score)))
+    conf, doubts = _shape_confidence(score, cabin, overhang, top, valid, tall, sign)
+    doubt = f"; doubtful: {', '.join(doubts)}" if doubts else ""
     return sign, conf, (
         f"the body's shape (cabin {'behind' if cabin * sign <= 0 else 'ahead of'} the "
-        f"middle, overhangs {oh_low:.3g}/{oh_high:.3g} model units); if wrong, give --forward")
+        f"middle, overhangs {oh_low:.3g}/{oh_high:.3g} model units{doubt}); the shape cannot "
+        "tell a forward-cab vehicle (pickup, van, truck, bus) facing the other way: if the "
+        f"front is the other end, give --forward {ax.axis_name(f_idx, -sign)}")
+
+
+SHAPE_CONFIDENCE = 0.75  # the body's shape alone never says more than this
+
+
+def _shape_confidence(score, cabin, overhang, top, valid, tall, sign) -> tuple[float, list[str]]:
+    """How far the body-shape cue can be trusted, and why not more.
+
+    The cue is "the cabin sits behind the middle, the longer overhang is at the back": true
+    of most cars, false of forward-cab vehicles. So it is capped at SHAPE_CONFIDENCE and
+    lowered below the fit's warning level when the signs of a forward-cab vehicle show: a
+    roof reaching an end of the body (van, truck, bus), the low part at the chosen front
+    standing higher than the one at the back (a pickup's bed taken for a bonnet), or the
+    cabin and overhang cues disagreeing.
+    """
+    conf = min(SHAPE_CONFIDENCE, 0.3 + abs(score))
+    doubts = []
+    if cabin * overhang < 0 and abs(overhang) > 0.03 and abs(cabin) > 0.03:
+        doubts.append("cabin and overhangs disagree")
+    bins = len(top)
+    ends = np.flatnonzero(tall)
+    if ends.size and (ends[0] <= bins // 10 or ends[-1] >= bins - 1 - bins // 10):
+        doubts.append("the roof reaches an end of the body")
+    else:
+        lo = top[valid].min()
+        span = max(top[valid].max() - lo, 1e-12)
+        below = valid & ~tall
+        idx = np.arange(bins)
+        behind = below & (idx < ends[0]) if ends.size else below
+        ahead = below & (idx > ends[-1]) if ends.size else below
+        if sign < 0:
+            behind, ahead = ahead, behind
+        if behind.any() and ahead.any():
+            front_deck = (np.median(top[ahead]) - lo) / span
+            rear_deck = (np.median(top[behind]) - lo) / span
+            if front_deck > rear_deck + 0.02:
+                doubts.append("the low part in front stands higher than the one behind")
+    if doubts:
+        conf = min(conf, 0.5)
+    return float(conf), doubts
 
 
 def _measure(geometry: ModelGeometry, rot: np.ndarray, scale: float,
