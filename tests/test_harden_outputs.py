@@ -11,6 +11,7 @@ import signal
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from test_export_common import read_gltf, synthetic_scene
 
@@ -153,3 +154,46 @@ def test_killed_save_keeps_old_or_new(tmp_path):
         assert target.read_text() in texts
 
     _kill_trials(tmp_path, lambda i: write_atomic(target, texts[i % 2]), check)
+
+
+def test_killed_recording_journal_loses_at_most_a_second(tmp_path):
+    """A recording killed at random: its journal reads back (a cut last line is dropped)
+    and holds every sample up to at most FLUSH_INTERVAL (<= 1 s) before the kill."""
+    import mmap
+    import struct
+
+    from realtime.capture.journal import (
+        FLUSH_INTERVAL,
+        JournalHeader,
+        JournalWriter,
+        read_journal,
+    )
+
+    assert FLUSH_INTERVAL <= 1.0
+    rng = random.Random(6)
+    shared = mmap.mmap(-1, 8)
+    for trial in range(KILL_TRIALS):
+        path = tmp_path / f"take{trial}.take.json.journal"
+        shared[:8] = struct.pack("d", -1.0)
+        pid = os.fork()
+        if pid == 0:
+            try:
+                writer = JournalWriter(path, JournalHeader(track="car", rig="car.rig.toml"))
+                i = 0
+                while True:  # recording time runs at 240 samples a second, faster than real
+                    t = i / 240.0
+                    writer.append(t, t * 10.0, 0.0, 0.0, 10.0, 0)
+                    shared[:8] = struct.pack("d", t)
+                    i += 1
+            finally:
+                os._exit(0)
+        time.sleep(rng.uniform(0.05, 0.3))
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        last = struct.unpack("d", shared[:8])[0]
+        journal = read_journal(path)
+        kept = journal.samples[-1, 0] if len(journal.samples) else 0.0
+        assert last - kept <= FLUSH_INTERVAL + 1.0 / 240 + 1e-9, (trial, last, kept)
+        times = journal.samples[:, 0]
+        assert np.all(np.diff(times) > 0)
+        np.testing.assert_allclose(journal.samples[:, 1], times * 10.0)
