@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from realtime.capture.controls import load_controls
@@ -236,10 +236,13 @@ def _run_solve(rig, keys, terrain, fps):
         try:
             motion = solve(rig, keys, terrain=terrain, fps=fps)
         except RealtimeError:
+            event("refused by the tool's own error")
             return
         except ValueError as exc:  # a rig the turning-circle check refuses
             assert "turning circle" in str(exc) or "steer" in str(exc), exc
+            event("rig refused")
             return
+    event("solved")
     for name in ("chassis", "body", "wheels", "speed", "suspension", "secondary", "contact"):
         assert np.isfinite(getattr(motion, name)).all(), f"NaN in {name}"
 
