@@ -265,3 +265,12 @@ def test_heightfield_loading_memory_stays_near_the_mesh_size(tmp_path):
         tracemalloc.stop()
     assert terrain.heightfield.shape == (n, n)
     assert peak / (n * n) < 150, f"{peak / (n * n):.0f} bytes a sample"
+
+
+@pytest.mark.parametrize("name", ["\\udcff", "car\\u0000", "a\\nb"])
+def test_track_names_that_cannot_be_written_are_refused(tmp_path, name):
+    folder = small_scene(tmp_path / "s")
+    take = folder / "t.take.json"
+    take.write_text(take.read_text().replace('"name": "car"', f'"name": "{name}"'))
+    with pytest.raises(RealtimeError, match=r"tracks\[0\]\.name: expected printable text"):
+        load_take(take)

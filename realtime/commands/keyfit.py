@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 
 from realtime.errors import RealtimeError
+from realtime.model.bounds import MAX_FPS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
         value = getattr(args, name)
         if not (value > 0 and value < 1e6):
             raise RealtimeError(f"--{name.replace('_', '-')} must be a number > 0, got {value}")
+    if args.fps > MAX_FPS:
+        raise RealtimeError(f"--fps must be at most {MAX_FPS:g}, got {args.fps:g}")
     rig_path = Path(args.rig)
     rig = load_rig(rig_path)
     imported = load_trajectory(args.trajectory)
