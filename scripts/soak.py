@@ -6,10 +6,11 @@ must stay flat.
 Runs :class:`realtime.app.loop.App` in a real (Xvfb) window with a fixed frame step of
 1/60 s, in chunks: every chunk alternates playing the take and driving the selected
 vehicle live from a control script (throttle, steering both ways, braking), selecting
-the next vehicle each time. After each chunk it records the resident memory and probes
-how many GL buffers, textures, framebuffers, vertex arrays and programs exist (``glIs*``
-over every name handed out). Prints one line per chunk and a JSON
-summary; exit code 1 when memory grew more than 5 % after warm-up or a GL object count grew.
+the next vehicle each time, after a warm-up in both modes. After each chunk it records
+the resident memory and how many GL buffers, textures, framebuffers, vertex arrays and
+programs exist (``glIs*`` over every name handed out). Prints one line per chunk and a
+JSON summary; exit code 1 when memory grew more than 5 % after warm-up or a GL object
+count grew.
 """
 
 from __future__ import annotations
@@ -53,7 +54,8 @@ def live_objects(ctx) -> dict[str, int]:
             in tops.items()}
 
 
-def soak(scene_path: str, frames: int, chunk: int, size: tuple[int, int]) -> dict:
+def soak(scene_path: str, frames: int, chunk: int, size: tuple[int, int], warmup: int,
+         target_fps: float) -> dict:
     from realtime.app.input import ControlScript
     from realtime.app.loop import App
     from realtime.model.scene import load_scene
@@ -69,9 +71,17 @@ def soak(scene_path: str, frames: int, chunk: int, size: tuple[int, int]) -> dic
         entries.append(f"{t:g}:{pattern[int(t / 2) % len(pattern)]}")
         t += 2.0
     script = ControlScript.parse("; ".join(entries), "soak script")
-    app = App(window, scene, script=script, ui=True)
+    app = App(window, scene, script=script, ui=True, target_fps=target_fps)
     rows = []
     try:
+        for half in (0, 1):  # warm-up: both modes, the governor settles on its tier
+            if half:
+                app.start_drive()
+            app.run(max(1, warmup // 2), None, 1 / 60)
+        app.stop_drive()
+        rows.append({"frames": 0, "rss_mb": round(resident_mb(), 1), "mode": "warm-up",
+                     **live_objects(app.ctx)})
+        print(json.dumps(rows[-1]), flush=True)
         done = 0
         index = 0
         while done < frames:
@@ -90,9 +100,9 @@ def soak(scene_path: str, frames: int, chunk: int, size: tuple[int, int]) -> dic
     finally:
         app.close()
         window.close()
-    warm = rows[min(1, len(rows) - 1)]
+    warm = rows[0]
     growth = (rows[-1]["rss_mb"] - warm["rss_mb"]) / warm["rss_mb"]
-    climbing = sorted(k for k in KINDS if rows[-1][k] > max(r[k] for r in rows[:2]))
+    climbing = sorted(k for k in KINDS if rows[-1][k] > warm[k])
     return {"frames": done, "rss_warm_mb": warm["rss_mb"], "rss_end_mb": rows[-1]["rss_mb"],
             "growth": growth, "objects_growing": climbing}
 
@@ -103,9 +113,14 @@ def main() -> int:
     parser.add_argument("--frames", type=int, default=20000)
     parser.add_argument("--chunk", type=int, default=1000)
     parser.add_argument("--size", default="320x180")
+    parser.add_argument("--warmup", type=int, default=1000, help="frames before measuring")
+    parser.add_argument("--target-fps", type=float, default=1.0,
+                        help="the governor's target (default 1: it settles on the top tier, "
+                        "so tier changes under a loaded machine do not count as growth)")
     args = parser.parse_args()
     width, height = (int(v) for v in args.size.split("x"))
-    summary = soak(args.scene, args.frames, args.chunk, (width, height))
+    summary = soak(args.scene, args.frames, args.chunk, (width, height), args.warmup,
+                   args.target_fps)
     print(json.dumps(summary))
     return 0 if summary["growth"] < 0.05 and not summary["objects_growing"] else 1
 

@@ -15,13 +15,13 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def test_short_soak_keeps_memory_and_gl_objects_flat(xvfb):
     env = {**os.environ, "DISPLAY": xvfb, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "soak.py"), "--frames", "320",
-                           "--chunk", "80", "--size", "160x90"], capture_output=True, text=True,
-                          cwd=ROOT, env=env, timeout=240)
+    args = ["--frames", "240", "--chunk", "80", "--warmup", "160", "--size", "160x90"]
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "soak.py"), *args],
+                          capture_output=True, text=True, cwd=ROOT, env=env, timeout=240)
     lines = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
     summary = lines[-1]
-    assert summary["frames"] == 320, proc.stderr
-    assert {r["mode"] for r in lines[:-1]} == {"play", "drive"}
+    assert summary["frames"] == 240, proc.stderr
+    assert {r["mode"] for r in lines[1:-1]} == {"play", "drive"}
     assert summary["growth"] < 0.05, summary
     assert summary["objects_growing"] == [], summary
     assert lines[0]["buffer"] > 0 and lines[0]["texture"] > 0  # the probe sees objects
