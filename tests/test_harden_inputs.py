@@ -223,9 +223,11 @@ def test_forward_axis_may_be_written_with_a_space():
 
 
 def test_stdout_closed_early_is_quiet(tmp_path):
+    """``| true`` closes the pipe before the first line is written (``| head`` would too,
+    once its lines are read)."""
     folder = small_scene(tmp_path / "s")
     proc = subprocess.run(
-        f"{sys.executable} {ROOT / 'run.py'} solve {folder} | head -c 1 >/dev/null",
+        f"{sys.executable} {ROOT / 'run.py'} solve {folder} | true",
         shell=True, capture_output=True, text=True, timeout=60,
         env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr
