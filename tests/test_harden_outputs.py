@@ -22,7 +22,7 @@ from realtime.export.csv import write_csv
 from realtime.export.gltf import write_gltf
 from realtime.model.atomic import check_target, safe_file_name, write_atomic
 
-KILL_TRIALS = 12  # per writer; the long profile (README) runs more
+KILL_TRIALS = int(os.environ.get("REALTIME_KILL_TRIALS", "12"))  # per writer
 
 
 @pytest.fixture(scope="module")
