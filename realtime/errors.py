@@ -22,3 +22,11 @@ class FileFormatError(RealtimeError, ValueError):
         self.problem = problem
         where = [p for p in (self.path, field) if p]
         super().__init__(": ".join([*where, problem]))
+
+
+class InputError(RealtimeError, ValueError):
+    """A value given through the Python API (or a command's option) that is not allowed."""
+
+
+class SolveError(RealtimeError):
+    """The solver could not produce a finite result for valid input (a bug to report)."""

@@ -18,14 +18,15 @@ Paths are relative to the scene folder; the take's rig paths to the take's folde
 
 from __future__ import annotations
 
-import tomllib
+import os
+import stat
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 from realtime.errors import FileFormatError
-from realtime.model.fields import FieldReader, read_text
+from realtime.model.fields import FieldReader, parse_document, read_text
 from realtime.model.rig import Rig, load_rig
 from realtime.model.take import DriverKey, Take, load_take
 
@@ -100,20 +101,24 @@ class Scene:
 
 
 def resolve_scene_file(path: str | Path) -> Path:
-    path = Path(path)
-    if path.is_dir():
-        path = path / "scene.toml"
-    if not path.exists():
+    from realtime.model.atomic import check_path
+
+    path = check_path(path)
+    try:
+        if stat.S_ISDIR(path.stat().st_mode):
+            path = path / "scene.toml"
+    except FileNotFoundError:
+        pass
+    except OSError as exc:  # a symlink loop, a name too long
+        raise FileFormatError(path, None, f"cannot read: {exc.strerror or exc}") from None
+    if not os.path.lexists(path):
         raise FileFormatError(path, None, "scene not found (expected a folder with scene.toml)")
     return path
 
 
 def scene_take_path(file: Path) -> Path:
     """The take file a ``scene.toml`` names (without loading the rest of the scene)."""
-    try:
-        data = tomllib.loads(read_text(file))
-    except tomllib.TOMLDecodeError as exc:
-        raise FileFormatError(file, None, f"not valid TOML: {exc}") from None
+    data = parse_document(file, read_text(file), "toml")
     return file.parent / FieldReader(file, data).string("take", required=True)
 
 
@@ -121,10 +126,7 @@ def load_scene(path: str | Path) -> Scene:
     """Load and validate a scene folder (or its ``scene.toml``), its take and its rigs."""
     file = resolve_scene_file(path)
     folder = file.parent
-    try:
-        data = tomllib.loads(read_text(file))
-    except tomllib.TOMLDecodeError as exc:
-        raise FileFormatError(file, None, f"not valid TOML: {exc}") from None
+    data = parse_document(file, read_text(file), "toml")
     top = FieldReader(file, data)
     top.format_version()
     top.reject_unknown(
