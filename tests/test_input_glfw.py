@@ -27,7 +27,7 @@ def test_poller_reads_real_key_presses(xvfb):
     assert done.returncode == 0, done.stderr
     r = json.loads(done.stdout.strip().splitlines()[-1])
     neutral = dict(throttle=0.0, brake=0.0, steer=0.0, handbrake=False, reverse=False,
-                   reset=False)
+                   reset=False, record=False)
     assert r["idle"] == neutral
     assert r["w"] == neutral | {"throttle": 1.0}
     steer = r["w+a steer"]
