@@ -25,11 +25,11 @@ from typing import Protocol
 
 from realtime.errors import FileFormatError, RealtimeError
 from realtime.model.atomic import write_atomic
+from realtime.model.bounds import MIN_KEY_GAP  # a retime stops this short of a neighbour
 from realtime.model.fields import read_text
 from realtime.model.rig import Rig, rig_from_dict, rig_to_dict, save_rig
 from realtime.model.take import DriverKey, Take, Track, save_take, take_from_dict, take_to_dict
 
-MIN_KEY_GAP = 1e-3  # s: a retime stops this short of a neighbouring key (keys never merge)
 MIN_HANDLE = 0.05  # m: the shortest tangent handle an edit leaves
 
 

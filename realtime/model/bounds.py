@@ -12,6 +12,7 @@ MAX_FPS = 1000.0  # frames per second
 MAX_FRAMES = 250_000  # frames in one solve (about 2.9 h at 24 fps)
 MAX_KEY_TIME = 86_400.0  # s: the latest key time (a day)
 MIN_KEY_GAP = 1e-3  # s between consecutive keys
+KEY_GAP_ROUNDING = 1e-9  # s: a gap this much short of MIN_KEY_GAP is rounding, not an error
 MAX_KEYS = 100_000  # keys per track
 MAX_TRACKS = 1_000  # tracks per take
 MAX_COORD = 1e6  # m: |x|, |y| of a key, terrain extent (1000 km: float64 keeps 0.1 nm)

@@ -23,6 +23,7 @@ from pathlib import Path
 from realtime.errors import FileFormatError
 from realtime.model.atomic import write_atomic
 from realtime.model.bounds import (
+    KEY_GAP_ROUNDING,
     MAX_COORD,
     MAX_FPS,
     MAX_HANDLE,
@@ -227,7 +228,7 @@ def check_key_times(keys: tuple[DriverKey, ...], path: str | Path, where: str) -
                 f"{problem} key time {keys[i].t:g} after {keys[i - 1].t:g}; "
                 "keys must have strictly increasing times",
             )
-        if keys[i].t - keys[i - 1].t < MIN_KEY_GAP:
+        if keys[i].t - keys[i - 1].t < MIN_KEY_GAP - KEY_GAP_ROUNDING:
             raise FileFormatError(
                 path, f"{where}.keys[{i}].t",
                 f"key time {keys[i].t!r} is less than {MIN_KEY_GAP:g} s after "

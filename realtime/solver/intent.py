@@ -23,6 +23,7 @@ from numba import njit
 
 from realtime.errors import InputError as KeyInputError
 from realtime.model.bounds import (
+    KEY_GAP_ROUNDING,
     MAX_COORD,
     MAX_HANDLE,
     MAX_KEY_TIME,
@@ -107,7 +108,7 @@ def check_keys(keys: Sequence[DriverKey], track: int | str) -> None:
         if k.speed_kmh is not None and not 0.0 <= k.speed_kmh <= MAX_SPEED_KMH:
             raise KeyInputError(f"{where}: speed_kmh must lie in [0, {MAX_SPEED_KMH:g}], "
                                 f"got {k.speed_kmh:g}")
-        if previous is not None and not k.t - previous >= MIN_KEY_GAP:
+        if previous is not None and not k.t - previous >= MIN_KEY_GAP - KEY_GAP_ROUNDING:
             problem = ("unsorted" if k.t < previous else "duplicate" if k.t == previous
                        else f"less than {MIN_KEY_GAP:g} s after the key before")
             raise KeyInputError(f"{where}: time {k.t!r} is {problem} ({previous!r}); keys "
