@@ -52,8 +52,8 @@ from realtime.solver.timing import build_slopes, hermite
 # The limits array handed to the kernel has the zero rig's layout (inf = no limit).
 # Slots of a segment's result.
 (R_OK, R_TAN_OUT, R_TAN_IN, R_POSITION, R_HEADING, R_WORST, R_STEER_START, R_STEER_END,
- R_RATE_START, R_RATE_END, R_REASON, R_STEER_EXCESS) = range(12)
-RESULT_SLOTS = 12
+ R_RATE_START, R_RATE_END, R_REASON) = range(11)
+RESULT_SLOTS = 11
 # Why a segment failed (R_REASON); the first check that failed is kept.
 (FAIL_NONE, FAIL_POSITION, FAIL_HEADING, FAIL_STEER, FAIL_SPEED, FAIL_ACCEL, FAIL_BRAKE,
  FAIL_STEER_RATE, FAIL_JUNCTION, FAIL_PINNED, FAIL_HANDLES) = range(11)
@@ -357,7 +357,6 @@ def _check(t, x, y, psi, speed, at_limit, a, b, direction, alpha, beta, limits, 
     wb = limits[L_WHEELBASE]
     worst_pos, worst_head, worst = 0.0, 0.0, a
     prev_steer, prev_t, rate_now = 0.0, 0.0, 0.0
-    excess = 0.0  # how far past full lock the segment asks (fraction)
     first_steer = first_rate = 0.0
     for k in range(a, b + 1):
         s, v, acc, _ = hermite(t[k], keys[:, K_T], dist, slope, 2)
@@ -374,7 +373,6 @@ def _check(t, x, y, psi, speed, at_limit, a, b, direction, alpha, beta, limits, 
                 if herr > heading_tolerance and err <= tolerance:
                     worst = k
         steer = math.atan(wb * curvature)
-        excess = max(excess, abs(steer) / limits[L_MAX_STEER] - 1.0)
         bits = at_limit[k]
         if abs(steer) > limits[L_MAX_STEER] * _allow(bits, LIMIT_STEER, 1):
             reason = reason or FAIL_STEER
@@ -411,4 +409,3 @@ def _check(t, x, y, psi, speed, at_limit, a, b, direction, alpha, beta, limits, 
     result[R_WORST] = worst
     result[R_STEER_START], result[R_STEER_END] = first_steer, prev_steer
     result[R_RATE_START], result[R_RATE_END] = first_rate, rate_now
-    result[R_STEER_EXCESS] = excess

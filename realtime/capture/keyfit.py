@@ -34,7 +34,6 @@ from realtime.capture.fitkernel import (
     R_RATE_END,
     R_REASON,
     R_STEER_END,
-    R_STEER_EXCESS,
     R_TAN_IN,
     R_TAN_OUT,
     RESULT_SLOTS,
@@ -47,7 +46,6 @@ from realtime.solver.layout import L_WHEELBASE, LIMIT_COLUMNS
 from realtime.solver.rigarrays import RigArrays
 
 AT_LIMIT_WIDEN = 0.25  # s: a limit the drive was at counts this long before and after
-FALLBACK_EXCESS_TIE = 1e-3  # fallbacks asking within this much the same past full lock tie
 
 
 @dataclass(frozen=True)
@@ -158,7 +156,7 @@ class _Run:
     end: int = -1  # the first sample after it (a stop), once found
     good: int = -1  # furthest candidate that fitted
     good_result: np.ndarray = field(default_factory=lambda: np.zeros(RESULT_SLOTS))
-    fallback: int = -1  # candidate within tolerance that only broke a limit (least past lock)
+    fallback: int = -1  # furthest candidate within tolerance that only broke a limit
     fallback_result: np.ndarray = field(default_factory=lambda: np.zeros(RESULT_SLOTS))
     failing_since: int = -1  # first failing candidate after the last good one
 
@@ -322,10 +320,7 @@ class KeyFitter:
         else:
             if run.failing_since < 0:
                 run.failing_since = c
-            if self._within_tolerance() and (
-                    run.fallback < 0 or self._result[R_STEER_EXCESS]
-                    <= run.fallback_result[R_STEER_EXCESS] + FALLBACK_EXCESS_TIE):
-                # The furthest of those that ask least beyond full lock.
+            if self._within_tolerance():
                 run.fallback = c
                 run.fallback_result[:] = self._result
         too_long = t[c] - t[run.start] > s.max_segment
