@@ -8,8 +8,12 @@ from the intent (Frenet frame, ``l > 0`` left of the direction of travel).
 - A turn counts as tight by its *mean* curvature over a turning radius of path, so the
   corners of a squarish turn are cut, not swung round: what the car must make is the
   turn's heading change, over the length it can.
-- Where that mean curvature ``k`` is beyond ``kappa_max``, the car must be out of the turn
-  by ``1 / kappa_max - 1 / k`` (a concentric arc there has curvature ``kappa_max``).
+- Where that mean curvature ``k`` is beyond the steering limit ``kappa_max``, the car must
+  be out of the turn by ``1 / kappa - 1 / k``, where the concentric arc's curvature
+  ``kappa`` keeps a margin below the limit for the feedback: ``MARGIN_GAIN`` times the
+  relative excess, at most ``1 - CURVATURE_MARGIN``. So the bend vanishes as the excess
+  does: a turn a hair beyond the limit (a fitted drive that was at full lock) is bent by
+  millimetres, not by the full margin.
 - The offset eases in and out with ``|l''| <= EASE * kappa_max``: the least such function
   above what is needed (an envelope of parabolic bumps with its valleys filled, the least
   concave majorant of ``l - a s^2 / 2``). So the car swings out *before* a hairpin as well
@@ -55,6 +59,7 @@ from realtime.solver.limits import (
 from realtime.solver.search import bracket
 
 CURVATURE_MARGIN = 0.95  # the reference keeps this fraction of the steering limit
+MARGIN_GAIN = 1.0  # margin below the limit per unit of relative excess (up to the above)
 RATE_MARGIN = 2.0  # and this multiple of its steering rate (a soft cap)
 BRAKE_MARGIN = 0.8  # and brakes for it at this fraction of the braking limit
 MIN_TOP_SPEED = 6.0  # m/s: never slower than this for the steering's sake
@@ -122,25 +127,32 @@ def envelope(need: np.ndarray, h: float, a: float, out: np.ndarray) -> None:
 @njit(cache=True)
 def solve_offset(k: np.ndarray, kmax: float, a: float, h: float, l: np.ndarray) -> None:
     """The offset l (n,) on a grid of spacing h from the intent's geometric curvature k
-    (n,): out of every turn tighter than kmax by just enough that a concentric arc there
-    has curvature kmax (``k / (1 - k l) = kmax``), eased in and out with |l''| <= a."""
+    (n,): out of every turn tighter than the limit kmax by just enough that a concentric
+    arc there keeps a margin below kmax that grows with the excess (``k / (1 - k l)``,
+    down to ``CURVATURE_MARGIN * kmax``), eased in and out with |l''| <= a."""
     n = k.shape[0]
     left = np.zeros(n)
     right = np.zeros(n)
     # A turn is as tight as its mean curvature over a stretch of TURN_SPAN / kmax: the
     # corners of a squarish turn are cut rather than swung round (its heading change is
     # what the car must make, over the length it can).
-    half = max(1, int(0.5 * TURN_SPAN / kmax / h))
+    half = max(1, int(0.5 * TURN_SPAN / (CURVATURE_MARGIN * kmax) / h))
     csum = np.zeros(n + 1)
     for i in range(n):
         csum[i + 1] = csum[i] + k[i]
     for i in range(n):
         lo, hi = max(0, i - half), min(n, i + half + 1)
         mean = (csum[hi] - csum[lo]) / (hi - lo)
-        if mean > kmax:
-            right[i] = 1.0 / kmax - 1.0 / mean  # a left turn pushes the car right
-        elif mean < -kmax:
-            left[i] = 1.0 / kmax + 1.0 / mean
+        excess = abs(mean) / kmax - 1.0
+        if excess <= 0.0:
+            continue
+        # The concentric arc keeps a margin below the limit for the feedback, growing
+        # with the excess: a turn barely beyond the limit is barely bent.
+        arc = kmax * max(CURVATURE_MARGIN, 1.0 - MARGIN_GAIN * excess)
+        if mean > 0.0:
+            right[i] = 1.0 / arc - 1.0 / mean  # a left turn pushes the car right
+        else:
+            left[i] = 1.0 / arc + 1.0 / mean
     out_left = np.zeros(n)
     out_right = np.zeros(n)
     envelope(left, h, a, out_left)
@@ -155,7 +167,7 @@ def _windows(table: np.ndarray, first: int, last: int, kmax: float, lo: float, h
     """Stretches [start, end] of the run [lo, hi] (table points first..last) where the
     intent turns tighter than kmax, widened by the room a swing needs (merged where they
     overlap); written to out (W, 2); returns W."""
-    margin = 4.0 / kmax / math.sqrt(EASE)
+    margin = 4.0 / (CURVATURE_MARGIN * kmax) / math.sqrt(EASE)
     count = 0
     for p in range(first, last + 1):
         if abs(table[R_CURVATURE, p]) <= kmax:
@@ -196,7 +208,7 @@ def _bend_window(table: np.ndarray, n: int, a: float, b: float, kmax: float, rat
         kap, d = _pose_at(table, n, a + i * h)
         k[i] = kap * d  # geometric curvature along the direction of travel
     l = np.zeros(m)
-    solve_offset(k, kmax, EASE * kmax, h, l)
+    solve_offset(k, kmax, EASE * CURVATURE_MARGIN * kmax, h, l)
     # A window that runs into a stop lands on it: ease the offset to zero before it.
     for i in range(m):
         fade = 1.0
@@ -286,7 +298,7 @@ def bend_reference(ref: np.ndarray, table_n: np.ndarray, stops: np.ndarray,
     n_runs = run_rests.shape[1]
     for v in range(ref.shape[0]):
         table, n, lim = ref[v], table_n[v], limits[v]
-        kmax = math.tan(lim[L_MAX_STEER]) / lim[L_WHEELBASE] * CURVATURE_MARGIN
+        kmax = math.tan(lim[L_MAX_STEER]) / lim[L_WHEELBASE]
         rate_k = lim[L_STEER_RATE] / lim[L_WHEELBASE] * RATE_MARGIN
         brake = lim[L_BRAKE] * BRAKE_MARGIN
         dist = table[R_DISTANCE]
