@@ -93,6 +93,9 @@ LANDING_REACH = 0.5  # wheelbases: the tightest feedback length, on the way into
 LANDING_SPAN = 3.0  # feedback lengths of path left before a stop, at most
 PREVIEW_CAP = 0.6  # s: the steering feed-forward looks at most this far ahead
 AT_STOP = 0.02  # m: progress this close to a run's end counts as arrived at its stop
+RAMP_GAP = 0.1  # rad: the most a ramp may differ from the intent's steering
+SHADOW_DISTANCE = 0.3  # m: this close to the intent the car shadows its steering
+SHADOW_HEADING = 0.1  # rad, and this close in heading
 OFFSET_EPS = 1e-6  # m: reference offsets below this are the intent itself
 EPS = 1e-7
 AT_LIMIT = 1e-6  # relative: a state within this of a limit is at it
@@ -160,9 +163,50 @@ def _state_bits(speed0: float, speed1: float, steer0: float, steer1: float,
 
 
 @njit(cache=True)
+def feasible_steer(intent: np.ndarray, lim: np.ndarray, dt: float, out: np.ndarray) -> None:
+    """The intent's steering angle per frame made feasible with the least change: clipped
+    to the steering limit, and wherever it turns faster than the steering rate, replaced by
+    a ramp at that rate through the middle of the too-fast stretch (it starts early and
+    ends late by the same amount, so the heading it gives comes out the same), where that
+    ramp stays within RAMP_GAP of the intent's steering (a marginal excess)."""
+    frames = intent.shape[1]
+    wb, top, step = lim[L_WHEELBASE], lim[L_MAX_STEER], lim[L_STEER_RATE] * dt
+    for j in range(frames):
+        out[j] = min(max(math.atan(wb * intent[I_CURVATURE, j]), -top), top)
+    if lim[L_STEER_RATE] >= NO_LIMIT:
+        return
+    j = 1
+    while j < frames:
+        rise = out[j] - out[j - 1]
+        if abs(rise) <= step + EPS:
+            j += 1
+            continue
+        sgn = 1.0 if rise > 0 else -1.0
+        e = j
+        while e + 1 < frames and (out[e + 1] - out[e]) * sgn > step + EPS:
+            e += 1
+        c = 0.5 * (j - 1 + e)  # the too-fast stretch runs from frame j - 1 to frame e
+        ci = int(c)
+        vc = out[ci] + (out[min(ci + 1, frames - 1)] - out[ci]) * (c - ci)
+        lo = j - 1
+        while lo > 0 and (vc + sgn * step * (lo - c) - out[lo]) * sgn > 0.0:
+            lo -= 1
+        hi = e
+        while hi < frames - 1 and (vc + sgn * step * (hi - c) - out[hi]) * sgn < 0.0:
+            hi += 1
+        gap = 0.0
+        for q in range(lo + 1, hi):
+            gap = max(gap, abs(vc + sgn * step * (q - c) - out[q]))
+        if gap <= RAMP_GAP:  # far too fast a turn is left to the path tracker
+            for q in range(lo + 1, hi):
+                out[q] = min(max(vc + sgn * step * (q - c), -top), top)
+        j = max(hi, j + 1)
+
+
+@njit(cache=True)
 def _intent_breaks(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
                    table: np.ndarray, n: int, stops: np.ndarray, run_rests: np.ndarray,
-                   dt: float) -> bool:
+                   feasible: np.ndarray, dt: float) -> bool:
     """Copying intent frame j from the current state would break a limit, or the
     reference leaves the intent there (the preview saw a limit coming)."""
     wb = lim[L_WHEELBASE]
@@ -171,6 +215,8 @@ def _intent_breaks(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarra
         return True
     if abs(dref - state[S_STEER]) > lim[L_STEER_RATE] * dt + EPS:
         return True
+    if abs(feasible[j] - dref) > EPS:
+        return True  # a ramp through a too-fast turn-in starts here, ahead of it
     sp_ref, sp = abs(intent[I_SPEED, j]), abs(state[S_SPEED])
     if sp_ref > lim[L_MAX_SPEED] + EPS:
         return True
@@ -309,8 +355,47 @@ def _steering(state: np.ndarray, speed: float, lim: np.ndarray, table: np.ndarra
 
 
 @njit(cache=True)
+def _near_intent(intent: np.ndarray, j: int, state: np.ndarray, table: np.ndarray,
+                 n: int) -> bool:
+    """Close to the intent's previous frame, on its run, where the reference is the intent
+    itself: the car then shadows the intent's (feasible) steering."""
+    i = j - 1
+    if (intent[I_RUN, i] != state[S_RUN] or intent[I_DIRECTION, i] != state[S_DIRECTION]
+            or intent[I_RUN, j] != state[S_RUN]):
+        return False
+    if math.hypot(state[S_X] - intent[I_X, i], state[S_Y] - intent[I_Y, i]) > SHADOW_DISTANCE:
+        return False
+    if abs(wrap_angle(state[S_HEADING] - intent[I_HEADING, i])) > SHADOW_HEADING:
+        return False
+    _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j], state)
+    return abs(offset) <= OFFSET_EPS
+
+
+@njit(cache=True)
+def _shadow_steering(intent: np.ndarray, j: int, state: np.ndarray, speed: float,
+                     lim: np.ndarray, feasible: np.ndarray, dt: float) -> float:
+    """Steering while shadowing the intent: its feasible steering at frame j, plus
+    critically damped feedback on the lateral and heading error from the intent's path
+    where that steering is the intent's own (not during a ramp or at the lock)."""
+    wb = lim[L_WHEELBASE]
+    kcmd = math.tan(feasible[j]) / wb
+    own = abs(feasible[j] - math.atan(wb * intent[I_CURVATURE, j])) <= EPS
+    if own:
+        cdir = state[S_DIRECTION]
+        ph = state[S_REF_HEADING]
+        ey = (-(state[S_X] - state[S_REF_X]) * math.cos(ph)
+              - (state[S_Y] - state[S_REF_Y]) * math.sin(ph))
+        epsi = wrap_angle(state[S_HEADING] - ph)
+        reach = max(lim[L_WHEELBASE], 0.6 * speed)
+        kcmd += -ey / (reach * reach) - 2.0 * cdir * epsi / reach
+    steer, _ = clamp_steer(math.atan(wb * kcmd), state[S_STEER], lim[L_MAX_STEER],
+                           lim[L_STEER_RATE], dt)
+    return steer
+
+
+@njit(cache=True)
 def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
-             table: np.ndarray, n: int, dt: float) -> bool:
+             table: np.ndarray, n: int, feasible: np.ndarray, dt: float) -> bool:
     """Indistinguishable from a feasible intent at frame j (and the reference is on it)."""
     if not (
         math.hypot(state[S_X] - intent[I_X, j], state[S_Y] - intent[I_Y, j]) < REJOIN_DISTANCE
@@ -322,6 +407,8 @@ def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
     dref = math.atan(lim[L_WHEELBASE] * intent[I_CURVATURE, j])
     if abs(dref) > lim[L_MAX_STEER] or abs(dref - state[S_STEER]) > lim[L_STEER_RATE] * dt:
         return False
+    if abs(feasible[j] - dref) > EPS:
+        return False  # inside a ramp the feasible steering is not the intent's
     _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j], state)
     return abs(offset) <= OFFSET_EPS
 
@@ -329,7 +416,7 @@ def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
 @njit(cache=True)
 def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
                 table: np.ndarray, n: int, stops: np.ndarray, run_dir: np.ndarray,
-                run_rests: np.ndarray, dt: float) -> None:
+                run_rests: np.ndarray, feasible: np.ndarray, dt: float) -> None:
     """One frame off the intent: run, progress, timing, steering, arc step."""
     _next_run(intent, j, state, stops, run_dir)
     run = int(state[S_RUN])
@@ -337,7 +424,10 @@ def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
     _project(state, table, n, lo, hi, dt)
     sp0, steer0 = abs(state[S_SPEED]), state[S_STEER]
     sp1 = _timing(intent, j, state, lim, table, n, hi, run_rests[run] > 0, dt)
-    steer1 = _steering(state, sp1, lim, table, n, hi, run_rests[run] > 0, dt)
+    if _near_intent(intent, j, state, table, n):
+        steer1 = _shadow_steering(intent, j, state, sp1, lim, feasible, dt)
+    else:
+        steer1 = _steering(state, sp1, lim, table, n, hi, run_rests[run] > 0, dt)
     cdir = state[S_DIRECTION]
     x, y, psi, _, _ = advance(state[S_X], state[S_Y], state[S_HEADING], cdir * sp0, cdir * sp1,
                               steer0, steer1, lim[L_WHEELBASE], dt)
@@ -372,9 +462,11 @@ def integrate_zero_rig(
     n_vehicles = intent.shape[0]
     frames = intent.shape[2]
     state = np.empty(STATE_SLOTS)
+    feasible = np.empty(frames)
     for v in range(n_vehicles):
         state[S_HINT] = 0
         lim, frm, table, n = limits[v], intent[v], reference[v], table_n[v]
+        feasible_steer(frm, lim, dt, feasible)
         _copy_intent(frm, 0, state, lim[L_WHEELBASE])
         # The first key may already ask too much: start at the limit.
         state[S_STEER] = max(-lim[L_MAX_STEER], min(lim[L_MAX_STEER], state[S_STEER]))
@@ -391,13 +483,14 @@ def integrate_zero_rig(
         for j in range(1, frames):
             sp0, steer0 = state[S_SPEED], state[S_STEER]
             if locked and _intent_breaks(frm, j, state, lim, table, n, stops[v], run_rests[v],
-                                         dt):
+                                         feasible, dt):
                 locked = False
             if locked:
                 _copy_intent(frm, j, state, lim[L_WHEELBASE])
             else:
-                _drive_step(frm, j, state, lim, table, n, stops[v], run_dir[v], run_rests[v], dt)
-                if _rejoins(frm, j, state, lim, table, n, dt):
+                _drive_step(frm, j, state, lim, table, n, stops[v], run_dir[v], run_rests[v],
+                            feasible, dt)
+                if _rejoins(frm, j, state, lim, table, n, feasible, dt):
                     locked = True
                     _copy_intent(frm, j, state, lim[L_WHEELBASE])
             _write(out[v], j, state)
