@@ -79,9 +79,11 @@ REF_ROWS = 9
 # Slots of one vehicle's running state (STATE_SLOTS,).
 # S_HINT: the reference table interval last looked up (lookups walk from it); S_REF_*:
 # the reference at the progress, as the last projection found it.
+# S_SHADOW: 1 while the car, having left the intent for a marginal steering excess only,
+# shadows the intent's feasible steering (0: it follows the reference).
 (S_X, S_Y, S_HEADING, S_SPEED, S_STEER, S_PROGRESS, S_DIRECTION, S_RUN, S_HINT, S_REF_X,
- S_REF_Y, S_REF_HEADING, S_REF_STRETCH, S_REF_TOP) = range(14)
-STATE_SLOTS = 14
+ S_REF_Y, S_REF_HEADING, S_REF_STRETCH, S_REF_TOP, S_SHADOW) = range(15)
+STATE_SLOTS = 15
 
 REJOIN_DISTANCE = 5e-4  # m
 REJOIN_HEADING = 1.5e-4  # rad (0.0086 deg)
@@ -94,8 +96,11 @@ LANDING_SPAN = 3.0  # feedback lengths of path left before a stop, at most
 PREVIEW_CAP = 0.6  # s: the steering feed-forward looks at most this far ahead
 AT_STOP = 0.02  # m: progress this close to a run's end counts as arrived at its stop
 RAMP_GAP = 0.1  # rad: the most a ramp may differ from the intent's steering
+RAMP_RATE = 2.6  # and the fastest the intent may turn, relative to the steering rate
+STEER_SLACK = 0.1  # relative: steering this far past the lock still counts as marginal
 SHADOW_DISTANCE = 0.3  # m: this close to the intent the car shadows its steering
 SHADOW_HEADING = 0.1  # rad, and this close in heading
+SHADOW_OFFSET = 0.01  # m: a reference bent less than this still counts as the intent
 OFFSET_EPS = 1e-6  # m: reference offsets below this are the intent itself
 EPS = 1e-7
 AT_LIMIT = 1e-6  # relative: a state within this of a limit is at it
@@ -163,16 +168,22 @@ def _state_bits(speed0: float, speed1: float, steer0: float, steer1: float,
 
 
 @njit(cache=True)
-def feasible_steer(intent: np.ndarray, lim: np.ndarray, dt: float, out: np.ndarray) -> None:
+def feasible_steer(intent: np.ndarray, lim: np.ndarray, dt: float, out: np.ndarray,
+                   marginal: np.ndarray) -> None:
     """The intent's steering angle per frame made feasible with the least change: clipped
     to the steering limit, and wherever it turns faster than the steering rate, replaced by
     a ramp at that rate through the middle of the too-fast stretch (it starts early and
     ends late by the same amount, so the heading it gives comes out the same), where that
-    ramp stays within RAMP_GAP of the intent's steering (a marginal excess)."""
+    ramp stays within RAMP_GAP of the intent's steering and the intent turns at most
+    RAMP_RATE times the rate (a marginal excess; a far too fast turn is left to the path
+    tracker). ``marginal`` (F,) marks the frames whose steering is at most that far off:
+    within STEER_SLACK of the lock and not in a too-fast stretch left unramped."""
     frames = intent.shape[1]
     wb, top, step = lim[L_WHEELBASE], lim[L_MAX_STEER], lim[L_STEER_RATE] * dt
     for j in range(frames):
-        out[j] = min(max(math.atan(wb * intent[I_CURVATURE, j]), -top), top)
+        want = math.atan(wb * intent[I_CURVATURE, j])
+        out[j] = min(max(want, -top), top)
+        marginal[j] = abs(want) <= top * (1.0 + STEER_SLACK)
     if lim[L_STEER_RATE] >= NO_LIMIT:
         return
     j = 1
@@ -183,8 +194,10 @@ def feasible_steer(intent: np.ndarray, lim: np.ndarray, dt: float, out: np.ndarr
             continue
         sgn = 1.0 if rise > 0 else -1.0
         e = j
+        fastest = abs(rise)
         while e + 1 < frames and (out[e + 1] - out[e]) * sgn > step + EPS:
             e += 1
+            fastest = max(fastest, abs(out[e] - out[e - 1]))
         c = 0.5 * (j - 1 + e)  # the too-fast stretch runs from frame j - 1 to frame e
         ci = int(c)
         vc = out[ci] + (out[min(ci + 1, frames - 1)] - out[ci]) * (c - ci)
@@ -197,43 +210,49 @@ def feasible_steer(intent: np.ndarray, lim: np.ndarray, dt: float, out: np.ndarr
         gap = 0.0
         for q in range(lo + 1, hi):
             gap = max(gap, abs(vc + sgn * step * (q - c) - out[q]))
-        if gap <= RAMP_GAP:  # far too fast a turn is left to the path tracker
+        if gap <= RAMP_GAP and fastest <= RAMP_RATE * step:  # a marginal excess only
             for q in range(lo + 1, hi):
                 out[q] = min(max(vc + sgn * step * (q - c), -top), top)
+        else:
+            for q in range(j - 1, e + 1):
+                marginal[q] = False
         j = max(hi, j + 1)
 
 
 @njit(cache=True)
 def _intent_breaks(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
                    table: np.ndarray, n: int, stops: np.ndarray, run_rests: np.ndarray,
-                   feasible: np.ndarray, dt: float) -> bool:
+                   feasible: np.ndarray, marginal: np.ndarray, dt: float) -> int:
     """Copying intent frame j from the current state would break a limit, or the
-    reference leaves the intent there (the preview saw a limit coming)."""
+    reference leaves the intent there (the preview saw a limit coming): 1 where only its
+    steering does so, marginally (the car then shadows it), 2 for any other reason, 0
+    where the intent can be copied."""
     wb = lim[L_WHEELBASE]
     dref = math.atan(wb * intent[I_CURVATURE, j])
-    if abs(dref) > lim[L_MAX_STEER] + EPS:
-        return True
-    if abs(dref - state[S_STEER]) > lim[L_STEER_RATE] * dt + EPS:
-        return True
-    if abs(feasible[j] - dref) > EPS:
-        return True  # a ramp through a too-fast turn-in starts here, ahead of it
+    steers = (abs(dref) > lim[L_MAX_STEER] + EPS
+              or abs(dref - state[S_STEER]) > lim[L_STEER_RATE] * dt + EPS
+              or abs(feasible[j] - dref) > EPS)  # (a ramp starts ahead of a fast turn)
     sp_ref, sp = abs(intent[I_SPEED, j]), abs(state[S_SPEED])
     if sp_ref > lim[L_MAX_SPEED] + EPS:
-        return True
+        return 2
     if intent[I_DIRECTION, j] == state[S_DIRECTION]:
         if sp_ref - sp > lim[L_ACCEL] * dt + EPS or sp - sp_ref > lim[L_BRAKE] * dt + EPS:
-            return True
+            return 2
     elif sp > lim[L_BRAKE] * dt + EPS or sp_ref > lim[L_ACCEL] * dt + EPS:
-        return True  # crossing a cusp between frames: stop, then pull away
+        return 2  # crossing a cusp between frames: stop, then pull away
     # Anticipate: can it still stop where its run ends? (The intent moves continuously,
     # so the continuous stopping distance applies.)
     r = int(intent[I_RUN, j])
     if run_rests[r] > 0 and lim[L_BRAKE] < NO_LIMIT:
         to_stop = max(stops[r + 1] - intent[I_DISTANCE, j], 0.0)
         if sp_ref > stopping_speed(to_stop, lim[L_BRAKE]) + 1e-6:
-            return True
+            return 2
     _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j], state)
-    return abs(offset) > OFFSET_EPS
+    if abs(offset) > SHADOW_OFFSET:
+        return 2
+    if steers or abs(offset) > OFFSET_EPS:
+        return 1 if marginal[j] else 2
+    return 0
 
 
 @njit(cache=True)
@@ -357,8 +376,8 @@ def _steering(state: np.ndarray, speed: float, lim: np.ndarray, table: np.ndarra
 @njit(cache=True)
 def _near_intent(intent: np.ndarray, j: int, state: np.ndarray, table: np.ndarray,
                  n: int) -> bool:
-    """Close to the intent's previous frame, on its run, where the reference is the intent
-    itself: the car then shadows the intent's (feasible) steering."""
+    """Close to the intent's previous frame, on its run, where the reference is (within
+    SHADOW_OFFSET) the intent itself: the car then shadows the intent's feasible steering."""
     i = j - 1
     if (intent[I_RUN, i] != state[S_RUN] or intent[I_DIRECTION, i] != state[S_DIRECTION]
             or intent[I_RUN, j] != state[S_RUN]):
@@ -368,7 +387,7 @@ def _near_intent(intent: np.ndarray, j: int, state: np.ndarray, table: np.ndarra
     if abs(wrap_angle(state[S_HEADING] - intent[I_HEADING, i])) > SHADOW_HEADING:
         return False
     _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j], state)
-    return abs(offset) <= OFFSET_EPS
+    return abs(offset) <= SHADOW_OFFSET
 
 
 @njit(cache=True)
@@ -416,7 +435,8 @@ def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
 @njit(cache=True)
 def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
                 table: np.ndarray, n: int, stops: np.ndarray, run_dir: np.ndarray,
-                run_rests: np.ndarray, feasible: np.ndarray, dt: float) -> None:
+                run_rests: np.ndarray, feasible: np.ndarray, marginal: np.ndarray,
+                dt: float) -> None:
     """One frame off the intent: run, progress, timing, steering, arc step."""
     _next_run(intent, j, state, stops, run_dir)
     run = int(state[S_RUN])
@@ -424,7 +444,9 @@ def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
     _project(state, table, n, lo, hi, dt)
     sp0, steer0 = abs(state[S_SPEED]), state[S_STEER]
     sp1 = _timing(intent, j, state, lim, table, n, hi, run_rests[run] > 0, dt)
-    if _near_intent(intent, j, state, table, n):
+    if not marginal[j]:  # far off the limits: follow the reference until it rejoins
+        state[S_SHADOW] = 0.0
+    if state[S_SHADOW] > 0.0 and _near_intent(intent, j, state, table, n):
         steer1 = _shadow_steering(intent, j, state, sp1, lim, feasible, dt)
     else:
         steer1 = _steering(state, sp1, lim, table, n, hi, run_rests[run] > 0, dt)
@@ -463,10 +485,12 @@ def integrate_zero_rig(
     frames = intent.shape[2]
     state = np.empty(STATE_SLOTS)
     feasible = np.empty(frames)
+    marginal = np.empty(frames, dtype=np.bool_)
     for v in range(n_vehicles):
         state[S_HINT] = 0
         lim, frm, table, n = limits[v], intent[v], reference[v], table_n[v]
-        feasible_steer(frm, lim, dt, feasible)
+        feasible_steer(frm, lim, dt, feasible, marginal)
+        state[S_SHADOW] = 0.0
         _copy_intent(frm, 0, state, lim[L_WHEELBASE])
         # The first key may already ask too much: start at the limit.
         state[S_STEER] = max(-lim[L_MAX_STEER], min(lim[L_MAX_STEER], state[S_STEER]))
@@ -482,14 +506,17 @@ def integrate_zero_rig(
         settled[v] = frames
         for j in range(1, frames):
             sp0, steer0 = state[S_SPEED], state[S_STEER]
-            if locked and _intent_breaks(frm, j, state, lim, table, n, stops[v], run_rests[v],
-                                         feasible, dt):
-                locked = False
+            if locked:
+                why = _intent_breaks(frm, j, state, lim, table, n, stops[v], run_rests[v],
+                                     feasible, marginal, dt)
+                if why:
+                    locked = False
+                    state[S_SHADOW] = 1.0 if why == 1 else 0.0
             if locked:
                 _copy_intent(frm, j, state, lim[L_WHEELBASE])
             else:
                 _drive_step(frm, j, state, lim, table, n, stops[v], run_dir[v], run_rests[v],
-                            feasible, dt)
+                            feasible, marginal, dt)
                 if _rejoins(frm, j, state, lim, table, n, feasible, dt):
                     locked = True
                     _copy_intent(frm, j, state, lim[L_WHEELBASE])
