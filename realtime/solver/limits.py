@@ -98,6 +98,8 @@ AT_STOP = 0.02  # m: progress this close to a run's end counts as arrived at its
 RAMP_GAP = 0.1  # rad: the most a ramp may differ from the intent's steering
 RAMP_RATE = 2.6  # and the fastest the intent may turn, relative to the steering rate
 STEER_SLACK = 0.1  # relative: steering this far past the lock still counts as marginal
+RAMP_REACH = 3.0  # feedback lengths inside a ramp, relative to outside (softer there)
+MARGINAL, RAMP = 1, 2  # values of the per-frame marginal mask (0: far off the limits)
 SHADOW_DISTANCE = 0.3  # m: this close to the intent the car shadows its steering
 SHADOW_HEADING = 0.1  # rad, and this close in heading
 SHADOW_OFFSET = 0.01  # m: a reference bent less than this still counts as the intent
@@ -176,14 +178,15 @@ def feasible_steer(intent: np.ndarray, lim: np.ndarray, dt: float, out: np.ndarr
     ends late by the same amount, so the heading it gives comes out the same), where that
     ramp stays within RAMP_GAP of the intent's steering and the intent turns at most
     RAMP_RATE times the rate (a marginal excess; a far too fast turn is left to the path
-    tracker). ``marginal`` (F,) marks the frames whose steering is at most that far off:
-    within STEER_SLACK of the lock and not in a too-fast stretch left unramped."""
+    tracker). ``marginal`` (F,) marks the frames whose steering is at most that far off
+    (within STEER_SLACK of the lock and not in a too-fast stretch left unramped): MARGINAL,
+    or RAMP inside a ramp."""
     frames = intent.shape[1]
     wb, top, step = lim[L_WHEELBASE], lim[L_MAX_STEER], lim[L_STEER_RATE] * dt
     for j in range(frames):
         want = math.atan(wb * intent[I_CURVATURE, j])
         out[j] = min(max(want, -top), top)
-        marginal[j] = abs(want) <= top * (1.0 + STEER_SLACK)
+        marginal[j] = MARGINAL if abs(want) <= top * (1.0 + STEER_SLACK) else 0
     if lim[L_STEER_RATE] >= NO_LIMIT:
         return
     j = 1
@@ -213,9 +216,11 @@ def feasible_steer(intent: np.ndarray, lim: np.ndarray, dt: float, out: np.ndarr
         if gap <= RAMP_GAP and fastest <= RAMP_RATE * step:  # a marginal excess only
             for q in range(lo + 1, hi):
                 out[q] = min(max(vc + sgn * step * (q - c), -top), top)
+                if marginal[q]:
+                    marginal[q] = RAMP
         else:
             for q in range(j - 1, e + 1):
-                marginal[q] = False
+                marginal[q] = 0
         j = max(hi, j + 1)
 
 
@@ -392,21 +397,21 @@ def _near_intent(intent: np.ndarray, j: int, state: np.ndarray, table: np.ndarra
 
 @njit(cache=True)
 def _shadow_steering(intent: np.ndarray, j: int, state: np.ndarray, speed: float,
-                     lim: np.ndarray, feasible: np.ndarray, dt: float) -> float:
+                     lim: np.ndarray, feasible: np.ndarray, marginal: np.ndarray,
+                     dt: float) -> float:
     """Steering while shadowing the intent: its feasible steering at frame j, plus
     critically damped feedback on the lateral and heading error from the intent's path
-    where that steering is the intent's own (not during a ramp or at the lock)."""
+    (softer inside a ramp, which leaves the path on purpose)."""
     wb = lim[L_WHEELBASE]
-    kcmd = math.tan(feasible[j]) / wb
-    own = abs(feasible[j] - math.atan(wb * intent[I_CURVATURE, j])) <= EPS
-    if own:
-        cdir = state[S_DIRECTION]
-        ph = state[S_REF_HEADING]
-        ey = (-(state[S_X] - state[S_REF_X]) * math.cos(ph)
-              - (state[S_Y] - state[S_REF_Y]) * math.sin(ph))
-        epsi = wrap_angle(state[S_HEADING] - ph)
-        reach = max(lim[L_WHEELBASE], 0.6 * speed)
-        kcmd += -ey / (reach * reach) - 2.0 * cdir * epsi / reach
+    cdir = state[S_DIRECTION]
+    ph = state[S_REF_HEADING]
+    ey = (-(state[S_X] - state[S_REF_X]) * math.cos(ph)
+          - (state[S_Y] - state[S_REF_Y]) * math.sin(ph))
+    epsi = wrap_angle(state[S_HEADING] - ph)
+    reach = max(wb, 0.6 * speed)
+    if marginal[j] == RAMP:
+        reach *= RAMP_REACH
+    kcmd = math.tan(feasible[j]) / wb - ey / (reach * reach) - 2.0 * cdir * epsi / reach
     steer, _ = clamp_steer(math.atan(wb * kcmd), state[S_STEER], lim[L_MAX_STEER],
                            lim[L_STEER_RATE], dt)
     return steer
@@ -447,7 +452,7 @@ def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
     if not marginal[j]:  # far off the limits: follow the reference until it rejoins
         state[S_SHADOW] = 0.0
     if state[S_SHADOW] > 0.0 and _near_intent(intent, j, state, table, n):
-        steer1 = _shadow_steering(intent, j, state, sp1, lim, feasible, dt)
+        steer1 = _shadow_steering(intent, j, state, sp1, lim, feasible, marginal, dt)
     else:
         steer1 = _steering(state, sp1, lim, table, n, hi, run_rests[run] > 0, dt)
     cdir = state[S_DIRECTION]
@@ -485,7 +490,7 @@ def integrate_zero_rig(
     frames = intent.shape[2]
     state = np.empty(STATE_SLOTS)
     feasible = np.empty(frames)
-    marginal = np.empty(frames, dtype=np.bool_)
+    marginal = np.empty(frames, dtype=np.int8)
     for v in range(n_vehicles):
         state[S_HINT] = 0
         lim, frm, table, n = limits[v], intent[v], reference[v], table_n[v]
