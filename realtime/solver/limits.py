@@ -98,6 +98,8 @@ AT_STOP = 0.02  # m: progress this close to a run's end counts as arrived at its
 RAMP_GAP = 0.1  # rad: the most a ramp may differ from the intent's steering
 RAMP_RATE = 2.6  # and the fastest the intent may turn, relative to the steering rate
 STEER_SLACK = 0.1  # relative: steering this far past the lock still counts as marginal
+SHADOW_REACH = 0.5  # wheelbases: the shadow's feedback length, at least
+SHADOW_TIME = 0.4  # s of travel: and at speed
 RAMP_REACH = 3.0  # feedback lengths inside a ramp, relative to outside (softer there)
 MARGINAL, RAMP = 1, 2  # values of the per-frame marginal mask (0: far off the limits)
 SHADOW_DISTANCE = 0.3  # m: this close to the intent the car shadows its steering
@@ -408,7 +410,7 @@ def _shadow_steering(intent: np.ndarray, j: int, state: np.ndarray, speed: float
     ey = (-(state[S_X] - state[S_REF_X]) * math.cos(ph)
           - (state[S_Y] - state[S_REF_Y]) * math.sin(ph))
     epsi = wrap_angle(state[S_HEADING] - ph)
-    reach = max(wb, 0.6 * speed)
+    reach = max(SHADOW_REACH * wb, SHADOW_TIME * speed)  # tight: the errors are small
     if marginal[j] == RAMP:
         reach *= RAMP_REACH
     kcmd = math.tan(feasible[j]) / wb - ey / (reach * reach) - 2.0 * cdir * epsi / reach
