@@ -79,9 +79,11 @@ REF_ROWS = 9
 # Slots of one vehicle's running state (STATE_SLOTS,).
 # S_HINT: the reference table interval last looked up (lookups walk from it); S_REF_*:
 # the reference at the progress, as the last projection found it.
+# S_SHADOW: 1 while the car, having left the intent for a marginal steering excess only,
+# shadows the intent's feasible steering (0: it follows the reference).
 (S_X, S_Y, S_HEADING, S_SPEED, S_STEER, S_PROGRESS, S_DIRECTION, S_RUN, S_HINT, S_REF_X,
- S_REF_Y, S_REF_HEADING, S_REF_STRETCH, S_REF_TOP) = range(14)
-STATE_SLOTS = 14
+ S_REF_Y, S_REF_HEADING, S_REF_STRETCH, S_REF_TOP, S_SHADOW) = range(15)
+STATE_SLOTS = 15
 
 REJOIN_DISTANCE = 5e-4  # m
 REJOIN_HEADING = 1.5e-4  # rad (0.0086 deg)
@@ -93,6 +95,16 @@ LANDING_REACH = 0.5  # wheelbases: the tightest feedback length, on the way into
 LANDING_SPAN = 3.0  # feedback lengths of path left before a stop, at most
 PREVIEW_CAP = 0.6  # s: the steering feed-forward looks at most this far ahead
 AT_STOP = 0.02  # m: progress this close to a run's end counts as arrived at its stop
+RAMP_GAP = 0.1  # rad: the most a ramp may differ from the intent's steering
+RAMP_RATE = 2.6  # and the fastest the intent may turn, relative to the steering rate
+STEER_SLACK = 0.1  # relative: steering this far past the lock still counts as marginal
+SHADOW_REACH = 0.5  # wheelbases: the shadow's feedback length, at least
+SHADOW_TIME = 0.4  # s of travel: and at speed
+RAMP_REACH = 3.0  # feedback lengths inside a ramp, relative to outside (softer there)
+MARGINAL, RAMP = 1, 2  # values of the per-frame marginal mask (0: far off the limits)
+SHADOW_DISTANCE = 0.3  # m: this close to the intent the car shadows its steering
+SHADOW_HEADING = 0.1  # rad, and this close in heading
+SHADOW_OFFSET = 0.01  # m: a reference bent less than this still counts as the intent
 OFFSET_EPS = 1e-6  # m: reference offsets below this are the intent itself
 EPS = 1e-7
 AT_LIMIT = 1e-6  # relative: a state within this of a limit is at it
@@ -160,34 +172,94 @@ def _state_bits(speed0: float, speed1: float, steer0: float, steer1: float,
 
 
 @njit(cache=True)
+def feasible_steer(intent: np.ndarray, lim: np.ndarray, dt: float, out: np.ndarray,
+                   marginal: np.ndarray) -> None:
+    """The intent's steering angle per frame made feasible with the least change: clipped
+    to the steering limit, and wherever it turns faster than the steering rate, replaced by
+    a ramp at that rate through the middle of the too-fast stretch (it starts early and
+    ends late by the same amount, so the heading it gives comes out the same), where that
+    ramp stays within RAMP_GAP of the intent's steering and the intent turns at most
+    RAMP_RATE times the rate (a marginal excess; a far too fast turn is left to the path
+    tracker). ``marginal`` (F,) marks the frames whose steering is at most that far off
+    (within STEER_SLACK of the lock and not in a too-fast stretch left unramped): MARGINAL,
+    or RAMP inside a ramp."""
+    frames = intent.shape[1]
+    wb, top, step = lim[L_WHEELBASE], lim[L_MAX_STEER], lim[L_STEER_RATE] * dt
+    for j in range(frames):
+        want = math.atan(wb * intent[I_CURVATURE, j])
+        out[j] = min(max(want, -top), top)
+        marginal[j] = MARGINAL if abs(want) <= top * (1.0 + STEER_SLACK) else 0
+    if lim[L_STEER_RATE] >= NO_LIMIT:
+        return
+    j = 1
+    while j < frames:
+        rise = out[j] - out[j - 1]
+        if abs(rise) <= step + EPS:
+            j += 1
+            continue
+        sgn = 1.0 if rise > 0 else -1.0
+        e = j
+        fastest = abs(rise)
+        while e + 1 < frames and (out[e + 1] - out[e]) * sgn > step + EPS:
+            e += 1
+            fastest = max(fastest, abs(out[e] - out[e - 1]))
+        c = 0.5 * (j - 1 + e)  # the too-fast stretch runs from frame j - 1 to frame e
+        ci = int(c)
+        vc = out[ci] + (out[min(ci + 1, frames - 1)] - out[ci]) * (c - ci)
+        lo = j - 1
+        while lo > 0 and (vc + sgn * step * (lo - c) - out[lo]) * sgn > 0.0:
+            lo -= 1
+        hi = e
+        while hi < frames - 1 and (vc + sgn * step * (hi - c) - out[hi]) * sgn < 0.0:
+            hi += 1
+        gap = 0.0
+        for q in range(lo + 1, hi):
+            gap = max(gap, abs(vc + sgn * step * (q - c) - out[q]))
+        if gap <= RAMP_GAP and fastest <= RAMP_RATE * step:  # a marginal excess only
+            for q in range(lo + 1, hi):
+                out[q] = min(max(vc + sgn * step * (q - c), -top), top)
+                if marginal[q]:
+                    marginal[q] = RAMP
+        else:
+            for q in range(j - 1, e + 1):
+                marginal[q] = 0
+        j = max(hi, j + 1)
+
+
+@njit(cache=True)
 def _intent_breaks(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
                    table: np.ndarray, n: int, stops: np.ndarray, run_rests: np.ndarray,
-                   dt: float) -> bool:
+                   feasible: np.ndarray, marginal: np.ndarray, dt: float) -> int:
     """Copying intent frame j from the current state would break a limit, or the
-    reference leaves the intent there (the preview saw a limit coming)."""
+    reference leaves the intent there (the preview saw a limit coming): 1 where only its
+    steering does so, marginally (the car then shadows it), 2 for any other reason, 0
+    where the intent can be copied."""
     wb = lim[L_WHEELBASE]
     dref = math.atan(wb * intent[I_CURVATURE, j])
-    if abs(dref) > lim[L_MAX_STEER] + EPS:
-        return True
-    if abs(dref - state[S_STEER]) > lim[L_STEER_RATE] * dt + EPS:
-        return True
+    steers = (abs(dref) > lim[L_MAX_STEER] + EPS
+              or abs(dref - state[S_STEER]) > lim[L_STEER_RATE] * dt + EPS
+              or abs(feasible[j] - dref) > EPS)  # (a ramp starts ahead of a fast turn)
     sp_ref, sp = abs(intent[I_SPEED, j]), abs(state[S_SPEED])
     if sp_ref > lim[L_MAX_SPEED] + EPS:
-        return True
+        return 2
     if intent[I_DIRECTION, j] == state[S_DIRECTION]:
         if sp_ref - sp > lim[L_ACCEL] * dt + EPS or sp - sp_ref > lim[L_BRAKE] * dt + EPS:
-            return True
+            return 2
     elif sp > lim[L_BRAKE] * dt + EPS or sp_ref > lim[L_ACCEL] * dt + EPS:
-        return True  # crossing a cusp between frames: stop, then pull away
+        return 2  # crossing a cusp between frames: stop, then pull away
     # Anticipate: can it still stop where its run ends? (The intent moves continuously,
     # so the continuous stopping distance applies.)
     r = int(intent[I_RUN, j])
     if run_rests[r] > 0 and lim[L_BRAKE] < NO_LIMIT:
         to_stop = max(stops[r + 1] - intent[I_DISTANCE, j], 0.0)
         if sp_ref > stopping_speed(to_stop, lim[L_BRAKE]) + 1e-6:
-            return True
+            return 2
     _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j], state)
-    return abs(offset) > OFFSET_EPS
+    if abs(offset) > SHADOW_OFFSET:
+        return 2
+    if steers or abs(offset) > OFFSET_EPS:
+        return 1 if marginal[j] else 2
+    return 0
 
 
 @njit(cache=True)
@@ -309,8 +381,47 @@ def _steering(state: np.ndarray, speed: float, lim: np.ndarray, table: np.ndarra
 
 
 @njit(cache=True)
+def _near_intent(intent: np.ndarray, j: int, state: np.ndarray, table: np.ndarray,
+                 n: int) -> bool:
+    """Close to the intent's previous frame, on its run, where the reference is (within
+    SHADOW_OFFSET) the intent itself: the car then shadows the intent's feasible steering."""
+    i = j - 1
+    if (intent[I_RUN, i] != state[S_RUN] or intent[I_DIRECTION, i] != state[S_DIRECTION]
+            or intent[I_RUN, j] != state[S_RUN]):
+        return False
+    if math.hypot(state[S_X] - intent[I_X, i], state[S_Y] - intent[I_Y, i]) > SHADOW_DISTANCE:
+        return False
+    if abs(wrap_angle(state[S_HEADING] - intent[I_HEADING, i])) > SHADOW_HEADING:
+        return False
+    _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j], state)
+    return abs(offset) <= SHADOW_OFFSET
+
+
+@njit(cache=True)
+def _shadow_steering(intent: np.ndarray, j: int, state: np.ndarray, speed: float,
+                     lim: np.ndarray, feasible: np.ndarray, marginal: np.ndarray,
+                     dt: float) -> float:
+    """Steering while shadowing the intent: its feasible steering at frame j, plus
+    critically damped feedback on the lateral and heading error from the intent's path
+    (softer inside a ramp, which leaves the path on purpose)."""
+    wb = lim[L_WHEELBASE]
+    cdir = state[S_DIRECTION]
+    ph = state[S_REF_HEADING]
+    ey = (-(state[S_X] - state[S_REF_X]) * math.cos(ph)
+          - (state[S_Y] - state[S_REF_Y]) * math.sin(ph))
+    epsi = wrap_angle(state[S_HEADING] - ph)
+    reach = max(SHADOW_REACH * wb, SHADOW_TIME * speed)  # tight: the errors are small
+    if marginal[j] == RAMP:
+        reach *= RAMP_REACH
+    kcmd = math.tan(feasible[j]) / wb - ey / (reach * reach) - 2.0 * cdir * epsi / reach
+    steer, _ = clamp_steer(math.atan(wb * kcmd), state[S_STEER], lim[L_MAX_STEER],
+                           lim[L_STEER_RATE], dt)
+    return steer
+
+
+@njit(cache=True)
 def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
-             table: np.ndarray, n: int, dt: float) -> bool:
+             table: np.ndarray, n: int, feasible: np.ndarray, dt: float) -> bool:
     """Indistinguishable from a feasible intent at frame j (and the reference is on it)."""
     if not (
         math.hypot(state[S_X] - intent[I_X, j], state[S_Y] - intent[I_Y, j]) < REJOIN_DISTANCE
@@ -322,6 +433,8 @@ def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
     dref = math.atan(lim[L_WHEELBASE] * intent[I_CURVATURE, j])
     if abs(dref) > lim[L_MAX_STEER] or abs(dref - state[S_STEER]) > lim[L_STEER_RATE] * dt:
         return False
+    if abs(feasible[j] - dref) > EPS:
+        return False  # inside a ramp the feasible steering is not the intent's
     _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j], state)
     return abs(offset) <= OFFSET_EPS
 
@@ -329,7 +442,8 @@ def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
 @njit(cache=True)
 def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
                 table: np.ndarray, n: int, stops: np.ndarray, run_dir: np.ndarray,
-                run_rests: np.ndarray, dt: float) -> None:
+                run_rests: np.ndarray, feasible: np.ndarray, marginal: np.ndarray,
+                dt: float) -> None:
     """One frame off the intent: run, progress, timing, steering, arc step."""
     _next_run(intent, j, state, stops, run_dir)
     run = int(state[S_RUN])
@@ -337,7 +451,12 @@ def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
     _project(state, table, n, lo, hi, dt)
     sp0, steer0 = abs(state[S_SPEED]), state[S_STEER]
     sp1 = _timing(intent, j, state, lim, table, n, hi, run_rests[run] > 0, dt)
-    steer1 = _steering(state, sp1, lim, table, n, hi, run_rests[run] > 0, dt)
+    if not marginal[j]:  # far off the limits: follow the reference until it rejoins
+        state[S_SHADOW] = 0.0
+    if state[S_SHADOW] > 0.0 and _near_intent(intent, j, state, table, n):
+        steer1 = _shadow_steering(intent, j, state, sp1, lim, feasible, marginal, dt)
+    else:
+        steer1 = _steering(state, sp1, lim, table, n, hi, run_rests[run] > 0, dt)
     cdir = state[S_DIRECTION]
     x, y, psi, _, _ = advance(state[S_X], state[S_Y], state[S_HEADING], cdir * sp0, cdir * sp1,
                               steer0, steer1, lim[L_WHEELBASE], dt)
@@ -372,9 +491,13 @@ def integrate_zero_rig(
     n_vehicles = intent.shape[0]
     frames = intent.shape[2]
     state = np.empty(STATE_SLOTS)
+    feasible = np.empty(frames)
+    marginal = np.empty(frames, dtype=np.int8)
     for v in range(n_vehicles):
         state[S_HINT] = 0
         lim, frm, table, n = limits[v], intent[v], reference[v], table_n[v]
+        feasible_steer(frm, lim, dt, feasible, marginal)
+        state[S_SHADOW] = 0.0
         _copy_intent(frm, 0, state, lim[L_WHEELBASE])
         # The first key may already ask too much: start at the limit.
         state[S_STEER] = max(-lim[L_MAX_STEER], min(lim[L_MAX_STEER], state[S_STEER]))
@@ -390,14 +513,18 @@ def integrate_zero_rig(
         settled[v] = frames
         for j in range(1, frames):
             sp0, steer0 = state[S_SPEED], state[S_STEER]
-            if locked and _intent_breaks(frm, j, state, lim, table, n, stops[v], run_rests[v],
-                                         dt):
-                locked = False
+            if locked:
+                why = _intent_breaks(frm, j, state, lim, table, n, stops[v], run_rests[v],
+                                     feasible, marginal, dt)
+                if why:
+                    locked = False
+                    state[S_SHADOW] = 1.0 if why == 1 else 0.0
             if locked:
                 _copy_intent(frm, j, state, lim[L_WHEELBASE])
             else:
-                _drive_step(frm, j, state, lim, table, n, stops[v], run_dir[v], run_rests[v], dt)
-                if _rejoins(frm, j, state, lim, table, n, dt):
+                _drive_step(frm, j, state, lim, table, n, stops[v], run_dir[v], run_rests[v],
+                            feasible, marginal, dt)
+                if _rejoins(frm, j, state, lim, table, n, feasible, dt):
                     locked = True
                     _copy_intent(frm, j, state, lim[L_WHEELBASE])
             _write(out[v], j, state)
