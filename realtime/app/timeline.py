@@ -18,6 +18,7 @@ import numpy as np
 
 from realtime.app import edit
 from realtime.app.actions import Act, Request
+from realtime.model.conventions import KMH
 
 if TYPE_CHECKING:
     from realtime.app.ui import UiView
@@ -185,7 +186,7 @@ class Timeline:
         implot.setup_axis_limits(implot.ImAxis_.y2, lo, hi, implot.Cond_.always)
         self._fitted_for = i
         implot.set_axes(implot.ImAxis_.x1, implot.ImAxis_.y2)
-        kmh = np.abs(motion.speed).astype(np.float64) * 3.6
+        kmh = np.abs(motion.speed).astype(np.float64) / KMH
         bite = np.where(motion.limit_flags != 0, kmh, 0.0)
         implot.plot_shaded("limit binds", t, bite, 0.0,
                            implot.Spec(fill_color=LIMIT_RGBA, fill_alpha=0.35))

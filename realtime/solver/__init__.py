@@ -14,6 +14,7 @@ import numpy as np
 
 from realtime.errors import InputError, SolveError
 from realtime.model.bounds import MAX_FPS, MAX_FRAMES, frame_limit_problem
+from realtime.model.conventions import KMH
 from realtime.model.motion import KeyReport, Motion
 from realtime.model.rig import Rig
 from realtime.model.take import DriverKey
@@ -135,7 +136,7 @@ def settle_report(motions: Sequence[Motion], keys_list: Sequence[Keys]) -> list[
     lines = []
     for m in motions:
         if abs(m.speed[-1]) > 1e-9:
-            lines.append(f"{m.name}: still moving at {abs(m.speed[-1]) * 3.6:.1f} km/h when the "
+            lines.append(f"{m.name}: still moving at {abs(m.speed[-1]) / KMH:.1f} km/h when the "
                          f"range ends ({m.time[-1]:.2f} s)")
             continue
         moving = np.flatnonzero(np.abs(m.speed) > 1e-9)
