@@ -136,7 +136,8 @@ def test_only_a_recorded_matching_frame_counts_as_complete(scene_dir, reference,
     frame1, frame2 = out / frame_name(1), out / frame_name(2)
     frame1.write_bytes(frame1.read_bytes()[:500])  # truncated under its final name
     (out / "manifest" / "frame_00002.json").unlink()  # written, never recorded
-    (out / f".{frame_name(3)}.abc.tmp").write_bytes(b"half")  # a killed writer's leftover
+    stem = frame_name(3).removesuffix(".png")
+    (out / f".{stem}.abcdefgh.tmp.png").write_bytes(b"half")  # a killed writer's leftover
     check = run_py("verify", str(scene_dir), "--frames", "0-3", "--out", str(out), "--size",
                    SIZE, "--camera", "above", "--samples", "2")
     assert check.returncode == 1
@@ -150,7 +151,7 @@ def test_only_a_recorded_matching_frame_counts_as_complete(scene_dir, reference,
     summary = render_scene(scene_dir, "0-3", out, SIZE, "above", samples=2, skip_complete=True)
     assert summary["frames"] == 2 and summary["skipped"] == 2
     assert frame1.read_bytes() == reference[1] and frame2.read_bytes() == reference[2]
-    assert not list(out.glob(".*.tmp"))
+    assert not list(out.glob(".*.tmp*"))
     with pytest.raises(RealtimeError, match="PNG frames only"):
         render_scene(scene_dir, "0-3", out, SIZE, "above", video=tmp_path / "x.mp4",
                      skip_complete=True)

@@ -13,8 +13,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from realtime.errors import FileFormatError
-from realtime.farm.manifest import write_atomic_bytes
 from realtime.farm.plan import FarmPlan
+from realtime.model.atomic import write_atomic
 
 FARM_DIR = "farm"
 JOB_FILE = "job.json"
@@ -50,7 +50,7 @@ class Job:
         data = {"format": 1, "manager": self.manager, "name": self.name,
                 "retries": self.retries, "plan": self.plan.to_dict(), "files": self.files,
                 "submissions": [vars(s) for s in self.submissions]}
-        write_atomic_bytes(self.path, (json.dumps(data, indent=2) + "\n").encode())
+        write_atomic(self.path, (json.dumps(data, indent=2) + "\n").encode())
         return self.path
 
     def latest(self) -> dict[int, str]:

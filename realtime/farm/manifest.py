@@ -13,25 +13,23 @@ the entry and the entry's key matches the render asked for now. Everything else 
 missing, stale (rendered from other scene files or settings) or damaged, and a render
 with ``--skip-complete`` renders it again.
 
-This is the farm's own copy of an atomic writer; ``realtime.model.fields.write_atomic``
-and ``realtime.export.target`` hold the others (to be merged into one).
+Files go through the project's one atomic writer (:mod:`realtime.model.atomic`).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+from realtime.model.atomic import write_atomic
 
 if TYPE_CHECKING:
     from realtime.model.scene import Scene
 
 MANIFEST_DIR = "manifest"
-TEMP_SUFFIX = ".tmp"
 COMPLETE = "complete"
 
 
@@ -49,34 +47,6 @@ def sha256_file(path: Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
-
-
-def _fsync_dir(folder: Path) -> None:
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass  # some file systems cannot sync a folder; the rename is still atomic
-    finally:
-        os.close(fd)
-
-
-def write_atomic_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a flushed, fsynced temporary file beside it."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMP_SUFFIX, dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)
 
 
 def _scene_files(scene: Scene) -> list[Path]:
@@ -136,11 +106,10 @@ class FrameStore:
         """Write a frame and then its manifest entry, each atomically; return the entry."""
         self.entries.mkdir(parents=True, exist_ok=True)
         path = self.path(frame)
-        write_atomic_bytes(path, data)
+        write_atomic(path, data)
         entry = {"format": 1, "frame": frame, "file": path.name, "size": len(data),
                  "sha256": sha256_bytes(data), "key": self.key}
-        write_atomic_bytes(self.entry_path(frame),
-                           (json.dumps(entry, sort_keys=True) + "\n").encode())
+        write_atomic(self.entry_path(frame), json.dumps(entry, sort_keys=True) + "\n")
         return entry
 
     def check(self, frame: int) -> FrameState:
@@ -168,11 +137,10 @@ class FrameStore:
 
     def remove_temps(self, frames: range) -> int:
         """Delete temporaries that killed writers of these frames left; return how many."""
-        places = [(self.folder, frame_name(f)) for f in frames]
-        places += [(self.entries, self.entry_path(f).name) for f in frames]
+        places = [self.path(f) for f in frames] + [self.entry_path(f) for f in frames]
         removed = 0
-        for folder, name in places:
-            for tmp in folder.glob(f".{name}.*{TEMP_SUFFIX}"):
+        for path in places:  # the atomic writer's temporaries: .STEM.XXXXXXXX.tmpSUFFIX
+            for tmp in path.parent.glob(f".{path.stem}.*.tmp{path.suffix}"):
                 tmp.unlink(missing_ok=True)
                 removed += 1
         return removed

@@ -58,12 +58,12 @@ def spec(job: Job, show: str | None = None, shot: str | None = None) -> str:
 
 def submit(job: Job, dry_run: bool, emit: Path | None = None, show: str | None = None,
            shot: str | None = None) -> tuple[str, Path]:
-    from realtime.farm.manifest import write_atomic_bytes
+    from realtime.model.atomic import write_atomic
 
     text = spec(job, show, shot)
     path = emit or farm_dir(job.plan.out) / "opencue" / f"{job.name}.xml"
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic_bytes(path, text.encode())
+    write_atomic(path, text.encode())
     if dry_run:
         return "dry-run", path
     try:

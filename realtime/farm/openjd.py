@@ -109,18 +109,18 @@ def check(data: dict[str, Any]) -> None:
 def write_template(job: Job, emit: Path | None = None) -> Path:
     import yaml
 
-    from realtime.farm.manifest import write_atomic_bytes
+    from realtime.model.atomic import write_atomic
 
     data = template(job)
     check(data)
     path = emit or farm_dir(job.plan.out) / "openjd" / job.name / "template.yaml"
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_atomic_bytes(path, yaml.safe_dump(data, sort_keys=False, width=1000).encode())
+    write_atomic(path, yaml.safe_dump(data, sort_keys=False, width=1000).encode())
     # the job bundle's values, as Deadline Cloud reads them beside template.yaml
     values = {"parameterValues": [{"name": k, "value": v}
                                   for k, v in parameter_values(job).items()]}
     values_name = "parameter_values.yaml" if emit is None else f"{path.stem}.values.yaml"
-    write_atomic_bytes(path.with_name(values_name),
+    write_atomic(path.with_name(values_name),
                        yaml.safe_dump(values, sort_keys=False, width=1000).encode())
     return path
 

@@ -86,12 +86,12 @@ def _call(args: list[str]) -> subprocess.CompletedProcess:
 
 
 def write_script(plan: FarmPlan, name: str, retries: int) -> Path:
-    from realtime.farm.manifest import write_atomic_bytes
+    from realtime.model.atomic import write_atomic
 
     folder = farm_dir(plan.out) / "slurm"
     (folder / "logs").mkdir(parents=True, exist_ok=True)
     path = folder / f"{name}.sh"
-    write_atomic_bytes(path, script_text(plan, name, retries, folder / "logs").encode())
+    write_atomic(path, script_text(plan, name, retries, folder / "logs").encode())
     path.chmod(0o755)
     return path
 
