@@ -12,11 +12,11 @@ from __future__ import annotations
 import bisect
 import csv
 import io
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from realtime.capture.csvrows import number_rows
 from realtime.errors import FileFormatError
 from realtime.model.fields import read_text
 
@@ -79,26 +79,7 @@ def _parse_controls(text: str, path: str | Path = "<controls>") -> ControlTrack:
                               f"got {','.join(header)!r}")
     times: list[float] = []
     inputs: list[DriverInput] = []
-    for row in reader:
-        line = reader.line_num
-        if not row or all(not c.strip() for c in row):
-            continue
-        if len(times) >= MAX_ROWS:
-            raise FileFormatError(path, f"line {line}", f"more than {MAX_ROWS} rows")
-        if len(row) != len(CONTROL_COLUMNS):
-            raise FileFormatError(path, f"line {line}",
-                                  f"expected {len(CONTROL_COLUMNS)} values, got {len(row)}")
-        values = []
-        for name, cell in zip(CONTROL_COLUMNS, row, strict=True):
-            try:
-                value = float(cell)
-            except ValueError:
-                raise FileFormatError(path, f"line {line}: {name}",
-                                      f"expected a number, got {cell.strip()!r}") from None
-            if not math.isfinite(value):
-                raise FileFormatError(path, f"line {line}: {name}",
-                                      f"expected a finite number, got {cell.strip()}")
-            values.append(value)
+    for line, values in number_rows(reader, CONTROL_COLUMNS, path, MAX_ROWS):
         t, throttle, brake, steer, handbrake, reverse = values
         where = f"line {line}"
         if t < 0 or (times and t <= times[-1]):

@@ -16,12 +16,12 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from realtime.capture.csvrows import number_rows
 from realtime.capture.keyfit import Samples
 from realtime.errors import FileFormatError
 from realtime.model.fields import read_text
@@ -60,26 +60,7 @@ def _parse_trajectory_csv(text: str, path: str | Path = "<trajectory>") -> Impor
         raise FileFormatError(path, "line 1", "header must be t,x,y or t,x,y,heading_deg, "
                               f"got {','.join(header)!r}")
     rows: list[list[float]] = []
-    for row in reader:
-        line = reader.line_num
-        if not row or all(not c.strip() for c in row):
-            continue
-        if len(rows) >= MAX_ROWS:
-            raise FileFormatError(path, f"line {line}", f"more than {MAX_ROWS} rows")
-        if len(row) != len(header):
-            raise FileFormatError(path, f"line {line}",
-                                  f"expected {len(header)} values, got {len(row)}")
-        values = []
-        for name, cell in zip(header, row, strict=True):
-            try:
-                value = float(cell)
-            except ValueError:
-                raise FileFormatError(path, f"line {line}: {name}",
-                                      f"expected a number, got {cell.strip()!r}") from None
-            if not math.isfinite(value) or abs(value) > 1e9:
-                raise FileFormatError(path, f"line {line}: {name}",
-                                      f"expected a finite number of at most 1e9, got {cell}")
-            values.append(value)
+    for line, values in number_rows(reader, header, path, MAX_ROWS, largest=1e9):
         if rows and values[0] <= rows[-1][0]:
             raise FileFormatError(path, f"line {line}: t", f"times must increase, got "
                                   f"{values[0]:g} after {rows[-1][0]:g}")
