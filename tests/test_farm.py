@@ -80,6 +80,19 @@ def test_plan_command_prints_json_and_writes_nothing(tmp_path):
     assert bad.returncode == 2 and "outside the take's frames" in bad.stderr
 
 
+def test_plan_defaults_to_the_range_a_render_writes(tmp_path):
+    """Without --frames a farm job covers what ``render`` writes: on until every vehicle rests,
+    which for the default scene runs past the take's last key."""
+    from realtime.model.scene import load_scene
+    from realtime.solver.scene import solve_scene
+
+    scene = load_scene(DEFAULT_SCENE)
+    rendered = max(m.frame_count for m in solve_scene(scene))
+    assert rendered > scene.frame_count, "the default scene's sedan runs on past its last key"
+    plan = make_plan(DEFAULT_SCENE, None, 100, tmp_path / "frames")
+    assert (plan.first, plan.last) == (0, rendered - 1)
+
+
 # -- atomic, resumable frames -----------------------------------------------------------------
 
 def _final_frames_are_whole(out: Path) -> None:

@@ -32,9 +32,10 @@ def run(args: argparse.Namespace) -> int:
     from realtime.farm.report import render_store
     from realtime.model.frame_range import parse_frame_range
     from realtime.model.scene import load_scene
+    from realtime.solver.scene import default_frame_count
 
     scene = load_scene(args.scene)
-    frames = parse_frame_range(args.frames, scene.frame_count)
+    frames = parse_frame_range(args.frames, default_frame_count(scene))
     first, last = frames.start, frames.stop - 1
     store = render_store(scene, args.out, ["--size", args.size, "--camera", args.camera,
                                            "--samples", str(args.samples)])

@@ -102,9 +102,10 @@ class FarmPlan:
 def make_plan(scene: str | Path, frames: str | None, chunk: int, out: str | Path, *,
               kind: str = "render", options: tuple[str, ...] = (),
               python: str | None = None) -> FarmPlan:
-    """Check the scene and the range (default: the whole take) and cut it into chunks."""
+    """Check the scene and the range (default: until every vehicle rests) and cut it into chunks."""
     from realtime.model.frame_range import parse_frame_range
     from realtime.model.scene import load_scene, resolve_scene_file
+    from realtime.solver.scene import default_frame_count
 
     if kind not in KINDS:
         raise RealtimeError(f"--kind {kind!r}: expected one of {', '.join(KINDS)}")
@@ -112,7 +113,7 @@ def make_plan(scene: str | Path, frames: str | None, chunk: int, out: str | Path
         raise RealtimeError("--kind export needs --format usd|gltf|chan|csv")
     folder = resolve_scene_file(scene).parent.resolve()
     loaded = load_scene(folder)
-    frame_range = parse_frame_range(frames, loaded.frame_count)
+    frame_range = parse_frame_range(frames, default_frame_count(loaded))
     plan_chunks(frame_range.start, frame_range.stop - 1, chunk)  # check the chunk size
     return FarmPlan(scene=str(folder), kind=kind, first=frame_range.start,
                     last=frame_range.stop - 1, chunk_size=chunk,

@@ -16,3 +16,11 @@ def solve_scene(scene: Scene) -> list[Motion]:
         check_track_keys(track.keys, f"track {track.name!r}")
     return solve_many(scene.rigs, scene.keys, terrain=scene.terrain, fps=scene.fps,
                       names=[t.name for t in scene.tracks])
+
+
+def default_frame_count(scene: Scene) -> int:
+    """The default frame range's length: on until every vehicle rests at its last key.
+
+    ``render``, ``export``, ``solve``, ``farm plan`` and ``verify`` all default to this
+    range, so a farm job covers the same frames a single-machine render writes."""
+    return max(m.frame_count for m in solve_scene(scene))
