@@ -185,7 +185,7 @@ class App:
         if ui:
             from realtime.app.ui import Ui
 
-            self.ui = Ui(window, self.events)
+            self.ui = Ui(window, self.events, self.view.renderer.shaders)
         from realtime.app.viewport import Viewport
 
         self.viewport = Viewport(self)
@@ -683,15 +683,20 @@ class App:
                 self.view.renderer.set_lines("live", segs, np.tile(TRAIL_COLOR, (len(segs), 1)))
 
     def draw(self) -> None:
+        """Panels first (rebuilt into their texture when due), then the 3D view, whose
+        last pass composites them."""
         size = self.window.framebuffer_size
         if size[0] < 1 or size[1] < 1:
             return
-        self.scaled.draw(self.cameras.view(), self.ctx.screen, size)
+        panels = None
         if self.ui is not None:
             from realtime.app.ui import UiView
 
-            self.pending.extend(self.ui.draw(UiView.of(self), self.state.show_ui))
-        self.view.renderer.timer.lap("panels")
+            rate = self.scaled.governor.tier.panel_hz
+            self.pending.extend(self.ui.draw(UiView.of(self), self.state.show_ui, size, rate))
+            panels = self.ui.layer if self.ui.layer.ready(size) else None
+            self.view.renderer.timer.lap("panels")
+        self.scaled.draw(self.cameras.view(), self.ctx.screen, size, panels)
 
     def screenshot(self, path: str | Path) -> str:
         from PIL import Image
@@ -737,6 +742,7 @@ class App:
             self.follow(steps * FIXED_DT)
             timer.lap("update")
             self.upload()
+            timer.lap("upload")
             self.draw()
             drawn += 1
             self._count_fps(frame_dt)

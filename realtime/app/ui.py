@@ -6,11 +6,21 @@ requests: :class:`realtime.app.actions.Request` for program actions and
 themselves, and they never see a key press unless one of their text fields has the
 keyboard (:mod:`realtime.app.events` routes the keys), so hotkeys work the same with the
 panels hidden (H) or absent (``--no-ui``).
+
+The panels are drawn into a texture kept between frames
+(:class:`realtime.render.panels.PanelLayer`) that the 3D view's last pass composites. They
+are rebuilt on any input that reaches them (a key in a text field, a click, the wheel, the
+mouse moving over them), for two frames after it (imgui spreads a click over two), when a
+discrete part of the view changes (mode, selection, message, question...), and otherwise
+at the quality tier's ``panel_hz`` (every frame where that is 0), so on a software
+rasteriser the HUD's numbers and the playhead move at 10 Hz while the 3D view runs at
+its own rate.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -153,12 +163,69 @@ class UiView:
         )
 
 
-class Ui:
-    """imgui context, its glfw/OpenGL backend and the program's panels."""
+def _signature(view: UiView, panels: bool) -> tuple:
+    """The discrete part of what the panels show: a change rebuilds them at once."""
+    return (panels, view.mode, view.selected, view.selected_keys, view.question, view.message,
+            view.dirty, view.undo_label, view.redo_label, view.show_paths, view.show_keys,
+            view.camera, view.scene_camera, view.playing, view.loop, view.rate, view.play_range,
+            view.active_take, view.takes, view.box, view.dragging, view.drag_status,
+            tuple(view.shader_errors), view.names, id(view.shown), view.live is None,
+            view.keeps_up, view.gamepad, view.key_labels)
 
-    def __init__(self, window: Window, events: EventQueue) -> None:
+
+class _InputSink:
+    """The imgui backend's input callbacks, noting for :class:`Ui` that the panels got input
+    (a mouse move counts when it is over a panel, leaves one, or drags)."""
+
+    def __init__(self, ui: Ui) -> None:
+        self.ui = ui
+        self.backend = ui.backend
+
+    def keyboard_callback(self, window, key, scancode, action, mods) -> None:
+        self.ui.input_seen = True
+        self.backend.keyboard_callback(window, key, scancode, action, mods)
+
+    def char_callback(self, window, char) -> None:
+        self.ui.input_seen = True
+        self.backend.char_callback(window, char)
+
+    def mouse_callback(self, window, x, y) -> None:
+        ui = self.ui
+        on_panel = ui.layer.covers(x, y)
+        if on_panel or ui.mouse_on_panel or ui.buttons:
+            ui.input_seen = True
+        ui.mouse, ui.mouse_on_panel = (float(x), float(y)), on_panel
+        self.backend.mouse_callback(window, x, y)
+
+    def mouse_button_callback(self, window, button, action, mods) -> None:
+        import glfw
+
+        ui = self.ui
+        ui.input_seen = True
+        ui.buttons = ui.buttons | {button} if action == glfw.PRESS else ui.buttons - {button}
+        self.backend.mouse_button_callback(window, button, action, mods)
+
+    def scroll_callback(self, window, x, y) -> None:
+        self.ui.input_seen = True
+        self.backend.scroll_callback(window, x, y)
+
+    def resize_callback(self, window, width, height) -> None:
+        self.ui.input_seen = True
+        self.backend.resize_callback(window, width, height)
+
+
+class Ui:
+    """imgui context, its glfw backend (input, textures), the program's panels and the
+    texture they are drawn into (``layer``)."""
+
+    SETTLE_FRAMES = 2  # rebuilds after an input: imgui spreads a click over two frames
+
+    def __init__(self, window: Window, events: EventQueue, registry=None) -> None:
         from imgui_bundle import imgui, implot
         from imgui_bundle.python_backends.glfw_backend import GlfwRenderer
+
+        from realtime.render.panels import PanelLayer
+        from realtime.render.shaders import ShaderRegistry
 
         self.imgui, self.implot = imgui, implot
         imgui.create_context()
@@ -176,7 +243,20 @@ class Ui:
         style.window_rounding = 6.0
         style.frame_rounding = 4.0
         self.backend = GlfwRenderer(window.handle, attach_callbacks=False)
-        events.attach(self.backend, self.text_focus, self.wants_mouse)
+        self.window = window
+        self._owns_registry = registry is None
+        self.registry = registry if registry is not None else ShaderRegistry(window.ctx)
+        self.layer = PanelLayer(window.ctx, self.registry, index_bytes=imgui.INDEX_SIZE)
+        self.input_seen = True  # input reached the panels since the last rebuild
+        self.mouse: tuple[float, float] = (-1.0, -1.0)
+        self.mouse_on_panel = False
+        self.buttons: frozenset[int] = frozenset()
+        self.rebuilds = 0  # panel rebuilds so far (each one an imgui frame)
+        self._settle = 0
+        self._signature: tuple | None = None
+        self._built_at = -math.inf
+        self._built_mouse = self.mouse
+        events.attach(_InputSink(self), self.text_focus, self.wants_mouse)
         self.timeline = Timeline(imgui, implot)
         self._rig_path = ""
 
@@ -185,12 +265,42 @@ class Ui:
         return bool(self.imgui.get_io().want_text_input)
 
     def wants_mouse(self) -> bool:
-        return bool(self.imgui.get_io().want_capture_mouse)
+        """The mouse is over a panel (or imgui, as last rebuilt there, holds it)."""
+        if self.layer.covers(*self.mouse):
+            return True
+        fresh = self._built_mouse == self.mouse or bool(self.buttons)
+        return fresh and bool(self.imgui.get_io().want_capture_mouse)
 
     # -- one frame ----------------------------------------------------------------------
 
-    def draw(self, view: UiView, panels: bool = True) -> list[Any]:
-        """Draw the panels (or only the question and messages when hidden); return requests."""
+    def due(self, view: UiView, panels: bool, size: tuple[int, int], rate_hz: float,
+            now: float) -> bool:
+        """Whether this frame rebuilds the panels (see the module's docstring)."""
+        return (rate_hz <= 0 or self.input_seen or self._settle > 0
+                or not self.layer.ready(size) or self.text_focus()
+                or _signature(view, panels) != self._signature
+                or now - self._built_at >= 1.0 / rate_hz)
+
+    def draw(self, view: UiView, panels: bool = True, size: tuple[int, int] | None = None,
+             rate_hz: float = 0.0) -> list[Any]:
+        """Rebuild the panels (or only the question and messages when hidden) into the
+        layer when due; return the requests of a rebuild (none on other frames).
+
+        ``size`` is the window's framebuffer (default: the window's now); ``rate_hz`` the
+        rebuild rate without input (0: every frame).
+        """
+        size = tuple(size) if size is not None else tuple(self.window.framebuffer_size)
+        now = time.perf_counter()
+        if not self.due(view, panels, size, rate_hz, now):
+            return []
+        if self.input_seen:
+            self._settle = self.SETTLE_FRAMES
+        else:
+            self._settle = max(self._settle - 1, 0)
+        self.input_seen = False
+        self._signature, self._built_at, self._built_mouse = \
+            _signature(view, panels), now, self.mouse
+        self.rebuilds += 1
         imgui = self.imgui
         self.backend.process_inputs()
         imgui.new_frame()
@@ -203,7 +313,8 @@ class Ui:
         self._question(view, out)
         self._overlay(view, panels)
         imgui.render()
-        self.backend.render(imgui.get_draw_data())
+        self.backend._update_textures()  # the font atlas (imgui asks the backend for it)
+        self.layer.draw(imgui.get_draw_data(), size)
         return out
 
     def _overlay(self, view: UiView, panels: bool) -> None:
@@ -479,6 +590,9 @@ class Ui:
                                    f"{r.miss:.2f} m off")
 
     def shutdown(self) -> None:
+        self.layer.release()
+        if self._owns_registry:
+            self.registry.release()
         self.backend.shutdown()
         self.implot.destroy_context()
         self.imgui.destroy_context()

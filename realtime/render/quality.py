@@ -2,7 +2,8 @@
 
 A :class:`Tier` names what a frame may cost: anti-aliasing (MSAA samples or a post
 FXAA), the shadow map's size, the terrain's shading (``full`` per pixel, or ``fast``:
-colour, light, road cover and fog per vertex) and a level-of-detail factor. ``TIERS`` runs
+colour, light, road cover and fog per vertex), a level-of-detail factor and how often the
+panels are redrawn. ``TIERS`` runs
 from the best to the cheapest; :func:`start_tier` picks the one a GL renderer string
 suggests (a software rasteriser starts in ``software``). Headless renders use
 ``TIERS[0]`` at full resolution, so ``run.py render`` keeps full quality.
@@ -36,6 +37,9 @@ class Tier:
     shadow_size: int  # shadow map texels per side
     terrain: str  # "full": per-pixel lighting, road and grid; "fast": per-vertex light
     detail: float  # 1 = full level of detail; 0.5 = each level may look twice as coarse
+    # How often the panels are rebuilt without input (Hz); 0 = every frame. Input, a change
+    # of mode, selection or message rebuilds them at once (the window's Ui decides).
+    panel_hz: float = 0.0
 
 
 TIERS = (
@@ -43,7 +47,10 @@ TIERS = (
     Tier("balanced", samples=0, fxaa=True, shadow_size=2048, terrain="full", detail=1.0),
     # FXAA's nine dependent taps cost a software rasteriser about 100 ms at 1280x720 (each
     # texture tap there costs about as much as a simple full-screen pass): none here.
-    Tier("software", samples=0, fxaa=False, shadow_size=1024, terrain="fast", detail=0.6),
+    # Panels at 10 Hz: redrawing their text and plots costs a software rasteriser about as
+    # much as the 3D view; kept in a texture, they cost one texel fetch per pixel.
+    Tier("software", samples=0, fxaa=False, shadow_size=1024, terrain="fast", detail=0.6,
+         panel_hz=10.0),
 )
 FULL = TIERS[0]
 
@@ -110,13 +117,15 @@ class ViewTarget:
         return self.fbo
 
     def present(self, dest: moderngl.Framebuffer, viewport: tuple[int, int, int, int],
-                fxaa: bool) -> None:
-        """Resolve if multisampled, then draw the view scaled into ``viewport`` of ``dest``."""
+                fxaa: bool, panels: moderngl.Texture | None = None) -> None:
+        """Resolve if multisampled, then draw the view scaled into ``viewport`` of ``dest``;
+        ``panels`` (a premultiplied texture of the viewport's size) goes on top in the same
+        pass (not with FXAA)."""
         if self.texture is None:
             return
         if self._resolve is not None:
             self.ctx.copy_framebuffer(self._resolve, self.fbo)
-        name = "post_fxaa" if fxaa else "post"
+        name = "post_fxaa" if fxaa else ("post" if panels is None else "post_panels")
         program = self.registry.get(name)
         held = self._vaos.get(name)
         if held is None or held[0] is not program:  # first use, or hot-reloaded
@@ -127,7 +136,10 @@ class ViewTarget:
         self.ctx.viewport = viewport
         self.ctx.enable_only(moderngl.NOTHING)
         self.texture.use(location=0)
-        set_uniforms(program, u_image=0, u_texel=(1.0 / self.size[0], 1.0 / self.size[1]))
+        if panels is not None and not fxaa:
+            panels.use(location=1)
+        set_uniforms(program, u_image=0, u_panels=1,
+                     u_texel=(1.0 / self.size[0], 1.0 / self.size[1]))
         held[1].render(moderngl.TRIANGLES, vertices=3)
 
     def _release_buffers(self) -> None:
@@ -168,17 +180,28 @@ class ScaledView:
     def frame(self, frame_ms: float) -> bool:
         return self.governor.frame(frame_ms)
 
-    def draw(self, view, screen: moderngl.Framebuffer, window_size: tuple[int, int]) -> None:
+    def draw(self, view, screen: moderngl.Framebuffer, window_size: tuple[int, int],
+             panels=None) -> None:
+        """Draw the 3D view into the window; ``panels`` (a
+        :class:`realtime.render.panels.PanelLayer` holding panels of the window's size, or
+        None) is composited on top, inside the scale-up pass where there is one."""
         tier = self.governor.tier
         self.window_size = window_size
         self.renderer.apply_tier(tier)
         size = self.governor.size(window_size)
         if size == tuple(window_size) and not tier.samples and not tier.fxaa:
             self.renderer.render(view, screen, size)  # nothing to scale: straight to the window
+            if panels is not None:
+                panels.composite(screen)
+                self.renderer.timer.lap("post")
             return
         fbo = self.target.ensure(size, tier.samples)
         self.renderer.render(view, fbo, size)
-        self.target.present(screen, (0, 0, *window_size), tier.fxaa)
+        fused = panels is not None and not tier.fxaa
+        self.target.present(screen, (0, 0, *window_size), tier.fxaa,
+                            panels.texture if fused else None)
+        if panels is not None and not fused:
+            panels.composite(screen)
         self.renderer.timer.lap("post")
 
     def describe(self) -> str:

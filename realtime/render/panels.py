@@ -1,0 +1,171 @@
+"""The panels' layer: imgui draw data drawn into a texture kept between frames.
+
+On a software rasteriser the panels (translucent windows full of text and plots) cost
+about as much as the 3D view, yet most frames they show what they showed a moment ago.
+:class:`PanelLayer` draws a frame of imgui draw data into a window-sized texture with
+premultiplied alpha, only when the panels are rebuilt (the window's ``Ui`` decides
+when), and the 3D view's scale-up pass composites it every frame at one texel fetch per
+pixel (``post_panels``); where the view went straight to the window, :meth:`composite`
+blends it on in one pass. ``rects`` are the panels' screen rectangles (pixels, y down) as
+last drawn, for telling whether the mouse is over them.
+
+The draw data is read duck-typed (imgui-bundle's ``ImDrawData``): nothing here imports
+imgui.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import moderngl
+import numpy as np
+
+from realtime.render.shaders import ShaderRegistry, set_uniforms
+
+VERTEX_FORMAT = "2f 2f 4f1"  # imgui's ImDrawVert: position, uv, RGBA8 colour
+VERTEX_BYTES = 20
+
+
+class PanelLayer:
+    """A window-sized premultiplied RGBA texture holding the panels as last drawn."""
+
+    def __init__(self, ctx: moderngl.Context, registry: ShaderRegistry,
+                 index_bytes: int = 2) -> None:
+        self.ctx = ctx
+        self.registry = registry
+        self.index_bytes = int(index_bytes)
+        self.size = (0, 0)
+        self.texture: moderngl.Texture | None = None
+        self.fbo: moderngl.Framebuffer | None = None
+        self.vbo = ctx.buffer(reserve=64 * 1024, dynamic=True)
+        self.ibo = ctx.buffer(reserve=32 * 1024, dynamic=True)
+        self._vaos: dict[str, tuple[moderngl.Program, moderngl.VertexArray]] = {}
+        self._textures: dict[int, moderngl.Texture] = {}  # imgui's GL texture ids, wrapped
+        self.rects: list[tuple[float, float, float, float]] = []
+        self.drawn = False  # something was drawn since the last resize
+
+    def _vao(self, name: str, buffers: bool) -> moderngl.VertexArray:
+        program = self.registry.get(name)
+        held = self._vaos.get(name)
+        if held is None or held[0] is not program:  # first use, or hot-reloaded
+            if held is not None:
+                held[1].release()
+            content = [(self.vbo, VERTEX_FORMAT, "in_position", "in_uv", "in_color")] \
+                if buffers else []
+            vao = self.ctx.vertex_array(program, content, self.ibo if buffers else None,
+                                        index_element_size=self.index_bytes)
+            held = self._vaos[name] = (program, vao)
+        return held[1]
+
+    def _ensure(self, size: tuple[int, int]) -> None:
+        size = (max(int(size[0]), 1), max(int(size[1]), 1))
+        if size == self.size and self.texture is not None:
+            return
+        self._release_target()
+        self.texture = self.ctx.texture(size, 4)
+        self.texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self.fbo = self.ctx.framebuffer(self.texture)
+        self.size = size
+        self.drawn = False
+
+    def _texture(self, glo: int) -> moderngl.Texture:
+        tex = self._textures.get(glo)
+        if tex is None:
+            tex = self._textures[glo] = self.ctx.external_texture(glo, (1, 1), 4, 0, "f1")
+        return tex
+
+    def draw(self, draw_data, size: tuple[int, int]) -> None:
+        """Draw one frame of imgui draw data into the texture (cleared first); ``size`` is
+        the window's framebuffer in pixels (imgui's display size times its scale)."""
+        self._ensure(size)
+        ctx = self.ctx
+        width, height = self.size
+        display = draw_data.display_size
+        dw, dh = max(float(display.x), 1.0), max(float(display.y), 1.0)
+        sx, sy = width / dw, height / dh  # framebuffer pixels per imgui unit (HiDPI: 2)
+        self.fbo.use()
+        ctx.viewport = (0, 0, width, height)
+        self.fbo.clear(0.0, 0.0, 0.0, 0.0)
+        ctx.enable_only(moderngl.BLEND)
+        # Colour over, and alpha accumulated as coverage: a premultiplied result.
+        ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
+                          moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
+        vao = self._vao("panels", True)
+        set_uniforms(vao.program, u_display=(dw, dh), u_texture=0)
+        rects = []
+        for commands in draw_data.cmd_lists:
+            vtx_count, idx_count = commands.vtx_buffer.size(), commands.idx_buffer.size()
+            if not vtx_count or not idx_count:
+                continue
+            vertices = ctypes.string_at(commands.vtx_buffer.data_address(),
+                                        vtx_count * VERTEX_BYTES)
+            indices = ctypes.string_at(commands.idx_buffer.data_address(),
+                                       idx_count * self.index_bytes)
+            for buf, data in ((self.vbo, vertices), (self.ibo, indices)):
+                if len(data) > buf.size:
+                    buf.orphan(max(len(data), 2 * buf.size))
+                buf.write(data)
+            pos = np.frombuffer(vertices, np.float32).reshape(-1, 5)[:, :2]
+            lo, hi = pos.min(axis=0), pos.max(axis=0)
+            for command in commands.cmd_buffer:
+                if not command.elem_count:
+                    continue
+                clip = command.clip_rect
+                x0, y0, x1, y1 = clip.x * sx, clip.y * sy, clip.z * sx, clip.w * sy
+                x0, y0 = max(x0, 0.0), max(y0, 0.0)
+                x1, y1 = min(x1, float(width)), min(y1, float(height))
+                if x1 <= x0 or y1 <= y0:
+                    continue
+                ctx.scissor = (int(x0), int(height - y1), int(x1 - x0), int(y1 - y0))
+                self._texture(int(command.tex_ref.get_tex_id())).use(location=0)
+                vao.render(moderngl.TRIANGLES, vertices=command.elem_count,
+                           first=command.idx_offset)
+            rects.append((float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
+        ctx.scissor = None
+        ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        ctx.enable_only(moderngl.NOTHING)
+        self.rects = rects
+        self.drawn = True
+
+    def covers(self, x: float, y: float) -> bool:
+        """Whether a window point (imgui's units: pixels, y down) lies on a panel as last
+        drawn."""
+        return any(x0 <= x <= x1 and y0 <= y <= y1 for x0, y0, x1, y1 in self.rects)
+
+    def ready(self, size: tuple[int, int]) -> bool:
+        """Whether the texture holds panels drawn at this window size."""
+        return self.drawn and self.size == (int(size[0]), int(size[1]))
+
+    def composite(self, dest: moderngl.Framebuffer) -> None:
+        """Blend the panels onto ``dest`` (premultiplied over), one full-window pass."""
+        if self.texture is None or not self.drawn:
+            return
+        ctx = self.ctx
+        dest.use()
+        ctx.viewport = (0, 0, *self.size)
+        ctx.enable_only(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        vao = self._vao("panels_over", False)
+        self.texture.use(location=0)
+        set_uniforms(vao.program, u_panels=0)
+        vao.render(moderngl.TRIANGLES, vertices=3)
+        ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+        ctx.enable_only(moderngl.NOTHING)
+
+    def _release_target(self) -> None:
+        if self.fbo is not None:
+            if self.ctx.fbo is self.fbo:
+                (self.ctx.screen or self.ctx.detect_framebuffer(0)).use()
+            self.fbo.release()
+            self.texture.release()
+        self.fbo = self.texture = None
+        self.size = (0, 0)
+
+    def release(self) -> None:
+        self._release_target()
+        for _, vao in self._vaos.values():
+            vao.release()
+        self._vaos.clear()
+        self._textures.clear()  # imgui owns those textures
+        self.vbo.release()
+        self.ibo.release()

@@ -1,0 +1,11 @@
+#version 330
+// imgui's shading: vertex colour times its texture (the font atlas).
+uniform sampler2D u_texture;
+
+in vec2 v_uv;
+in vec4 v_color;
+out vec4 f_color;
+
+void main() {
+    f_color = v_color * texture(u_texture, v_uv);
+}
