@@ -106,7 +106,7 @@ class PanelLayer:
                     buf.orphan(max(len(data), 2 * buf.size))
                 buf.write(data)
             pos = np.frombuffer(vertices, np.float32).reshape(-1, 5)[:, :2]
-            lo, hi = pos.min(axis=0), pos.max(axis=0)
+            index = np.frombuffer(indices, np.uint16 if self.index_bytes == 2 else np.uint32)
             for command in commands.cmd_buffer:
                 if not command.elem_count:
                     continue
@@ -120,7 +120,13 @@ class PanelLayer:
                 self._texture(int(command.tex_ref.get_tex_id())).use(location=0)
                 vao.render(moderngl.TRIANGLES, vertices=command.elem_count,
                            first=command.idx_offset)
-            rects.append((float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])))
+                # What this command can cover: its vertices' bounds inside its clip rect.
+                used = pos[index[command.idx_offset:command.idx_offset + command.elem_count]]
+                lo, hi = used.min(axis=0), used.max(axis=0)
+                rect = (max(float(lo[0]), clip.x), max(float(lo[1]), clip.y),
+                        min(float(hi[0]), clip.z), min(float(hi[1]), clip.w))
+                if rect[2] > rect[0] and rect[3] > rect[1]:
+                    rects.append(rect)
         ctx.scissor = None
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
         ctx.enable_only(moderngl.NOTHING)
