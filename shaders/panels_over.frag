@@ -1,9 +1,11 @@
 #version 330
-// The panels' texture (premultiplied alpha) blended over the window, pixel for pixel.
+// The panels' texture (premultiplied alpha, nearest, pixel for pixel) blended over the
+// window; a plain texture copy, so llvmpipe's fast 2D path takes it too.
 uniform sampler2D u_panels;
 
+in vec2 v_uv;
 out vec4 f_color;
 
 void main() {
-    f_color = texelFetch(u_panels, ivec2(gl_FragCoord.xy), 0);
+    f_color = texture(u_panels, v_uv);
 }

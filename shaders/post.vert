@@ -1,9 +1,13 @@
 #version 330
-// Full-screen triangle with texture coordinates: the 3D view scaled into the window.
+// The window as one quad (two triangles, from gl_VertexID) with texture coordinates: a
+// software rasteriser recognises the rectangle and takes its fast 2D path for the copy.
 out vec2 v_uv;
 
+const vec2 CORNERS[6] = vec2[6](vec2(-1.0, -1.0), vec2(1.0, -1.0), vec2(1.0, 1.0),
+                                vec2(-1.0, -1.0), vec2(1.0, 1.0), vec2(-1.0, 1.0));
+
 void main() {
-    vec2 pos = vec2(float((gl_VertexID & 1) << 2) - 1.0, float((gl_VertexID & 2) << 1) - 1.0);
+    vec2 pos = CORNERS[gl_VertexID];
     v_uv = pos * 0.5 + 0.5;
     gl_Position = vec4(pos, 0.0, 1.0);
 }

@@ -95,6 +95,10 @@ def open_window(width: int, height: int, title: str, vsync: bool = True,
     # No multisampling in the window: the 3D view is drawn offscreen at the quality tier's
     # own anti-aliasing (realtime.render.quality) and scaled in; panels draw their own.
     glfw.window_hint(glfw.SAMPLES, 0)
+    # No depth or stencil either: the window only receives the scaled 3D view and the
+    # panels, and without them llvmpipe copies those on its fast 2D path.
+    glfw.window_hint(glfw.DEPTH_BITS, 0)
+    glfw.window_hint(glfw.STENCIL_BITS, 0)
     glfw.window_hint(glfw.VISIBLE, visible)
     handle = glfw.create_window(int(width), int(height), title, None, None)
     if not handle:

@@ -4,10 +4,10 @@ On a software rasteriser the panels (translucent windows full of text and plots)
 about as much as the 3D view, yet most frames they show what they showed a moment ago.
 :class:`PanelLayer` draws a frame of imgui draw data into a window-sized texture with
 premultiplied alpha, only when the panels are rebuilt (the window's ``Ui`` decides
-when), and the 3D view's scale-up pass composites it every frame at one texel fetch per
-pixel (``post_panels``); where the view went straight to the window, :meth:`composite`
-blends it on in one pass. ``rects`` are the panels' screen rectangles (pixels, y down) as
-last drawn, for telling whether the mouse is over them.
+when), and :meth:`composite` blends it over the window every frame in one textured
+rectangle (on llvmpipe's fast 2D path, about 3 ms at 1280x720). ``rects`` are the
+panels' screen rectangles (pixels, y down) as last drawn, for telling whether the mouse
+is over them.
 
 The draw data is read duck-typed (imgui-bundle's ``ImDrawData``): nothing here imports
 imgui.
@@ -20,6 +20,7 @@ import ctypes
 import moderngl
 import numpy as np
 
+from realtime.render.quality import blit_texture, delete_blit_texture
 from realtime.render.shaders import ShaderRegistry, set_uniforms
 
 VERTEX_FORMAT = "2f 2f 4f1"  # imgui's ImDrawVert: position, uv, RGBA8 colour
@@ -36,6 +37,7 @@ class PanelLayer:
         self.index_bytes = int(index_bytes)
         self.size = (0, 0)
         self.texture: moderngl.Texture | None = None
+        self._texture_name = 0
         self.fbo: moderngl.Framebuffer | None = None
         self.vbo = ctx.buffer(reserve=64 * 1024, dynamic=True)
         self.ibo = ctx.buffer(reserve=32 * 1024, dynamic=True)
@@ -62,7 +64,7 @@ class PanelLayer:
         if size == self.size and self.texture is not None:
             return
         self._release_target()
-        self.texture = self.ctx.texture(size, 4)
+        self.texture, self._texture_name = blit_texture(self.ctx, size)
         self.texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self.fbo = self.ctx.framebuffer(self.texture)
         self.size = size
@@ -154,7 +156,7 @@ class PanelLayer:
         vao = self._vao("panels_over", False)
         self.texture.use(location=0)
         set_uniforms(vao.program, u_panels=0)
-        vao.render(moderngl.TRIANGLES, vertices=3)
+        vao.render(moderngl.TRIANGLES, vertices=6)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
         ctx.enable_only(moderngl.NOTHING)
 
@@ -163,7 +165,7 @@ class PanelLayer:
             if self.ctx.fbo is self.fbo:
                 (self.ctx.screen or self.ctx.detect_framebuffer(0)).use()
             self.fbo.release()
-            self.texture.release()
+            delete_blit_texture(self.texture, self._texture_name)
         self.fbo = self.texture = None
         self.size = (0, 0)
 

@@ -11,7 +11,9 @@ suggests (a software rasteriser starts in ``software``). Headless renders use
 :class:`ViewTarget` is the window's 3D view at an internal resolution below the
 window's: the scene is drawn into its framebuffer, then :meth:`ViewTarget.present`
 scales it up into the window (bilinear, or FXAA where the tier asks), and the panels are
-drawn on top at the window's own resolution.
+composited on top at the window's own resolution. Both are drawn as a textured
+rectangle from a BGRA texture into a window without a depth buffer, which llvmpipe runs on
+its fast 2D path (about 3 ms instead of 12 at 1280x720).
 """
 
 from __future__ import annotations
@@ -73,6 +75,37 @@ def start_tier(ctx: moderngl.Context) -> Tier:
     return tier_named("software") if is_software(ctx.info.get("GL_RENDERER", "")) else FULL
 
 
+def blit_texture(ctx: moderngl.Context, size: tuple[int, int]) -> tuple[moderngl.Texture, int]:
+    """An RGBA8 texture stored as BGRA, and its GL name (0: an ordinary moderngl texture).
+
+    llvmpipe copies and blends a BGRA texture onto a BGRA window on its fast 2D path
+    (fixed-point, a few times cheaper than the general shader path); moderngl only makes
+    RGBA textures, so this one is made through PyOpenGL. The caller deletes a non-zero
+    name with :func:`delete_blit_texture` (moderngl does not own it).
+    """
+    try:
+        import OpenGL.GL as gl
+
+        name = int(gl.glGenTextures(1))
+        gl.glBindTexture(gl.GL_TEXTURE_2D, name)
+        gl.glTexImage2D(gl.GL_TEXTURE_2D, 0, gl.GL_RGBA, int(size[0]), int(size[1]), 0,
+                        gl.GL_BGRA, gl.GL_UNSIGNED_BYTE, None)
+        gl.glBindTexture(gl.GL_TEXTURE_2D, 0)
+        texture = ctx.external_texture(name, tuple(size), 4, 0, "f1")
+    except Exception:  # no PyOpenGL for this context: an ordinary texture does the job
+        return ctx.texture(tuple(size), 4), 0
+    return texture, name
+
+
+def delete_blit_texture(texture: moderngl.Texture, name: int) -> None:
+    if name:
+        import OpenGL.GL as gl
+
+        gl.glDeleteTextures([name])
+    else:
+        texture.release()
+
+
 class ViewTarget:
     """The 3D view's framebuffer at an internal size, scaled up into the window by ``present``.
 
@@ -87,6 +120,7 @@ class ViewTarget:
         self.samples = 0
         self._objects: list = []
         self.texture: moderngl.Texture | None = None
+        self._texture_name = 0
         self.fbo: moderngl.Framebuffer | None = None
         self._resolve: moderngl.Framebuffer | None = None
         self._vaos: dict[str, tuple[moderngl.Program, moderngl.VertexArray]] = {}
@@ -99,7 +133,10 @@ class ViewTarget:
             return self.fbo
         self._release_buffers()
         ctx = self.ctx
-        self.texture = ctx.texture(size, 4)
+        if samples:  # a multisample resolve needs the same format on both sides: RGBA
+            self.texture, self._texture_name = ctx.texture(size, 4), 0
+        else:
+            self.texture, self._texture_name = blit_texture(ctx, size)
         self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.texture.repeat_x = self.texture.repeat_y = False
         if samples:
@@ -107,25 +144,23 @@ class ViewTarget:
             depth = ctx.depth_renderbuffer(size, samples=samples)
             self.fbo = ctx.framebuffer(color, depth)
             self._resolve = ctx.framebuffer(self.texture)
-            self._objects = [self.fbo, color, depth, self._resolve, self.texture]
+            self._objects = [self.fbo, color, depth, self._resolve]
         else:
             depth = ctx.depth_renderbuffer(size)
             self.fbo = ctx.framebuffer(self.texture, depth)
             self._resolve = None
-            self._objects = [self.fbo, depth, self.texture]
+            self._objects = [self.fbo, depth]
         self.size, self.samples = size, samples
         return self.fbo
 
     def present(self, dest: moderngl.Framebuffer, viewport: tuple[int, int, int, int],
-                fxaa: bool, panels: moderngl.Texture | None = None) -> None:
-        """Resolve if multisampled, then draw the view scaled into ``viewport`` of ``dest``;
-        ``panels`` (a premultiplied texture of the viewport's size) goes on top in the same
-        pass (not with FXAA)."""
+                fxaa: bool) -> None:
+        """Resolve if multisampled, then draw the view scaled into ``viewport`` of ``dest``."""
         if self.texture is None:
             return
         if self._resolve is not None:
             self.ctx.copy_framebuffer(self._resolve, self.fbo)
-        name = "post_fxaa" if fxaa else ("post" if panels is None else "post_panels")
+        name = "post_fxaa" if fxaa else "post"
         program = self.registry.get(name)
         held = self._vaos.get(name)
         if held is None or held[0] is not program:  # first use, or hot-reloaded
@@ -136,17 +171,17 @@ class ViewTarget:
         self.ctx.viewport = viewport
         self.ctx.enable_only(moderngl.NOTHING)
         self.texture.use(location=0)
-        if panels is not None and not fxaa:
-            panels.use(location=1)
-        set_uniforms(program, u_image=0, u_panels=1,
-                     u_texel=(1.0 / self.size[0], 1.0 / self.size[1]))
-        held[1].render(moderngl.TRIANGLES, vertices=3)
+        set_uniforms(program, u_image=0, u_texel=(1.0 / self.size[0], 1.0 / self.size[1]))
+        # post: one quad (the rectangle a software rasteriser copies fast); FXAA: a triangle.
+        held[1].render(moderngl.TRIANGLES, vertices=3 if fxaa else 6)
 
     def _release_buffers(self) -> None:
         if self.fbo is not None and self.ctx.fbo in (self.fbo, self._resolve):
             (self.ctx.screen or self.ctx.detect_framebuffer(0)).use()
         for obj in self._objects:
             obj.release()
+        if self.texture is not None:
+            delete_blit_texture(self.texture, self._texture_name)
         self._objects = []
         self.fbo = self._resolve = self.texture = None
         self.size = (0, 0)
@@ -182,25 +217,18 @@ class ScaledView:
 
     def draw(self, view, screen: moderngl.Framebuffer, window_size: tuple[int, int],
              panels=None) -> None:
-        """Draw the 3D view into the window; ``panels`` (a
-        :class:`realtime.render.panels.PanelLayer` holding panels of the window's size, or
-        None) is composited on top, inside the scale-up pass where there is one."""
+        """Draw the 3D view at the internal resolution, scale it into the window, then
+        composite ``panels`` (a :class:`realtime.render.panels.PanelLayer` holding panels of
+        the window's size, or None). The window needs no depth buffer: the view has its own.
+        """
         tier = self.governor.tier
         self.window_size = window_size
         self.renderer.apply_tier(tier)
         size = self.governor.size(window_size)
-        if size == tuple(window_size) and not tier.samples and not tier.fxaa:
-            self.renderer.render(view, screen, size)  # nothing to scale: straight to the window
-            if panels is not None:
-                panels.composite(screen)
-                self.renderer.timer.lap("post")
-            return
         fbo = self.target.ensure(size, tier.samples)
         self.renderer.render(view, fbo, size)
-        fused = panels is not None and not tier.fxaa
-        self.target.present(screen, (0, 0, *window_size), tier.fxaa,
-                            panels.texture if fused else None)
-        if panels is not None and not fused:
+        self.target.present(screen, (0, 0, *window_size), tier.fxaa)
+        if panels is not None:
             panels.composite(screen)
         self.renderer.timer.lap("post")
 
