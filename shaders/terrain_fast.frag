@@ -1,6 +1,8 @@
 #version 330
 // Fast terrain (software tier): the per-vertex colour with the road and its edge lines
-// painted from the interpolated road cover, the ground grid, one bilinear shadow tap.
+// painted from the interpolated road cover, the ground grid, one bilinear shadow tap, and
+// an approximate display gamma (a square root blend instead of pow). On llvmpipe a branch
+// does not skip work (both sides run under a mask): only less work makes it faster.
 #include "lighting.glsl"
 
 uniform vec3 u_road_linear;       // road and edge colours, linear
@@ -41,5 +43,8 @@ void main() {
         lit = texture(u_shadow_map, vec3(v_shadow.xy, v_shadow.z - 0.0015));
     }
     vec3 color = albedo * (v_ambient + SUN_COLOR * (v_sun * lit));
-    f_color = vec4(to_display(mix(color, u_fog_color, v_fog)), 1.0);
+    color = mix(color, u_fog_color, v_fog);
+    // to_display with pow(c, 1 / 2.2) as 1.138 sqrt(c) - 0.138 c (within 3 of 255 levels).
+    color = clamp(color / (1.0 + 0.15 * color), 0.0, 1.0);
+    f_color = vec4(1.138 * sqrt(color) - 0.138 * color, 1.0);
 }
