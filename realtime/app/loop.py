@@ -185,7 +185,7 @@ class App:
         if ui:
             from realtime.app.ui import Ui
 
-            self.ui = Ui(window, self.events, self.view.renderer.shaders)
+            self.ui = Ui(window, self.events, self.view.renderer.shaders, clock=self.clock)
         from realtime.app.viewport import Viewport
 
         self.viewport = Viewport(self)

@@ -164,13 +164,14 @@ class UiView:
 
 
 def _signature(view: UiView, panels: bool) -> tuple:
-    """The discrete part of what the panels show: a change rebuilds them at once."""
+    """The discrete part of what the panels show: a change rebuilds them at once (the late
+    keys' labels by their text: where they sit follows the camera at the panel rate)."""
     return (panels, view.mode, view.selected, view.selected_keys, view.question, view.message,
             view.dirty, view.undo_label, view.redo_label, view.show_paths, view.show_keys,
             view.camera, view.scene_camera, view.playing, view.loop, view.rate, view.play_range,
             view.active_take, view.takes, view.box, view.dragging, view.drag_status,
             tuple(view.shader_errors), view.names, id(view.shown), view.live is None,
-            view.keeps_up, view.gamepad, view.key_labels)
+            view.keeps_up, view.gamepad, tuple(text for _, _, text in view.key_labels))
 
 
 class _InputSink:
@@ -220,7 +221,8 @@ class Ui:
 
     SETTLE_FRAMES = 2  # rebuilds after an input: imgui spreads a click over two frames
 
-    def __init__(self, window: Window, events: EventQueue, registry=None) -> None:
+    def __init__(self, window: Window, events: EventQueue, registry=None,
+                 clock=time.perf_counter) -> None:
         from imgui_bundle import imgui, implot
         from imgui_bundle.python_backends.glfw_backend import GlfwRenderer
 
@@ -244,6 +246,7 @@ class Ui:
         style.frame_rounding = 4.0
         self.backend = GlfwRenderer(window.handle, attach_callbacks=False)
         self.window = window
+        self.clock = clock  # seconds; the panel rate is judged on it
         self._owns_registry = registry is None
         self.registry = registry if registry is not None else ShaderRegistry(window.ctx)
         self.layer = PanelLayer(window.ctx, self.registry, index_bytes=imgui.INDEX_SIZE)
@@ -290,7 +293,7 @@ class Ui:
         rebuild rate without input (0: every frame).
         """
         size = tuple(size) if size is not None else tuple(self.window.framebuffer_size)
-        now = time.perf_counter()
+        now = self.clock()
         if not self.due(view, panels, size, rate_hz, now):
             return []
         if self.input_seen:

@@ -9,8 +9,11 @@ scripted weave, panels and HUD on, on the wall clock, and prints:
   the user sees it, no per-pass waits);
 - the frame-time governor's state at the end: internal 3D resolution and quality tier;
 - the simulated / wall-clock time ratio over the timed frames (1.00 keeps real time);
-- a per-pass split from a second run of the same length whose passes each end in
-  ``ctx.finish()`` (so its total is a little above the plain frame time).
+- the process's CPU time per frame (every thread, llvmpipe's included: a machine shared
+  with other work inflates it far less than the wall time) and the share of frames that
+  rebuilt the panels;
+- a per-pass split, wall and CPU time, from a second run of the same length whose passes
+  each end in ``ctx.finish()`` (so its total is a little above the plain frame time).
 
 The same run then renders the same scene headless (EGL) at full quality (``run.py
 render``'s settings) at each size and prints its median frame time for comparison.
@@ -88,9 +91,12 @@ def window_case(scene, size: tuple[int, int], args: argparse.Namespace) -> dict:
             if scaled is not None and args.target_fps:
                 scaled.governor.set_target_fps(args.target_fps)
             app.run(args.warmup)
-            sim0, wall0 = app.sim_time, time.perf_counter()
+            sim0, wall0, cpu0 = app.sim_time, time.perf_counter(), time.process_time()
+            rebuilds0 = getattr(app.ui, "rebuilds", 0)
             app.run(args.frames + 1)
             ratio = (app.sim_time - sim0) / (time.perf_counter() - wall0)
+            cpu_ms = (time.process_time() - cpu0) * 1000.0 / (args.frames + 1)
+            rebuilds = getattr(app.ui, "rebuilds", 0) - rebuilds0
             frame_ms = list(app.state.frame_ms[-args.frames:])
             timer = app.view.renderer.timer
             timer.enabled = True
@@ -99,6 +105,7 @@ def window_case(scene, size: tuple[int, int], args: argparse.Namespace) -> dict:
             timer.stop()
             timer.enabled = False
             split = timer.medians()
+            split_cpu = timer.medians(cpu=True) if hasattr(timer, "cpu_frames") else {}
             state = scaled.describe() if scaled is not None else f"{size[0]}x{size[1]} -"
         finally:
             app.close()
@@ -107,7 +114,8 @@ def window_case(scene, size: tuple[int, int], args: argparse.Namespace) -> dict:
     frame_ms.sort()
     return {"median": statistics.median(frame_ms),
             "p90": frame_ms[int(0.9 * (len(frame_ms) - 1))], "ratio": ratio,
-            "state": state, "split": split, "vehicle": drive}
+            "state": state, "split": split, "split_cpu": split_cpu, "vehicle": drive,
+            "cpu": cpu_ms, "rebuilds": rebuilds / (args.frames + 1)}
 
 
 def headless_case(scene, size: tuple[int, int], repeats: int) -> float:
@@ -159,9 +167,12 @@ def run(args: argparse.Namespace) -> int:
             os.environ["DISPLAY"] = previous
     print(f"app bench: window loop under Xvfb while driving, panels on, median of {args.frames} "
           f"frames after {args.warmup} warm-up frames ({os.cpu_count()} CPU cores)")
+    print("frame ms: wall clock; cpu ms: the process's CPU time per frame, every thread (a "
+          "shared machine inflates it far less); panels: share of frames that rebuilt them; "
+          f"load average {os.getloadavg()[0]:.1f}")
     print(f"{'scene':>8} {'window':>9} {'vehicle':>9} {'frame ms':>9} {'p90 ms':>7} "
-          f"{'fps':>6} {'sim/wall':>8}  {'3D view (internal resolution, tier)':<40}"
-          f"{'headless ms':>12}")
+          f"{'fps':>6} {'cpu ms':>7} {'panels':>6} {'sim/wall':>8}  "
+          f"{'3D view (internal resolution, tier)':<40}{'headless ms':>12}")
     headless: dict[tuple[str, tuple[int, int]], float] = {}
     for scene, size, row in rows:
         key = (scene.name, size)
@@ -170,14 +181,19 @@ def run(args: argparse.Namespace) -> int:
         head = f"{headless[key]:12.1f}" if key in headless else f"{'-':>12}"
         print(f"{scene.name:>8} {size[0]:>4}x{size[1]:<4} {row['vehicle']:>9} "
               f"{row['median']:9.1f} {row['p90']:7.1f} {1000 / row['median']:6.1f} "
+              f"{row['cpu']:7.1f} {row['rebuilds']:6.2f} "
               f"{row['ratio']:8.2f}  {row['state']:<40}{head}")
-    print("per-pass split, median ms (each pass ends in ctx.finish(); 'present' is the swap):")
-    names = []
-    for _, _, row in rows:
-        names += [n for n in row["split"] if n not in names]
-    print(f"{'scene':>8} {'window':>9} " + " ".join(f"{n:>9}" for n in names) + f" {'sum':>7}")
-    for scene, size, row in rows:
-        split = row["split"]
-        cells = " ".join(f"{split.get(n, 0.0):9.1f}" for n in names)
-        print(f"{scene.name:>8} {size[0]:>4}x{size[1]:<4} {cells} {sum(split.values()):7.1f}")
+    for key, what in (("split", "wall"), ("split_cpu", "CPU (every thread)")):
+        print(f"per-pass split, median {what} ms (each pass ends in ctx.finish(); 'present' is "
+              "the swap; 'panels' their rebuild when due):")
+        names = []
+        for _, _, row in rows:
+            names += [n for n in row[key] if n not in names]
+        print(f"{'scene':>8} {'window':>9} " + " ".join(f"{n:>9}" for n in names)
+              + f" {'sum':>7}")
+        for scene, size, row in rows:
+            split = row[key]
+            cells = " ".join(f"{split.get(n, 0.0):9.1f}" for n in names)
+            print(f"{scene.name:>8} {size[0]:>4}x{size[1]:<4} {cells} "
+                  f"{sum(split.values()):7.1f}")
     return 0
