@@ -220,6 +220,9 @@ class Ui:
     texture they are drawn into (``layer``)."""
 
     SETTLE_FRAMES = 2  # rebuilds after an input: imgui spreads a click over two frames
+    # Without input or a discrete change, at most every third frame: on a slow machine the
+    # panels' own cost would otherwise come back whole once frames outlast 1 / rate.
+    MIN_FRAMES = 3
 
     def __init__(self, window: Window, events: EventQueue, registry=None,
                  clock=time.perf_counter) -> None:
@@ -256,6 +259,7 @@ class Ui:
         self.buttons: frozenset[int] = frozenset()
         self.rebuilds = 0  # panel rebuilds so far (each one an imgui frame)
         self._settle = 0
+        self._frames_since = 0  # frames since the last rebuild
         self._signature: tuple | None = None
         self._built_at = -math.inf
         self._built_mouse = self.mouse
@@ -282,7 +286,8 @@ class Ui:
         return (rate_hz <= 0 or self.input_seen or self._settle > 0
                 or not self.layer.ready(size) or self.text_focus()
                 or _signature(view, panels) != self._signature
-                or now - self._built_at >= 1.0 / rate_hz)
+                or (now - self._built_at >= 1.0 / rate_hz
+                    and self._frames_since >= self.MIN_FRAMES))
 
     def draw(self, view: UiView, panels: bool = True, size: tuple[int, int] | None = None,
              rate_hz: float = 0.0) -> list[Any]:
@@ -294,8 +299,10 @@ class Ui:
         """
         size = tuple(size) if size is not None else tuple(self.window.framebuffer_size)
         now = self.clock()
+        self._frames_since += 1
         if not self.due(view, panels, size, rate_hz, now):
             return []
+        self._frames_since = 0
         if self.input_seen:
             self._settle = self.SETTLE_FRAMES
         else:
