@@ -12,9 +12,9 @@ The panels are drawn into a texture kept between frames
 are rebuilt on any input that reaches them (a key in a text field, a click, the wheel, the
 mouse moving over them), for two frames after it (imgui spreads a click over two), when a
 discrete part of the view changes (mode, selection, message, question...), and otherwise
-at the quality tier's ``panel_hz`` (every frame where that is 0), so on a software
-rasteriser the HUD's numbers and the playhead move at 10 Hz while the 3D view runs at
-its own rate.
+at the quality tier's ``panel_hz`` but at most every third frame (every frame where the
+rate is 0), so on a software rasteriser the HUD's numbers and the playhead move at 10 Hz
+while the 3D view runs at its own rate.
 """
 
 from __future__ import annotations
