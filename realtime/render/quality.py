@@ -2,7 +2,8 @@
 
 A :class:`Tier` names what a frame may cost: anti-aliasing (MSAA samples or a post
 FXAA), the shadow map's size, the terrain's shading (``full`` per pixel, or ``fast``:
-colour, light, road cover and fog per vertex) and a level-of-detail factor. ``TIERS`` runs
+colour, light, road cover and fog per vertex), a level-of-detail factor and how often the
+panels are redrawn. ``TIERS`` runs
 from the best to the cheapest; :func:`start_tier` picks the one a GL renderer string
 suggests (a software rasteriser starts in ``software``). Headless renders use
 ``TIERS[0]`` at full resolution, so ``run.py render`` keeps full quality.
@@ -10,7 +11,9 @@ suggests (a software rasteriser starts in ``software``). Headless renders use
 :class:`ViewTarget` is the window's 3D view at an internal resolution below the
 window's: the scene is drawn into its framebuffer, then :meth:`ViewTarget.present`
 scales it up into the window (bilinear, or FXAA where the tier asks), and the panels are
-drawn on top at the window's own resolution.
+composited on top at the window's own resolution. Both are drawn as a textured
+rectangle from a BGRA texture into a window without a depth buffer, which llvmpipe runs on
+its fast 2D path (about 3 ms instead of 12 at 1280x720).
 """
 
 from __future__ import annotations
@@ -36,6 +39,9 @@ class Tier:
     shadow_size: int  # shadow map texels per side
     terrain: str  # "full": per-pixel lighting, road and grid; "fast": per-vertex light
     detail: float  # 1 = full level of detail; 0.5 = each level may look twice as coarse
+    # How often the panels are rebuilt without input (Hz); 0 = every frame. Input, a change
+    # of mode, selection or message rebuilds them at once (the window's Ui decides).
+    panel_hz: float = 0.0
 
 
 TIERS = (
@@ -43,7 +49,10 @@ TIERS = (
     Tier("balanced", samples=0, fxaa=True, shadow_size=2048, terrain="full", detail=1.0),
     # FXAA's nine dependent taps cost a software rasteriser about 100 ms at 1280x720 (each
     # texture tap there costs about as much as a simple full-screen pass): none here.
-    Tier("software", samples=0, fxaa=False, shadow_size=1024, terrain="fast", detail=0.6),
+    # Panels at 10 Hz: redrawing their text and plots costs a software rasteriser about as
+    # much as the 3D view; kept in a texture, they cost one texel fetch per pixel.
+    Tier("software", samples=0, fxaa=False, shadow_size=1024, terrain="fast", detail=0.6,
+         panel_hz=10.0),
 )
 FULL = TIERS[0]
 
@@ -66,6 +75,37 @@ def start_tier(ctx: moderngl.Context) -> Tier:
     return tier_named("software") if is_software(ctx.info.get("GL_RENDERER", "")) else FULL
 
 
+def blit_texture(ctx: moderngl.Context, size: tuple[int, int]) -> tuple[moderngl.Texture, int]:
+    """An RGBA8 texture stored as BGRA, and its GL name (0: an ordinary moderngl texture).
+
+    llvmpipe copies and blends a BGRA texture onto a BGRA window on its fast 2D path
+    (fixed-point, a few times cheaper than the general shader path); moderngl only makes
+    RGBA textures, so this one is made through PyOpenGL. The caller deletes a non-zero
+    name with :func:`delete_blit_texture` (moderngl does not own it).
+    """
+    try:
+        import OpenGL.GL as gl
+
+        name = int(gl.glGenTextures(1))
+        gl.glBindTexture(gl.GL_TEXTURE_2D, name)
+        gl.glTexImage2D(gl.GL_TEXTURE_2D, 0, gl.GL_RGBA, int(size[0]), int(size[1]), 0,
+                        gl.GL_BGRA, gl.GL_UNSIGNED_BYTE, None)
+        gl.glBindTexture(gl.GL_TEXTURE_2D, 0)
+        texture = ctx.external_texture(name, tuple(size), 4, 0, "f1")
+    except Exception:  # no PyOpenGL for this context: an ordinary texture does the job
+        return ctx.texture(tuple(size), 4), 0
+    return texture, name
+
+
+def delete_blit_texture(texture: moderngl.Texture, name: int) -> None:
+    if name:
+        import OpenGL.GL as gl
+
+        gl.glDeleteTextures([name])
+    else:
+        texture.release()
+
+
 class ViewTarget:
     """The 3D view's framebuffer at an internal size, scaled up into the window by ``present``.
 
@@ -80,6 +120,7 @@ class ViewTarget:
         self.samples = 0
         self._objects: list = []
         self.texture: moderngl.Texture | None = None
+        self._texture_name = 0
         self.fbo: moderngl.Framebuffer | None = None
         self._resolve: moderngl.Framebuffer | None = None
         self._vaos: dict[str, tuple[moderngl.Program, moderngl.VertexArray]] = {}
@@ -92,7 +133,10 @@ class ViewTarget:
             return self.fbo
         self._release_buffers()
         ctx = self.ctx
-        self.texture = ctx.texture(size, 4)
+        if samples:  # a multisample resolve needs the same format on both sides: RGBA
+            self.texture, self._texture_name = ctx.texture(size, 4), 0
+        else:
+            self.texture, self._texture_name = blit_texture(ctx, size)
         self.texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
         self.texture.repeat_x = self.texture.repeat_y = False
         if samples:
@@ -100,12 +144,12 @@ class ViewTarget:
             depth = ctx.depth_renderbuffer(size, samples=samples)
             self.fbo = ctx.framebuffer(color, depth)
             self._resolve = ctx.framebuffer(self.texture)
-            self._objects = [self.fbo, color, depth, self._resolve, self.texture]
+            self._objects = [self.fbo, color, depth, self._resolve]
         else:
             depth = ctx.depth_renderbuffer(size)
             self.fbo = ctx.framebuffer(self.texture, depth)
             self._resolve = None
-            self._objects = [self.fbo, depth, self.texture]
+            self._objects = [self.fbo, depth]
         self.size, self.samples = size, samples
         return self.fbo
 
@@ -128,13 +172,16 @@ class ViewTarget:
         self.ctx.enable_only(moderngl.NOTHING)
         self.texture.use(location=0)
         set_uniforms(program, u_image=0, u_texel=(1.0 / self.size[0], 1.0 / self.size[1]))
-        held[1].render(moderngl.TRIANGLES, vertices=3)
+        # post: one quad (the rectangle a software rasteriser copies fast); FXAA: a triangle.
+        held[1].render(moderngl.TRIANGLES, vertices=3 if fxaa else 6)
 
     def _release_buffers(self) -> None:
         if self.fbo is not None and self.ctx.fbo in (self.fbo, self._resolve):
             (self.ctx.screen or self.ctx.detect_framebuffer(0)).use()
         for obj in self._objects:
             obj.release()
+        if self.texture is not None:
+            delete_blit_texture(self.texture, self._texture_name)
         self._objects = []
         self.fbo = self._resolve = self.texture = None
         self.size = (0, 0)
@@ -168,17 +215,21 @@ class ScaledView:
     def frame(self, frame_ms: float) -> bool:
         return self.governor.frame(frame_ms)
 
-    def draw(self, view, screen: moderngl.Framebuffer, window_size: tuple[int, int]) -> None:
+    def draw(self, view, screen: moderngl.Framebuffer, window_size: tuple[int, int],
+             panels=None) -> None:
+        """Draw the 3D view at the internal resolution, scale it into the window, then
+        composite ``panels`` (a :class:`realtime.render.panels.PanelLayer` holding panels of
+        the window's size, or None). The window needs no depth buffer: the view has its own.
+        """
         tier = self.governor.tier
         self.window_size = window_size
         self.renderer.apply_tier(tier)
         size = self.governor.size(window_size)
-        if size == tuple(window_size) and not tier.samples and not tier.fxaa:
-            self.renderer.render(view, screen, size)  # nothing to scale: straight to the window
-            return
         fbo = self.target.ensure(size, tier.samples)
         self.renderer.render(view, fbo, size)
         self.target.present(screen, (0, 0, *window_size), tier.fxaa)
+        if panels is not None:
+            panels.composite(screen)
         self.renderer.timer.lap("post")
 
     def describe(self) -> str:
