@@ -357,14 +357,15 @@ class App:
         if len(doc.tracks) != len(self.scene.tracks):
             self._sync_tracks(doc)
             touched = ()
+        earlier = [(self.scene.tracks[i].rig, self.view.motions[i]) for i in touched]
         for i in touched:
             self.scene.tracks[i] = replace(self.scene.tracks[i], keys=doc.tracks[i].keys,
                                            rig=doc.rigs[i])
         self.scene.take = doc.take
-        if touched:
+        if touched:  # only the frames the edit moved go through the ground stage again
             frames = self.view.frames
-            for i, motion in zip(touched, solve_tracks(doc, self.scene.terrain, touched),
-                                 strict=True):
+            solved = solve_tracks(doc, self.scene.terrain, touched, previous=earlier)
+            for i, motion in zip(touched, solved, strict=True):
                 frames = frames.replace(i, motion)
             self.view.frames = frames
             self.view.motions = frames.motions

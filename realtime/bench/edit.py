@@ -15,7 +15,7 @@ import argparse
 import os
 import statistics
 import time
-from dataclasses import replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -64,18 +64,34 @@ def edit_for(kind: str, doc: edit.Document, rng: np.random.Generator) -> edit.Co
                                                             speed))
 
 
+@dataclass
+class Timings:
+    """Per edit (ms): the whole path to the frame, the solver's work, and with ``--compare``
+    the full re-solve of the edited vehicle (every frame through the ground stage) and the
+    largest distance between the two answers' bodies (m)."""
+
+    totals: list[float] = field(default_factory=list)
+    solves: list[float] = field(default_factory=list)
+    full: list[float] = field(default_factory=list)
+    apart: float = 0.0
+
+
 def time_edits(kind: str, repeats: int, doc: edit.Document, terrain: object,
-               motions: list) -> tuple[list[float], list[float]]:
-    """(total ms, solve ms) per edit; edits accumulate like a user's drags do."""
+               motions: list, compare: bool = False) -> Timings:
+    """Timings of ``repeats`` edits; edits accumulate like a user's drags do. The edited
+    vehicle re-solves as the app does it: given its motion before the edit, only the frames
+    the edit moved go through the ground stage again."""
     history = edit.History(doc)
     rng = np.random.default_rng(3)
     frames = MotionFrames(list(motions))
-    totals, solves = [], []
+    out = Timings()
     for n in range(repeats):
         start = time.perf_counter()
+        before = history.doc
         touched = history.do(edit_for(kind, history.doc, rng))
         solve_start = time.perf_counter()
-        solved_motions = solve_tracks(history.doc, terrain, touched)
+        earlier = [(before.rigs[i], motions[i]) for i in touched]
+        solved_motions = solve_tracks(history.doc, terrain, touched, previous=earlier)
         solved = time.perf_counter()
         for i, motion in zip(touched, solved_motions, strict=True):
             frames = frames.replace(i, motion)
@@ -86,15 +102,24 @@ def time_edits(kind: str, repeats: int, doc: edit.Document, terrain: object,
                                        1.0, True, True)
             line_levels(*overlays.merge([intent, over]))
         end = time.perf_counter()
-        totals.append((end - start) * 1e3)
-        solves.append((solved - solve_start) * 1e3)
-    return totals, solves
+        out.totals.append((end - start) * 1e3)
+        out.solves.append((solved - solve_start) * 1e3)
+        if compare:  # the same edit solved in full, for the figures and the agreement
+            full_start = time.perf_counter()
+            full = solve_tracks(history.doc, terrain, touched)
+            out.full.append((time.perf_counter() - full_start) * 1e3)
+            for a, b in zip(full, solved_motions, strict=True):
+                out.apart = max(out.apart, float(np.abs(a.body - b.body).max()))
+    return out
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=60, help="timed edits per kind")
     parser.add_argument("--scene", default=str(ROOT / "scenes" / "rough"),
                         help="scene whose tracks are copied to 21 vehicles")
+    parser.add_argument("--compare", action="store_true",
+                        help="also time each edit re-solved in full (every frame through the "
+                             "ground stage) and report how far the two answers lie apart")
 
 
 def _p95(values: list[float]) -> float:
@@ -111,17 +136,22 @@ def run(args: argparse.Namespace) -> int:
     print(f"load average {os.getloadavg()[0]:.2f} (other work on the machine slows every row)")
     print("total: command, re-solve, frame stack and the edited vehicle's lines; solve: the "
           "solver's work alone (the target: inside one 60 Hz frame, 16.7 ms)")
-    print(f"{'edit':>11} {'total med':>10} {'total p95':>10} {'solve med':>10} "
-          f"{'solve p95':>10} {'target':>7}")
+    head = f"{'edit':>11} {'total med':>10} {'total p95':>10} {'solve med':>10} {'solve p95':>10}"
+    if args.compare:
+        head += f" {'full med':>9} {'full p95':>9} {'apart m':>8}"
+    print(head + f" {'target':>7}")
     ok = True
     for kind in ("key drag", "retime", "rig change"):
-        time_edits(kind, 3, doc, terrain, list(motions))  # warm this path
-        totals, solves = time_edits(kind, args.repeats, doc, terrain, list(motions))
-        solve_med, solve_p95 = statistics.median(solves), _p95(solves)
+        time_edits(kind, 3, doc, terrain, list(motions), args.compare)  # warm this path
+        t = time_edits(kind, args.repeats, doc, terrain, list(motions), args.compare)
+        solve_med, solve_p95 = statistics.median(t.solves), _p95(t.solves)
         inside = "met" if solve_med <= FRAME_MS and solve_p95 <= FRAME_MS else "missed"
         ok &= inside == "met"
-        print(f"{kind:>11} {statistics.median(totals):>10.2f} {_p95(totals):>10.2f} "
-              f"{solve_med:>10.2f} {solve_p95:>10.2f} {inside:>7}")
+        row = (f"{kind:>11} {statistics.median(t.totals):>10.2f} {_p95(t.totals):>10.2f} "
+               f"{solve_med:>10.2f} {solve_p95:>10.2f}")
+        if args.compare:
+            row += f" {statistics.median(t.full):>9.2f} {_p95(t.full):>9.2f} {t.apart:>8.1e}"
+        print(row + f" {inside:>7}")
     print("target met: the solve's median and p95 inside one 60 Hz frame" if ok else
           "target missed on this run (see load average)")
     return 0

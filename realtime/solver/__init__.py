@@ -19,7 +19,7 @@ from realtime.model.motion import KeyReport, Motion
 from realtime.model.rig import Rig
 from realtime.model.take import DriverKey
 from realtime.solver.assemble import assemble
-from realtime.solver.ground import ground_stage
+from realtime.solver.ground import GroundPose, ground_stage
 from realtime.solver.intent import IntentBlock, check_keys, intent_block
 from realtime.solver.layout import I_HEADING, I_X, I_Y
 from realtime.solver.limits import OUT_ROWS, integrate_zero_rig, limit_rows
@@ -33,6 +33,7 @@ __all__ = ["Motion", "pose_from_state", "pose_from_trajectory", "settle_report",
            "solve_many"]
 
 Keys = Sequence[DriverKey]
+Previous = tuple[Rig, Motion]  # an earlier solve of a vehicle: its rig and its motion
 COAST_DECEL = 3.0  # m/s^2: a track that ends moving rolls to a stop this gently
 SETTLE_CAP = 30.0  # s after the latest key: the default range ends here at the latest
 
@@ -58,13 +59,21 @@ def solve(rig: Rig, keys: Keys, terrain: object | None = None, fps: float = 24.0
 
 def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object | None = None,
                fps: float = 24.0, frames: int | None = None,
-               names: Sequence[str] | None = None) -> list[Motion]:
+               names: Sequence[str] | None = None,
+               previous: Sequence[Previous | None] | None = None) -> list[Motion]:
     """Solve every vehicle on one shared timeline.
 
     Default ``frames``: up to the latest key, and on until every vehicle has come to rest
     at its last key (a late vehicle is never cut off mid-manoeuvre), at most
     ``SETTLE_CAP`` seconds after the latest key (:func:`settle_report` says which).
     Vehicles hold their first key's pose before it and their last key's after it.
+
+    ``previous`` (per vehicle, or None): an earlier solve of the same vehicle on the same
+    terrain, for an editor re-solving after an edit. Where its zero-rig pose is unchanged
+    (within ``REUSE_TOLERANCE``) and the rig's wheels are the same, its ground answer
+    stands and only the changed frames go through the ground stage (the costly one); every
+    other stage runs in full, so the motion is a full solve's within the ground stage's own
+    tolerance.
     """
     if len(rigs) != len(keys_list):
         raise ValueError(f"{len(rigs)} rigs but {len(keys_list)} key lists")
@@ -96,7 +105,9 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
         time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, int(frames))
     v = len(rigs)
     x, y, psi, speed, steer, progress = (out[:, i] for i in range(6))
-    pose = _pose(list(rigs), arrays, time, x, y, psi, speed, steer, terrain)
+    reuse = None if previous is None or terrain is None else \
+        lambda wheel_steer: ground_reuse(previous, list(rigs), arrays, x, y, psi, wheel_steer)
+    pose = _pose(list(rigs), arrays, time, x, y, psi, speed, steer, terrain, reuse=reuse)
     lateness, miss = key_report_kernel(time, progress, x, y, block.key_distance, block.keys,
                                        block.key_input_count)
     motions = []
@@ -145,6 +156,40 @@ def settle_report(motions: Sequence[Motion], keys_list: Sequence[Keys]) -> list[
             lines.append(f"{m.name}: comes to rest at {rest:.2f} s, {rest - last_key:.2f} s "
                          "after the last key")
     return lines
+
+
+REUSE_TOLERANCE = 1e-9  # m and rad: a zero-rig pose this close keeps its ground answer
+
+
+def ground_reuse(previous: Sequence[Previous | None], rigs: list[Rig], arrays: RigArrays,
+                 x: np.ndarray, y: np.ndarray, psi: np.ndarray,
+                 wheel_steer: np.ndarray) -> tuple[GroundPose, np.ndarray] | None:
+    """The earlier solves' ground poses (V, F) and the frames whose answer stands: the same
+    frame count and wheels (dimensions), and a zero-rig pose and wheel steer that have not
+    moved. None where no frame of any vehicle stands."""
+    if len(previous) != len(rigs):
+        raise ValueError(f"{len(previous)} previous solves for {len(rigs)} vehicles")
+    v, f = x.shape
+    keep = np.zeros((v, f), dtype=bool)
+    position, rotation = np.zeros((v, f, 3)), np.zeros((v, f, 3, 3))
+    centre, suspension = np.zeros((v, f, 4, 3)), np.zeros((v, f, 4))
+    contact, off = np.zeros((v, f, 4, 3)), np.zeros((v, f, 4), dtype=bool)
+    for i, earlier in enumerate(previous):
+        if earlier is None:
+            continue
+        rig, m = earlier
+        if m.frame_count != f or rig.dimensions != rigs[i].dimensions:
+            continue
+        moved = np.maximum.reduce([np.abs(m.zero_xy[:, 0] - x[i]), np.abs(m.zero_xy[:, 1] - y[i]),
+                                   np.abs(m.heading - psi[i]),
+                                   np.abs(m.wheel_steer - wheel_steer[i]).max(axis=1)])
+        keep[i] = moved <= REUSE_TOLERANCE  # NaN never stands
+        position[i], rotation[i] = m.chassis[:, :3, 3], m.chassis[:, :3, :3]
+        centre[i], suspension[i] = m.wheels[:, :, :3, 3], m.suspension
+        contact[i], off[i] = m.contact, m.off_terrain
+    if not keep.any():
+        return None
+    return GroundPose(position, rotation, centre, suspension, contact, off), keep
 
 
 def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, fps: float,
@@ -199,11 +244,14 @@ def pose_from_state(rig: Rig, arrays: RigArrays, time: float, x: float, y: float
 
 def _pose(rigs: list[Rig], arrays: RigArrays, time: np.ndarray, x: np.ndarray, y: np.ndarray,
           psi: np.ndarray, speed: np.ndarray, steer: np.ndarray, terrain: object | None,
-          accel: np.ndarray | None = None, angles: np.ndarray | None = None) -> dict:
-    """Stages 5-7 for (V, F) zero-rig arrays (secondary angles computed unless given)."""
+          accel: np.ndarray | None = None, angles: np.ndarray | None = None,
+          reuse=None) -> dict:
+    """Stages 5-7 for (V, F) zero-rig arrays (secondary angles computed unless given;
+    ``reuse(wheel_steer)`` gives the ground answers that stand, see :func:`ground_reuse`)."""
     dt = float(time[1] - time[0]) if len(time) > 1 else 1.0 / 24.0
     wheel_steer = ackermann(arrays, steer)
-    ground = ground_stage(arrays, x, y, psi, terrain, wheel_yaw=wheel_steer)
+    ground = ground_stage(arrays, x, y, psi, terrain, wheel_yaw=wheel_steer,
+                          reuse=None if reuse is None else reuse(wheel_steer))
     curvature = np.tan(steer) / arrays.wheelbase[:, None]
     if accel is None:
         # Backward differences keep every stage causal: a frame never sees the future.

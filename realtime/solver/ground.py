@@ -96,20 +96,27 @@ class GroundStats:
 
 def ground_stage(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
                  terrain: Terrain | None = None, *, wheel_yaw: np.ndarray | None = None,
-                 method: str = "auto", samples: tuple[int, int] | None = None) -> GroundPose:
+                 method: str = "auto", samples: tuple[int, int] | None = None,
+                 reuse: tuple[GroundPose, np.ndarray] | None = None) -> GroundPose:
     """Ground stage for all vehicles; ``terrain=None`` is the flat zero plane.
 
     x, y, psi: (V, F) zero-rig pose. ``wheel_yaw`` (V, F, 4): optional per-wheel steer
-    relative to the heading, turning each footprint with its wheel.
+    relative to the heading, turning each footprint with its wheel. ``reuse``: an earlier
+    answer on the same terrain (V, F) and a (V, F) mask of the frames whose answer stands
+    (their pose has not changed); only the others are solved, each starting from the
+    frames before it as a full solve would (see :func:`~realtime.solver.ground_kernels.
+    ground_frames`).
     """
     return ground_detect(rigs, x, y, psi, terrain, wheel_yaw=wheel_yaw, method=method,
-                         samples=samples)[0]
+                         samples=samples, reuse=reuse)[0]
 
 
 def ground_detect(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
                   terrain: Terrain | None, *, wheel_yaw: np.ndarray | None = None,
                   method: str = "auto", samples: tuple[int, int] | None = None,
-                  rounds: int = 8, tolerance: float = 1e-4) -> tuple[GroundPose, GroundStats]:
+                  rounds: int = 8, tolerance: float = 1e-4,
+                  reuse: tuple[GroundPose, np.ndarray] | None = None,
+                  ) -> tuple[GroundPose, GroundStats]:
     """:func:`ground_stage` plus its :class:`GroundStats` (for benchmarks)."""
     x, y, psi = (np.asarray(a, dtype=float) for a in (x, y, psi))
     if terrain is None:
@@ -123,7 +130,7 @@ def ground_detect(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray
         raise ValueError("ground method 'grid' needs a heightfield terrain")
     v, f = x.shape
     geometry = frame_geometry(rigs, x, y, psi, wheel_yaw)
-    return _compiled(terrain, method, samples, rigs, v, f, geometry, rounds, tolerance)
+    return _compiled(terrain, method, samples, rigs, v, f, geometry, rounds, tolerance, reuse)
 
 
 def frame_geometry(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
@@ -137,19 +144,28 @@ def frame_geometry(rigs: RigArrays, x: np.ndarray, y: np.ndarray, psi: np.ndarra
                         np.ascontiguousarray(psi), yaw, steered, rigs.wheel_rest)
 
 
-def _compiled(terrain, method, samples, rigs, v, f, geometry, rounds,
-              tolerance) -> tuple[GroundPose, GroundStats]:
+def _compiled(terrain, method, samples, rigs, v, f, geometry, rounds, tolerance,
+              reuse) -> tuple[GroundPose, GroundStats]:
     """Grid and mesh: the fixed point per frame in :func:`ground_frames`."""
     n = v * f
     wx, wy, fx, fy = geometry[4:8]
     rays = calls = 0
     radius, half_width = rigs.wheel_radius, rigs.wheel_width / 2
+    out = _outputs(n, reuse)
+    todo = np.arange(n) if reuse is None else np.flatnonzero(~np.ravel(reuse[1]))
     if method == "mesh":
         along, across = samples or SEED_SAMPLES
         local = np.empty((n * 4 * along * across, 3), dtype=np.float32)
         ox, oy, _ = terrain.scene_offset
         seed_points(wx, wy, fx, fy, f, radius, half_width, along, across, 0.8, ox, oy, local)
-        seeds = terrain.cast_down_ids_local(local).reshape(n * 4, -1)
+        if len(todo) == n:
+            seeds = terrain.cast_down_ids_local(local).reshape(n * 4, -1)
+        else:  # rays only under the frames to solve
+            seeds = np.full((n * 4, along * across), -1, dtype=np.int32)
+            rows = (4 * todo[:, None] + np.arange(4)).ravel()
+            wanted = local.reshape(n * 4, along * across, 3)[rows].reshape(-1, 3)
+            seeds[rows] = terrain.cast_down_ids_local(wanted).reshape(len(rows), -1)
+            local = wanted
         rays, calls = len(local), 1
         ptr, idx, edge = terrain.adjacency
         stamp, stack, reached, mark = terrain.walk_scratch(2 * n * 4 * rounds)  # 2 passes
@@ -160,21 +176,33 @@ def _compiled(terrain, method, samples, rigs, v, f, geometry, rounds,
         data = (hf.heights, hf.origin[0], hf.origin[1], hf.spacing[0], hf.spacing[1])
         mark = 0
     rig = (radius, half_width, rigs.wheel_rest, rigs.suspension_travel)
-    position, rotation = np.empty((n, 3)), np.empty((n, 3, 3))
-    centre, suspension = np.empty((n, 4, 3)), np.empty((n, 4))
-    contact, found = np.empty((n, 4, 3)), np.empty((n, 4), dtype=np.bool_)
-    used = np.zeros(n, dtype=np.int64)
-    mean0 = np.empty(n)
-    out = (position, rotation, centre, suspension, contact, found, used, mean0)
+    position, rotation, centre, suspension, contact, found, used, mean0 = out
     fallback = np.full(n, np.nan)
-    mark = ground_frames(np.arange(n), f, geometry, rig, data, mark, fallback, rounds,
-                         tolerance, out)
+    mark = ground_frames(todo, f, geometry, rig, data, mark, fallback, rounds, tolerance, out)
     if not used.all():  # no wheel on terrain: the plane at the edge height under the car
         fallback[:] = edge_plane(terrain, geometry[0], geometry[1], np.repeat(radius[:, 2], f))
         ground_frames(np.flatnonzero(used == 0), f, geometry, rig, data, mark, fallback,
                       rounds, tolerance, out)
     pose = GroundPose.from_frames(v, f, position, rotation, centre, suspension, contact, found)
     return pose, GroundStats(method, rays, calls, int(used.max()))
+
+
+def _outputs(n: int, reuse: tuple[GroundPose, np.ndarray] | None) -> tuple:
+    """The kernel's output arrays for N frames, holding ``reuse``'s answer where it stands
+    (marked as solved in one round; its first-round mean is unknown, NaN)."""
+    if reuse is None:
+        return (np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 4, 3)), np.empty((n, 4)),
+                np.empty((n, 4, 3)), np.empty((n, 4), dtype=np.bool_),
+                np.zeros(n, dtype=np.int64), np.empty(n))
+    pose, keep = reuse
+    keep = np.ravel(keep)
+    if pose.position.shape[:2] != np.shape(reuse[1]) or keep.size != n:
+        raise ValueError(f"reuse: a ground pose and mask for {n} frames, got "
+                         f"{pose.position.shape[:2]} and {np.shape(reuse[1])}")
+    return (pose.position.reshape(n, 3).copy(), pose.rotation.reshape(n, 3, 3).copy(),
+            pose.wheel_center.reshape(n, 4, 3).copy(), pose.suspension.reshape(n, 4).copy(),
+            pose.contact.reshape(n, 4, 3).copy(), ~pose.off_terrain.reshape(n, 4),
+            keep.astype(np.int64), np.full(n, np.nan))
 
 
 def edge_plane(terrain: Terrain, px: np.ndarray, py: np.ndarray, rear_radius) -> np.ndarray:

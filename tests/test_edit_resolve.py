@@ -1,0 +1,114 @@
+"""Re-solving after an edit: only the frames the edit moved go through the ground stage,
+and the answer is the full solve's."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import realtime.solver as solver
+from realtime.app import edit
+from realtime.app.rigpanel import set_field
+from realtime.app.solving import solve_tracks
+from realtime.model.scene import load_scene
+from realtime.solver.ground import ground_detect
+from realtime.solver.rigarrays import RigArrays
+
+REPO = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def rough():
+    scene = load_scene(REPO / "scenes" / "rough")
+    doc = edit.Document(scene.take, tuple(t.rig for t in scene.tracks),
+                        tuple(str(t.rig_path) for t in scene.tracks))
+    return doc, scene.terrain, solve_tracks(doc, scene.terrain)
+
+
+def ground_frames_solved(monkeypatch) -> list[int]:
+    """Record how many frames each ground stage solves."""
+    counts = []
+    original = solver.ground_stage
+
+    def counting(*args, reuse=None, **kwargs):
+        x = args[1]
+        counts.append(x.size if reuse is None else int((~reuse[1]).sum()))
+        return original(*args, reuse=reuse, **kwargs)
+
+    monkeypatch.setattr(solver, "ground_stage", counting)
+    return counts
+
+
+@pytest.mark.parametrize("kind", ["move", "retime", "speed limit", "wheelbase"])
+def test_resolve_with_the_motion_before_equals_a_full_solve(rough, kind, monkeypatch) -> None:
+    doc, terrain, motions = rough
+    track, key = 0, 4
+    if kind == "move":
+        cmd = edit.move_keys(doc, track, [key], 0.8, -0.5)
+    elif kind == "retime":
+        cmd = edit.retime_keys(doc, track, [key], 0.5, doc.take.fps)
+    elif kind == "speed limit":
+        cmd = edit.change_rig(doc, doc.rig_files[track],
+                              set_field(doc.rigs[track], "limits", "max_speed_kmh", 12.0))
+    else:
+        cmd = edit.change_rig(doc, doc.rig_files[track],
+                              doc.rigs[track].with_dimensions(wheelbase=3.1))
+    after = cmd.apply(doc)
+    counts = ground_frames_solved(monkeypatch)
+    again = solve_tracks(after, terrain, [track], previous=[(doc.rigs[track], motions[track])])[0]
+    full = solve_tracks(after, terrain, [track])[0]
+    frames = motions[track].frame_count
+    assert counts[0] < frames if kind != "wheelbase" else counts[0] == frames
+    for name in solver.FINITE_FIELDS:
+        np.testing.assert_allclose(getattr(again, name), getattr(full, name), rtol=0, atol=1e-9,
+                                   err_msg=name)
+    assert [r.lateness for r in again.key_report] == [r.lateness for r in full.key_report]
+    # Before the first frame the edit reaches, nothing changed at all (new wheels change
+    # every frame).
+    moved = np.flatnonzero(np.abs(full.zero_xy - motions[track].zero_xy).max(axis=1) > 1e-9)
+    if len(moved) and kind != "wheelbase":
+        assert np.array_equal(again.body[: moved[0]], motions[track].body[: moved[0]])
+    if kind in ("move", "retime"):  # a key at 14 s leaves the first seconds alone
+        assert moved[0] > 5 * doc.take.fps
+
+
+def test_an_unchanged_track_solves_no_ground_frame(rough, monkeypatch) -> None:
+    doc, terrain, motions = rough
+    counts = ground_frames_solved(monkeypatch)
+    again = solve_tracks(doc, terrain, [1], previous=[(doc.rigs[1], motions[1])])[0]
+    assert counts == [0]
+    assert np.array_equal(again.body, motions[1].body)
+
+
+@pytest.mark.parametrize("method", ["grid", "mesh"])
+def test_ground_reuse_solves_only_the_rest_and_agrees_exactly(rough, method) -> None:
+    """Frames from f0 on re-solved from the frames before them: the full stage's answer,
+    bit for bit, on either contact finder (the mesh casts seed rays under those frames only).
+    """
+    doc, terrain, motions = rough
+    m = motions[2]
+    arrays = RigArrays.from_rigs([doc.rigs[2]])
+    x, y, psi = m.zero_xy[None, :, 0], m.zero_xy[None, :, 1].copy(), m.heading[None]
+    f0 = m.frame_count // 2
+    y[0, f0:] += 0.3  # the second half moved
+    yaw = m.wheel_steer[None]
+    before, _ = ground_detect(arrays, x, m.zero_xy[None, :, 1], psi, terrain, wheel_yaw=yaw,
+                              method=method)
+    full, full_stats = ground_detect(arrays, x, y, psi, terrain, wheel_yaw=yaw, method=method)
+    keep = np.zeros((1, m.frame_count), dtype=bool)
+    keep[0, :f0] = True
+    part, part_stats = ground_detect(arrays, x, y, psi, terrain, wheel_yaw=yaw, method=method,
+                                     reuse=(before, keep))
+    for name in ("position", "rotation", "wheel_center", "suspension", "contact", "off_terrain"):
+        assert np.array_equal(getattr(part, name), getattr(full, name)), name
+    if method == "mesh":
+        assert part_stats.rays < full_stats.rays
+
+
+def test_reuse_needs_the_same_frame_count(rough) -> None:
+    doc, terrain, motions = rough
+    short = replace(motions[0], time=motions[0].time[:-1])
+    again = solve_tracks(doc, terrain, [0], previous=[(doc.rigs[0], short)])[0]
+    assert np.array_equal(again.body, motions[0].body)
