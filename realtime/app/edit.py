@@ -25,7 +25,7 @@ from typing import Protocol
 
 from realtime.errors import FileFormatError, RealtimeError
 from realtime.model.atomic import write_atomic
-from realtime.model.bounds import MIN_KEY_GAP  # a retime stops this short of a neighbour
+from realtime.model.bounds import MAX_EASE, MIN_EASE, MIN_KEY_GAP  # MIN_KEY_GAP: retime margin
 from realtime.model.fields import read_text
 from realtime.model.rig import Rig, rig_from_dict, rig_to_dict, save_rig
 from realtime.model.take import DriverKey, Take, Track, save_take, take_from_dict, take_to_dict
@@ -332,6 +332,17 @@ def edit_key(doc: Document, index: int, key: int, label: str = "edit key",
     new = list(track.keys)
     new[key] = replace(new[key], **changes)
     return _replace(doc, index, new, label)
+
+
+def ease_key(doc: Document, index: int, key: int, side: str, ease: float | None) -> ReplaceTrack:
+    """Set a key's ease into it (``side="in"``) or out of it (``"out"``): its timing handle's
+    share of the time to the neighbouring key, clamped to [MIN_EASE, MAX_EASE]; ``None``
+    puts back the plain curve."""
+    if side not in ("in", "out"):
+        raise ValueError(f"ease side must be 'in' or 'out', got {side!r}")
+    if ease is not None:
+        ease = min(max(float(ease), MIN_EASE), MAX_EASE)
+    return edit_key(doc, index, key, f"ease {side}", **{f"ease_{side}": ease})
 
 
 def insert_key(doc: Document, index: int, t: float, x: float, y: float,

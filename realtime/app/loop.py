@@ -787,7 +787,8 @@ class App:
         car = self.live
         traj = car.trajectory()
         return {
-            "name": car.name, "x": car.x, "y": car.y, "heading": car.psi, "speed": car.speed,
+            "name": car.name, "time": car.time, "x": car.x, "y": car.y, "heading": car.psi,
+            "speed": car.speed,
             "steer": car.steer, "start": [float(traj.x[0]), float(traj.y[0]),
                                           float(traj.psi[0])],
             "max_abs_speed": float(np.max(np.abs(traj.speed))),

@@ -6,8 +6,12 @@ neighbouring key); click a row to select that vehicle; drag the playhead (the th
 white line) to scrub. Timing curve (the thesis's path step): distance along the path
 against time for the selected vehicle, intent and feasible, with its speed on a second
 axis that fits that vehicle; frames where a limit binds are shaded. Dragging a key's
-speed point pins the key's speed (``speed_kmh``). The vertical axes are locked, so a
-missed grab cannot pan the plot away; double-click fits the view again.
+speed point pins the key's speed (``speed_kmh``). A selected key shows its ease handles
+on the distance curve, along the curve's slope at the key (graph editors' weighted
+tangents): drag one in time to ease into the key (left handle) or out of it (right); a
+longer handle holds the key's speed for longer, so into a stop the vehicle slows earlier
+and more gently. The vertical axes are locked, so a missed grab cannot pan the plot away;
+double-click fits the view again.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import numpy as np
 
 from realtime.app import edit
 from realtime.app.actions import Act, Request
+from realtime.model.bounds import DEFAULT_EASE
 from realtime.model.conventions import KMH
 
 if TYPE_CHECKING:
@@ -26,6 +31,30 @@ if TYPE_CHECKING:
 PLAYHEAD_RGBA = (1.0, 1.0, 1.0, 0.95)
 SELECTED_RGBA = (1.0, 0.62, 0.1, 1.0)
 LIMIT_RGBA = (1.0, 0.35, 0.2, 1.0)
+EASE_RGBA = (0.55, 0.9, 1.0, 1.0)
+
+
+def ease_handles(keys, k: int, s_key: float, speed: float) -> list[tuple[str, float, float]]:
+    """Key ``k``'s ease handles on the timing curve: ``(side, time, distance)`` for the
+    side into it ("in", when a key comes before) and out of it ("out", when one follows),
+    each its ease's share of the gap away along the curve's slope ``speed`` (m/s)."""
+    key = keys[k]
+    out = []
+    if k > 0:
+        reach = (key.ease_in or DEFAULT_EASE) * (key.t - keys[k - 1].t)
+        out.append(("in", key.t - reach, s_key - speed * reach))
+    if k + 1 < len(keys):
+        reach = (key.ease_out or DEFAULT_EASE) * (keys[k + 1].t - key.t)
+        out.append(("out", key.t + reach, s_key + speed * reach))
+    return out
+
+
+def ease_from_handle(keys, k: int, side: str, t: float) -> float:
+    """The ease a handle dragged to time ``t`` asks for (before clamping)."""
+    key = keys[k]
+    if side == "in":
+        return (key.t - t) / (key.t - keys[k - 1].t)
+    return (t - key.t) / (keys[k + 1].t - key.t)
 
 
 def path_distance(xy: np.ndarray) -> np.ndarray:
@@ -219,8 +248,37 @@ class Timeline:
                 held = ("retime", i, k)
                 if changed:
                     self._retime(view, out, k, x)
+        held = self._eases(view, out, keys, t, s_intent) or held
         self._playhead(view, out)
         implot.end_plot()
+        return held
+
+    def _eases(self, view: UiView, out: list, keys, t: np.ndarray,
+               s_intent: np.ndarray) -> tuple[str, int, int] | None:
+        """The selected keys' ease handles on the distance curve, and their drags."""
+        implot = self.implot
+        i, held = view.selected, None
+        last = len(t) - 1
+        for k in sorted(view.selected_keys):
+            if k >= len(keys):
+                continue
+            f = min(max(int(round(keys[k].t * view.fps)), 0), last)
+            lo, hi = max(f - 1, 0), min(f + 1, last)
+            speed = float(s_intent[hi] - s_intent[lo]) / max(float(t[hi] - t[lo]), 1e-9)
+            for side, ht, hs in ease_handles(keys, k, float(s_intent[f]), speed):
+                implot.plot_line(f"##ease{k}{side}", np.array([keys[k].t, ht]),
+                                 np.array([float(s_intent[f]), hs]),
+                                 implot.Spec(line_color=EASE_RGBA))
+                number = (4000 if side == "in" else 5000) + k
+                changed, x, _, _, _, is_held = implot.drag_point(
+                    number, ht, hs, EASE_RGBA, 5.0, 0, False, False, False)
+                if is_held or changed:
+                    held = ("ease", i, k)
+                    if changed:
+                        ease = ease_from_handle(view.doc.tracks[i].keys, k, side, x)
+                        cmd = edit.ease_key(view.doc, i, k, side, ease)
+                        self._last_cmd = cmd
+                        out.append(_panel_edit(cmd, False))
         return held
 
 

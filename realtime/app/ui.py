@@ -22,6 +22,7 @@ from realtime.app.actions import Act, Request
 from realtime.app.events import EventQueue
 from realtime.app.rigpanel import rig_panel
 from realtime.app.timeline import Timeline
+from realtime.model.bounds import DEFAULT_EASE
 from realtime.model.conventions import KMH
 from realtime.model.motion import LIMIT_NAMES, LIMIT_STEER, Motion
 from realtime.render.overlays import FEASIBLE_COLOR, INTENT_COLOR, LIMIT_COLOR
@@ -450,11 +451,14 @@ class Ui:
                     out.append(_key_edit(view, k, name, value))
             for name, label, fmt in (("tan_in", "handle in", "%.2f m"),
                                      ("tan_out", "handle out", "%.2f m"),
-                                     ("speed_kmh", "speed", "%.1f km/h")):
+                                     ("speed_kmh", "speed", "%.1f km/h"),
+                                     ("ease_in", "ease in", "%.2f of gap"),
+                                     ("ease_out", "ease out", "%.2f of gap")):
                 current = getattr(key, name)
                 clicked, _ = imgui.checkbox(f"auto##{name}", current is None)
                 if clicked:
-                    out.append(_key_edit(view, k, name, None if current is not None else 1.0))
+                    start = DEFAULT_EASE if name.startswith("ease") else 1.0
+                    out.append(_key_edit(view, k, name, None if current is not None else start))
                 imgui.same_line()
                 imgui.begin_disabled(current is None)
                 imgui.set_next_item_width(110)
@@ -510,6 +514,8 @@ def _key_edit(view: UiView, key: int, name: str, value: object):
 
     if name in ("tan_in", "tan_out") and value is not None:
         value = max(float(value), edit.MIN_HANDLE)  # type: ignore[arg-type]
+    if name in ("ease_in", "ease_out"):
+        return PanelEdit(edit.ease_key(view.doc, view.selected, key, name[5:], value), True)
     if name == "t":
         track = view.doc.tracks[view.selected]
         cmd = edit.retime_keys(view.doc, view.selected, [key],

@@ -25,19 +25,22 @@ from realtime.model.atomic import write_atomic
 from realtime.model.bounds import (
     KEY_GAP_ROUNDING,
     MAX_COORD,
+    MAX_EASE,
     MAX_FPS,
     MAX_HANDLE,
     MAX_KEY_TIME,
     MAX_KEYS,
     MAX_SPEED_KMH,
     MAX_TRACKS,
+    MIN_EASE,
     MIN_KEY_GAP,
     frame_limit_problem,
 )
 from realtime.model.conventions import KMH
 from realtime.model.fields import FORMAT_VERSION, FieldReader, parse_document, read_text
 
-KEY_FIELDS = {"t", "x", "y", "heading_deg", "tan_in", "tan_out", "reverse", "speed_kmh"}
+KEY_FIELDS = {"t", "x", "y", "heading_deg", "tan_in", "tan_out", "reverse", "speed_kmh",
+              "ease_in", "ease_out"}
 TAKE_SOURCES = ("hand", "drive", "keyfit", "punch-in", "recovered")
 
 
@@ -47,7 +50,11 @@ class DriverKey:
 
     ``tan_in``/``tan_out`` are Bezier handle lengths (m) along the key's forward axis
     (``None``: a third of the chord). ``reverse`` means the vehicle backs into this key.
-    ``speed_kmh`` pins the timing curve's slope here.
+    ``speed_kmh`` pins the timing curve's slope here. ``ease_in``/``ease_out`` are the
+    timing curve's handles into and out of this key as a share of the time to the key
+    before/after (``None``: a third, the plain curve): more holds the speed near the key's
+    speed for longer, so a stronger ease into a stop slows the vehicle earlier and more
+    gently; the key's time, place and speed stay (graph editors' weighted tangents).
     """
 
     t: float
@@ -58,6 +65,8 @@ class DriverKey:
     tan_out: float | None = None
     reverse: bool = False
     speed_kmh: float | None = None
+    ease_in: float | None = None
+    ease_out: float | None = None
 
     @property
     def heading(self) -> float:
@@ -69,7 +78,7 @@ class DriverKey:
 
     def to_dict(self) -> dict:
         data: dict = {"t": self.t, "x": self.x, "y": self.y, "heading_deg": self.heading_deg}
-        for name in ("tan_in", "tan_out", "speed_kmh"):
+        for name in ("tan_in", "tan_out", "speed_kmh", "ease_in", "ease_out"):
             if getattr(self, name) is not None:
                 data[name] = getattr(self, name)
         if self.reverse:
@@ -247,6 +256,8 @@ def key_from_dict(reader: FieldReader) -> DriverKey:
         tan_out=reader.number("tan_out", positive=True, high=MAX_HANDLE),
         reverse=reader.boolean("reverse"),
         speed_kmh=reader.number("speed_kmh", non_negative=True, high=MAX_SPEED_KMH),
+        ease_in=reader.number("ease_in", low=MIN_EASE, high=MAX_EASE),
+        ease_out=reader.number("ease_out", low=MIN_EASE, high=MAX_EASE),
     )
 
 

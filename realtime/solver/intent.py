@@ -25,10 +25,12 @@ from realtime.errors import InputError as KeyInputError
 from realtime.model.bounds import (
     KEY_GAP_ROUNDING,
     MAX_COORD,
+    MAX_EASE,
     MAX_HANDLE,
     MAX_KEY_TIME,
     MAX_KEYS,
     MAX_SPEED_KMH,
+    MIN_EASE,
     MIN_KEY_GAP,
     MIN_MOVING_SPEED,
 )
@@ -44,6 +46,8 @@ from realtime.solver.layout import (
     I_SPEED,
     I_X,
     I_Y,
+    K_EASE_IN,
+    K_EASE_OUT,
     K_HEADING,
     K_REVERSE,
     K_SPEED,
@@ -60,7 +64,7 @@ from realtime.solver.layout import (
     TABLE_ROWS,
 )
 from realtime.solver.path import TABLE_SAMPLES, build_segments, param_at, pose_on_segment
-from realtime.solver.timing import build_slopes, hermite
+from realtime.solver.timing import build_slopes, eased
 
 
 @dataclass(frozen=True)
@@ -87,9 +91,11 @@ def check_keys(keys: Sequence[DriverKey], track: int | str) -> None:
     for i, k in enumerate(keys):
         where = f"track {track}: key {i}"
         values = {"t": k.t, "x": k.x, "y": k.y, "heading_deg": k.heading_deg,
-                  "tan_in": k.tan_in, "tan_out": k.tan_out, "speed_kmh": k.speed_kmh}
+                  "tan_in": k.tan_in, "tan_out": k.tan_out, "speed_kmh": k.speed_kmh,
+                  "ease_in": k.ease_in, "ease_out": k.ease_out}
         for name, value in values.items():
-            if value is None and name in ("tan_in", "tan_out", "speed_kmh"):
+            if value is None and name in ("tan_in", "tan_out", "speed_kmh", "ease_in",
+                                          "ease_out"):
                 continue
             if not isinstance(value, int | float) or not math.isfinite(value):
                 raise KeyInputError(f"{where}: {name} must be a finite number, got {value!r}")
@@ -105,6 +111,11 @@ def check_keys(keys: Sequence[DriverKey], track: int | str) -> None:
             if value is not None and not 0.0 < value <= MAX_HANDLE:
                 raise KeyInputError(f"{where}: {name} must lie in (0, {MAX_HANDLE:g}] m, "
                                     f"got {value:g}")
+        for name in ("ease_in", "ease_out"):
+            value = getattr(k, name)
+            if value is not None and not MIN_EASE <= value <= MAX_EASE:
+                raise KeyInputError(f"{where}: {name} must lie in [{MIN_EASE:g}, {MAX_EASE:g}] "
+                                    f"(a share of the time to the next key), got {value:g}")
         if k.speed_kmh is not None and not 0.0 <= k.speed_kmh <= MAX_SPEED_KMH:
             raise KeyInputError(f"{where}: speed_kmh must lie in [0, {MAX_SPEED_KMH:g}], "
                                 f"got {k.speed_kmh:g}")
@@ -123,6 +134,10 @@ def _speed(k: DriverKey) -> float:
     return 0.0 if k.speed < MIN_MOVING_SPEED else k.speed
 
 
+def _or_nan(value: float | None) -> float:
+    return np.nan if value is None else value
+
+
 def pack_keys(keys_list: Sequence[Sequence[DriverKey]],
               names: Sequence[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Keys as (V, K + 1, KEY_COLUMNS) (one spare row per vehicle) and counts (V,).
@@ -138,11 +153,12 @@ def pack_keys(keys_list: Sequence[Sequence[DriverKey]],
     for v, keys in enumerate(keys_list):
         if not keys:
             check_track_keys(keys, track(v))
-        rows = [(k.t, k.x, k.y, k.heading, np.nan if k.tan_in is None else k.tan_in,
-                 np.nan if k.tan_out is None else k.tan_out, float(k.reverse),
-                 _speed(k)) for k in keys]
+        rows = [(k.t, k.x, k.y, k.heading, _or_nan(k.tan_in), _or_nan(k.tan_out),
+                 float(k.reverse), _speed(k), _or_nan(k.ease_in), _or_nan(k.ease_out))
+                for k in keys]
         if len(rows) == 1:  # a parked vehicle: hold its one key
-            rows.append((rows[0][0] + 1.0, *rows[0][1:4], np.nan, np.nan, 0.0, np.nan))
+            rows.append((rows[0][0] + 1.0, *rows[0][1:4], np.nan, np.nan, 0.0, np.nan, np.nan,
+                         np.nan))
         previous = -math.inf
         for row in rows[: len(keys)]:
             # One test per key on good input (a NaN or inf anywhere makes the sum one).
@@ -267,7 +283,8 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
         run = 0
         prev_heading = kv[0, K_HEADING]
         for f in range(time.shape[0]):
-            s, ds, _, seg_t = hermite(time[f], times, start, slope, count)
+            s, ds, _, seg_t = eased(time[f], times, start, slope, kv[:, K_EASE_IN],
+                                    kv[:, K_EASE_OUT], count)
             while run < n_stops - 2 and time[f] >= times[stop_keys[run + 1]]:
                 run += 1
             # the segment holding distance s (the last one starting at or before s)

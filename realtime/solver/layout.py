@@ -8,9 +8,10 @@ the compiled code, so a name costs nothing over the number it stands for.
 from __future__ import annotations
 
 # -- driver keys, packed per vehicle: (V, K, KEY_COLUMNS), SI units; NaN handle or speed
-#    means automatic (solver/path.py, intent.py, report.py)
-K_T, K_X, K_Y, K_HEADING, K_TAN_IN, K_TAN_OUT, K_REVERSE, K_SPEED = range(8)
-KEY_COLUMNS = 8
+#    means automatic (solver/path.py, intent.py, report.py); NaN ease: the plain curve
+K_T, K_X, K_Y, K_HEADING, K_TAN_IN, K_TAN_OUT, K_REVERSE, K_SPEED, K_EASE_IN, K_EASE_OUT = \
+    range(10)
+KEY_COLUMNS = 10
 
 # -- the intent per frame: (V, FRAME_ROWS, F) (intent.py)
 I_X, I_Y, I_HEADING, I_CURVATURE, I_SPEED, I_DISTANCE, I_DIRECTION, I_RUN = range(8)

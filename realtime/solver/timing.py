@@ -70,3 +70,71 @@ def evaluate_timing(t: np.ndarray, times: np.ndarray, dist: np.ndarray,
     """Distance and speed at times t (for tests and tools; the solver calls the kernel)."""
     out = np.array([hermite(float(x), times, dist, slope, len(times))[:2] for x in t])
     return out[:, 0], out[:, 1]
+
+
+@njit(cache=True)
+def _bezier(u: float, p: float, q: float) -> tuple:
+    """The unit cubic Bezier 0, p, 1 - q, 1 at u: value, first and second derivative."""
+    w = 1.0 - u
+    value = 3.0 * p * u * w * w + 3.0 * (1.0 - q) * u * u * w + u * u * u
+    first = 3.0 * (p * w * w + 2.0 * (1.0 - p - q) * u * w + q * u * u)
+    second = 6.0 * ((1.0 - q - 2.0 * p) * w + (2.0 * q - 1.0 + p) * u)
+    return value, first, second
+
+
+@njit(cache=True)
+def eased(t: float, times: np.ndarray, dist: np.ndarray, slope: np.ndarray,
+          ease_in: np.ndarray, ease_out: np.ndarray, count: int) -> tuple:
+    """:func:`hermite` with the keys' eases (NaN: the plain curve, exactly :func:`hermite`).
+
+    A segment from key i to i + 1 is a cubic Bezier in (time, distance) whose handles leave
+    key i along its speed for ``ease_out[i]`` of the segment's time and reach key i + 1
+    along its speed over the last ``ease_in[i + 1]`` (graph editors' weighted tangents; a
+    third each is the Hermite curve). The keys' times, distances and speeds stay, so speed
+    stays continuous; a longer handle keeps the speed near the key's for longer. Handles
+    sharing more than the whole segment are scaled to fit, and shortened where the curve
+    would otherwise run backwards (the Bezier's distance must not decrease).
+    """
+    if t < times[0] or t > times[count - 1]:
+        return hermite(t, times, dist, slope, count)
+    lo = bracket(times, count, t)
+    a, b = ease_out[lo], ease_in[lo + 1]
+    h, ds = times[lo + 1] - times[lo], dist[lo + 1] - dist[lo]
+    if (math.isnan(a) and math.isnan(b)) or ds <= 0.0:
+        return hermite(t, times, dist, slope, count)
+    a = 1.0 / 3.0 if math.isnan(a) else a
+    b = 1.0 / 3.0 if math.isnan(b) else b
+    if a + b > 1.0:
+        a, b = a / (a + b), b / (a + b)
+    p, q = a * slope[lo] * h / ds, b * slope[lo + 1] * h / ds  # shares of the distance
+    excess = p + q - math.sqrt(p * q)  # the Bezier's distance is monotone while <= 1
+    if excess > 1.0:
+        a, b, p, q = a / excess, b / excess, p / excess, q / excess
+    x = (t - times[lo]) / h
+    # u with time(u) = x: Newton, kept inside a shrinking bracket (time(u) increases).
+    u, u_lo, u_hi = x, 0.0, 1.0
+    for _ in range(40):
+        value, first, _ = _bezier(u, a, b)
+        miss = value - x
+        if abs(miss) < 1e-13:
+            break
+        if miss > 0.0:
+            u_hi = u
+        else:
+            u_lo = u
+        step = u - miss / first
+        u = step if u_lo < step < u_hi else 0.5 * (u_lo + u_hi)
+    _, tu, tuu = _bezier(u, a, b)
+    su_value, su, suu = _bezier(u, p, q)
+    s = dist[lo] + ds * su_value
+    v = ds / h * su / tu
+    acc = ds / (h * h) * (suu * tu - su * tuu) / (tu * tu * tu)
+    return s, v, acc, lo
+
+
+def evaluate_eased(t: np.ndarray, times: np.ndarray, dist: np.ndarray, slope: np.ndarray,
+                   ease_in: np.ndarray, ease_out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distance and speed at times t with eases (for tests and tools)."""
+    out = np.array([eased(float(x), times, dist, slope, ease_in, ease_out, len(times))[:2]
+                    for x in t])
+    return out[:, 0], out[:, 1]
