@@ -112,3 +112,31 @@ def test_reuse_needs_the_same_frame_count(rough) -> None:
     short = replace(motions[0], time=motions[0].time[:-1])
     again = solve_tracks(doc, terrain, [0], previous=[(doc.rigs[0], short)])[0]
     assert np.array_equal(again.body, motions[0].body)
+
+
+def test_a_budgeted_resolve_shows_the_playhead_at_once_and_finishes_as_a_full_solve(
+        rough, monkeypatch) -> None:
+    doc, terrain, motions = rough
+    track, budget = 0, 60
+    after = edit.move_keys(doc, track, [1], 0.6, 0.4).apply(doc)  # moves almost every frame
+    full = solve_tracks(after, terrain, [track])[0]
+    playhead = full.frame_count - 40  # far beyond the budget
+    counts = ground_frames_solved(monkeypatch)
+    first = solve_tracks(after, terrain, [track], previous=[(doc.rigs[track], motions[track])],
+                         budget=budget, playhead=playhead)[0]
+    assert first.ground_pending is not None and counts == [budget + 1]
+    # The frame on screen is right at once (within the ground's own tolerance), and the
+    # frames the budget reached are final.
+    assert np.abs(first.body[playhead] - full.body[playhead]).max() < 2e-3
+    done = first.ground_pending
+    np.testing.assert_allclose(first.body[:done], full.body[:done], rtol=0, atol=1e-9)
+    steps, motion = 0, first
+    while motion.ground_pending is not None:
+        motion = solve_tracks(after, terrain, [track], previous=[(after.rigs[track], motion)],
+                              budget=budget, playhead=playhead)[0]
+        steps += 1
+    assert steps == int(np.ceil((full.frame_count - done) / budget))
+    assert max(counts) <= budget + 1
+    for name in solver.FINITE_FIELDS:
+        np.testing.assert_allclose(getattr(motion, name), getattr(full, name), rtol=0,
+                                   atol=1e-9, err_msg=name)

@@ -40,7 +40,7 @@ from realtime.app.input import Controls, ControlScript, GlfwInputPoller
 from realtime.app.overlaycache import OverlayCache
 from realtime.app.recordmode import RecordMode
 from realtime.app.simclock import FIXED_DT, SimClock
-from realtime.app.solving import solve_tracks
+from realtime.app.solving import GROUND_BUDGET, finish_pending, solve_tracks
 from realtime.capture.drive import LiveVehicle
 from realtime.capture.journal import journal_path
 from realtime.capture.recording import recovered_take
@@ -364,7 +364,8 @@ class App:
         self.scene.take = doc.take
         if touched:  # only the frames the edit moved go through the ground stage again
             frames = self.view.frames
-            solved = solve_tracks(doc, self.scene.terrain, touched, previous=earlier)
+            solved = solve_tracks(doc, self.scene.terrain, touched, previous=earlier,
+                                  budget=GROUND_BUDGET, playhead=self.playback.frame)
             for i, motion in zip(touched, solved, strict=True):
                 frames = frames.replace(i, motion)
             self.view.frames = frames
@@ -374,6 +375,18 @@ class App:
         self.state.selected_keys = frozenset(k for k in keys if k < count)
         self.playback.duration = doc.take.duration
         self.refresh_overlays()
+
+    def _finish_solves(self) -> None:
+        """An edit's re-solve left frames to finish (its ground, beyond the budget): one more
+        step of it this frame."""
+        if not any(m.ground_pending is not None for m in self.view.motions):
+            return
+        frames = self.view.frames
+        for i, motion in finish_pending(self.shown_doc, self.scene.terrain, self.view.motions,
+                                        self.playback.frame).items():
+            frames = frames.replace(i, motion)
+        self.view.frames = frames
+        self.view.motions = frames.motions
 
     def refresh_overlays(self) -> None:
         """Paths, key gizmos and the selection; only what changed is rebuilt."""
@@ -622,6 +635,7 @@ class App:
         if self.state.message and self.clock() > self.state.message_until:
             self.state.message = ""
         self.recorder.frame()
+        self._finish_solves()
         self._maybe_autosave()
 
     def step(self, dt: float, controls: Controls) -> None:

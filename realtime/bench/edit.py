@@ -23,7 +23,7 @@ import numpy as np
 from realtime.app import edit
 from realtime.app.overlaycache import track_lines
 from realtime.app.rigpanel import set_field
-from realtime.app.solving import solve_tracks
+from realtime.app.solving import GROUND_BUDGET, finish_pending, solve_tracks
 from realtime.model.scene import load_scene
 from realtime.render import overlays
 from realtime.render.frames import MotionFrames
@@ -72,6 +72,8 @@ class Timings:
 
     totals: list[float] = field(default_factory=list)
     solves: list[float] = field(default_factory=list)
+    rest: list[float] = field(default_factory=list)  # finishing the ground, next frames
+    steps: list[int] = field(default_factory=list)  # displayed frames those took
     full: list[float] = field(default_factory=list)
     apart: float = 0.0
 
@@ -80,7 +82,8 @@ def time_edits(kind: str, repeats: int, doc: edit.Document, terrain: object,
                motions: list, compare: bool = False) -> Timings:
     """Timings of ``repeats`` edits; edits accumulate like a user's drags do. The edited
     vehicle re-solves as the app does it: given its motion before the edit, only the frames
-    the edit moved go through the ground stage again."""
+    the edit moved go through the ground stage again, at most ``GROUND_BUDGET`` of them (the
+    playhead's among them) in the edit's frame and the rest over the next frames."""
     history = edit.History(doc)
     rng = np.random.default_rng(3)
     frames = MotionFrames(list(motions))
@@ -91,12 +94,14 @@ def time_edits(kind: str, repeats: int, doc: edit.Document, terrain: object,
         touched = history.do(edit_for(kind, history.doc, rng))
         solve_start = time.perf_counter()
         earlier = [(before.rigs[i], motions[i]) for i in touched]
-        solved_motions = solve_tracks(history.doc, terrain, touched, previous=earlier)
+        playhead = n % frames.frame_count
+        solved_motions = solve_tracks(history.doc, terrain, touched, previous=earlier,
+                                      budget=GROUND_BUDGET, playhead=playhead)
         solved = time.perf_counter()
         for i, motion in zip(touched, solved_motions, strict=True):
             frames = frames.replace(i, motion)
             motions[i] = motion
-        frames.pose(n % frames.frame_count)
+        frames.pose(playhead)
         for i in touched:  # the edited vehicle's path and key lines, welded for drawing
             intent, over = track_lines(history.doc.tracks[i].keys, motions[i], (1, 1, 1),
                                        1.0, True, True)
@@ -104,6 +109,14 @@ def time_edits(kind: str, repeats: int, doc: edit.Document, terrain: object,
         end = time.perf_counter()
         out.totals.append((end - start) * 1e3)
         out.solves.append((solved - solve_start) * 1e3)
+        rest_start, steps = time.perf_counter(), 0
+        while any(motions[i].ground_pending is not None for i in touched):
+            for i, motion in finish_pending(history.doc, terrain, motions, playhead).items():
+                motions[i] = motion
+            steps += 1
+        out.rest.append((time.perf_counter() - rest_start) * 1e3)
+        out.steps.append(steps)
+        solved_motions = [motions[i] for i in touched]
         if compare:  # the same edit solved in full, for the figures and the agreement
             full_start = time.perf_counter()
             full = solve_tracks(history.doc, terrain, touched)
@@ -136,7 +149,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"load average {os.getloadavg()[0]:.2f} (other work on the machine slows every row)")
     print("total: command, re-solve, frame stack and the edited vehicle's lines; solve: the "
           "solver's work alone (the target: inside one 60 Hz frame, 16.7 ms)")
-    head = f"{'edit':>11} {'total med':>10} {'total p95':>10} {'solve med':>10} {'solve p95':>10}"
+    print(f"the rest of the ground (over {GROUND_BUDGET} frames) is finished over the next "
+          "frames: 'rest' is that work in all, 'frames' how many displayed frames it took")
+    head = (f"{'edit':>11} {'total med':>10} {'total p95':>10} {'solve med':>10} "
+            f"{'solve p95':>10} {'rest med':>9} {'frames':>6}")
     if args.compare:
         head += f" {'full med':>9} {'full p95':>9} {'apart m':>8}"
     print(head + f" {'target':>7}")
@@ -148,7 +164,8 @@ def run(args: argparse.Namespace) -> int:
         inside = "met" if solve_med <= FRAME_MS and solve_p95 <= FRAME_MS else "missed"
         ok &= inside == "met"
         row = (f"{kind:>11} {statistics.median(t.totals):>10.2f} {_p95(t.totals):>10.2f} "
-               f"{solve_med:>10.2f} {solve_p95:>10.2f}")
+               f"{solve_med:>10.2f} {solve_p95:>10.2f} {statistics.median(t.rest):>9.2f} "
+               f"{max(t.steps):>6}")
         if args.compare:
             row += f" {statistics.median(t.full):>9.2f} {_p95(t.full):>9.2f} {t.apart:>8.1e}"
         print(row + f" {inside:>7}")

@@ -67,6 +67,9 @@ class Motion:
     off_terrain: np.ndarray  # (F, 4) bool: wheel found no terrain under it
     wheel_rest: np.ndarray  # (4, 3) wheel centres in the vehicle frame at rest
     key_report: list[KeyReport] = field(default_factory=list)
+    # An editor's re-solve in progress: from this frame on the ground stage's answer is
+    # provisional (an earlier solve's), to be finished by the next re-solve; None: final.
+    ground_pending: int | None = None
 
     @property
     def frame_count(self) -> int:

@@ -60,7 +60,8 @@ def solve(rig: Rig, keys: Keys, terrain: object | None = None, fps: float = 24.0
 def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object | None = None,
                fps: float = 24.0, frames: int | None = None,
                names: Sequence[str] | None = None,
-               previous: Sequence[Previous | None] | None = None) -> list[Motion]:
+               previous: Sequence[Previous | None] | None = None,
+               ground_budget: int | None = None, playhead: int | None = None) -> list[Motion]:
     """Solve every vehicle on one shared timeline.
 
     Default ``frames``: up to the latest key, and on until every vehicle has come to rest
@@ -73,7 +74,12 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
     (within ``REUSE_TOLERANCE``) and the rig's wheels are the same, its ground answer
     stands and only the changed frames go through the ground stage (the costly one); every
     other stage runs in full, so the motion is a full solve's within the ground stage's own
-    tolerance.
+    tolerance. ``ground_budget`` (with ``previous``) caps the frames each vehicle sends
+    through the ground stage in this call: the rest keep the earlier answer for now and
+    the motion's ``ground_pending`` says from which frame; solving again with that motion
+    as ``previous`` goes on from there (in order, so the finished answer is the same).
+    Frame ``playhead`` is solved in any case (from its provisional neighbours, within the
+    ground's tolerance), so the frame on screen is right at once.
     """
     if len(rigs) != len(keys_list):
         raise ValueError(f"{len(rigs)} rigs but {len(keys_list)} key lists")
@@ -105,9 +111,18 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
         time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, int(frames))
     v = len(rigs)
     x, y, psi, speed, steer, progress = (out[:, i] for i in range(6))
-    reuse = None if previous is None or terrain is None else \
-        lambda wheel_steer: ground_reuse(previous, list(rigs), arrays, x, y, psi, wheel_steer)
-    pose = _pose(list(rigs), arrays, time, x, y, psi, speed, steer, terrain, reuse=reuse)
+    pending: list[int | None] = [None] * v
+
+    def reuse(wheel_steer: np.ndarray) -> tuple[GroundPose, np.ndarray] | None:
+        found = ground_reuse(previous, list(rigs), arrays, x, y, psi, wheel_steer,
+                             ground_budget, playhead)
+        if found is None:
+            return None
+        pending[:] = found[2]
+        return found[0], found[1]
+
+    pose = _pose(list(rigs), arrays, time, x, y, psi, speed, steer, terrain,
+                 reuse=None if previous is None or terrain is None else reuse)
     lateness, miss = key_report_kernel(time, progress, x, y, block.key_distance, block.keys,
                                        block.key_input_count)
     motions = []
@@ -116,7 +131,7 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
                   for k, key in enumerate(keys_list[i])]
         intent_xy = block.frames[i, I_X:I_Y + 1].T
         motions.append(_motion(names[i], fps, time, pose, i, intent_xy,
-                               block.frames[i, I_HEADING], flags[i], report))
+                               block.frames[i, I_HEADING], flags[i], report, pending[i]))
     for m in motions:
         check_finite(m)
     return motions
@@ -162,14 +177,18 @@ REUSE_TOLERANCE = 1e-9  # m and rad: a zero-rig pose this close keeps its ground
 
 
 def ground_reuse(previous: Sequence[Previous | None], rigs: list[Rig], arrays: RigArrays,
-                 x: np.ndarray, y: np.ndarray, psi: np.ndarray,
-                 wheel_steer: np.ndarray) -> tuple[GroundPose, np.ndarray] | None:
-    """The earlier solves' ground poses (V, F) and the frames whose answer stands: the same
-    frame count and wheels (dimensions), and a zero-rig pose and wheel steer that have not
-    moved. None where no frame of any vehicle stands."""
+                 x: np.ndarray, y: np.ndarray, psi: np.ndarray, wheel_steer: np.ndarray,
+                 budget: int | None = None, playhead: int | None = None,
+                 ) -> tuple[GroundPose, np.ndarray, list[int | None]] | None:
+    """The earlier solves' ground poses (V, F), the frames whose answer stands (the same
+    frame count and wheels (dimensions), a zero-rig pose and wheel steer that have not
+    moved, and a final answer there) and per vehicle the first frame left provisional by
+    ``budget`` (see :func:`solve_many`). None where no earlier answer is of use."""
     if len(previous) != len(rigs):
         raise ValueError(f"{len(previous)} previous solves for {len(rigs)} vehicles")
     v, f = x.shape
+    pending: list[int | None] = [None] * v
+    usable = False
     keep = np.zeros((v, f), dtype=bool)
     position, rotation = np.zeros((v, f, 3)), np.zeros((v, f, 3, 3))
     centre, suspension = np.zeros((v, f, 4, 3)), np.zeros((v, f, 4))
@@ -180,16 +199,34 @@ def ground_reuse(previous: Sequence[Previous | None], rigs: list[Rig], arrays: R
         rig, m = earlier
         if m.frame_count != f or rig.dimensions != rigs[i].dimensions:
             continue
+        usable = True
         moved = np.maximum.reduce([np.abs(m.zero_xy[:, 0] - x[i]), np.abs(m.zero_xy[:, 1] - y[i]),
                                    np.abs(m.heading - psi[i]),
                                    np.abs(m.wheel_steer - wheel_steer[i]).max(axis=1)])
         keep[i] = moved <= REUSE_TOLERANCE  # NaN never stands
+        if m.ground_pending is not None:
+            keep[i, m.ground_pending:] = False
+        if budget is not None:
+            pending[i] = _budget(keep[i], max(int(budget), 1), playhead)
         position[i], rotation[i] = m.chassis[:, :3, 3], m.chassis[:, :3, :3]
         centre[i], suspension[i] = m.wheels[:, :, :3, 3], m.suspension
         contact[i], off[i] = m.contact, m.off_terrain
-    if not keep.any():
+    if not usable or not (keep.any() or any(p is not None for p in pending)):
         return None
-    return GroundPose(position, rotation, centre, suspension, contact, off), keep
+    return GroundPose(position, rotation, centre, suspension, contact, off), keep, pending
+
+
+def _budget(keep: np.ndarray, budget: int, playhead: int | None) -> int | None:
+    """Leave all but the first ``budget`` frames to solve (and the playhead's) for a later
+    call, in ``keep`` (F,) in place; the first frame left, or None when none is."""
+    todo = np.flatnonzero(~keep)
+    if len(todo) <= budget:
+        return None
+    first = int(todo[budget])
+    keep[first:] = True
+    if playhead is not None and first <= playhead < len(keep) and playhead in todo:
+        keep[playhead] = False
+    return first
 
 
 def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, fps: float,
@@ -274,8 +311,10 @@ def _pose(rigs: list[Rig], arrays: RigArrays, time: np.ndarray, x: np.ndarray, y
 
 
 def _motion(name: str, fps: float, time: np.ndarray, pose: dict, i: int, intent_xy: np.ndarray,
-            intent_heading: np.ndarray, flags: np.ndarray, report: list[KeyReport]) -> Motion:
+            intent_heading: np.ndarray, flags: np.ndarray, report: list[KeyReport],
+            ground_pending: int | None = None) -> Motion:
     return Motion(
         name=name, fps=fps, time=time, intent_xy=intent_xy, intent_heading=intent_heading,
-        limit_flags=flags, key_report=report, **{k: a[i] for k, a in pose.items()},
+        limit_flags=flags, key_report=report, ground_pending=ground_pending,
+        **{k: a[i] for k, a in pose.items()},
     )
