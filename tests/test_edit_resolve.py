@@ -140,3 +140,21 @@ def test_a_budgeted_resolve_shows_the_playhead_at_once_and_finishes_as_a_full_so
     for name in solver.FINITE_FIELDS:
         np.testing.assert_allclose(getattr(motion, name), getattr(full, name), rtol=0,
                                    atol=1e-9, err_msg=name)
+
+
+def test_finish_pending_steps_only_the_tracks_in_progress(rough) -> None:
+    from realtime.app.solving import GROUND_BUDGET, finish_pending
+
+    doc, terrain, motions = rough
+    after = edit.move_keys(doc, 2, [1], -0.5, 0.3).apply(doc)
+    first = solve_tracks(after, terrain, [2], previous=[(doc.rigs[2], motions[2])],
+                         budget=GROUND_BUDGET, playhead=0)[0]
+    assert first.ground_pending is not None
+    shown = [motions[0], motions[1], first]
+    stepped = finish_pending(after, terrain, shown, playhead=0)
+    assert list(stepped) == [2]
+    while shown[2].ground_pending is not None:
+        shown[2] = finish_pending(after, terrain, shown, playhead=0)[2]
+    full = solve_tracks(after, terrain, [2])[0]
+    np.testing.assert_allclose(shown[2].body, full.body, rtol=0, atol=1e-9)
+    assert finish_pending(after, terrain, shown) == {}
