@@ -42,6 +42,7 @@ def commands(doc: edit.Document) -> list[edit.Command]:
         edit.toggle_reverse(doc, 0, [2]),
         edit.reset_handles(doc, 0, [1]),
         edit.edit_key(doc, 0, 2, speed_kmh=40.0),
+        edit.ease_key(doc, 0, 2, "in", 0.7),
         edit.drag_handle(doc, 0, 1, "out", 3.0, 27.0),
         edit.drag_handle(doc, 0, 2, "in", 5.0, 30.0, keep_heading=True),
         edit.bend_segment(doc, 0, 1, 0.5, 8.0, 26.0),
@@ -50,7 +51,7 @@ def commands(doc: edit.Document) -> list[edit.Command]:
     ]
 
 
-@pytest.mark.parametrize("index", range(15))
+@pytest.mark.parametrize("index", range(16))
 def test_each_command_applies_undoes_and_redoes_exactly(index):
     doc = make_doc()
     cmd = commands(doc)[index]
@@ -156,11 +157,14 @@ def build(kind: str, doc: edit.Document, track: int, k: int, pick: int,
         return edit.delete_keys(doc, track, [k])
     if kind == "reverse":
         return edit.toggle_reverse(doc, track, [k])
+    if kind == "ease":
+        return edit.ease_key(doc, track, k, "in" if pick % 2 else "out", abs(amount) / 3)
     return edit.change_rig(doc, doc.rig_files[track],
                            replace(doc.rigs[track], limits=Limits(max_speed_kmh=50 + pick)))
 
 
-EDIT_KINDS = ["move", "rotate", "retime", "insert", "delete", "reverse", "rig", "undo", "redo"]
+EDIT_KINDS = ["move", "rotate", "retime", "insert", "delete", "reverse", "ease", "rig", "undo",
+              "redo"]
 
 
 @settings(max_examples=5, deadline=None)

@@ -72,6 +72,7 @@ class Timings:
 
     totals: list[float] = field(default_factory=list)
     solves: list[float] = field(default_factory=list)
+    solve_cpu: list[float] = field(default_factory=list)  # the solve's CPU time (thread)
     rest: list[float] = field(default_factory=list)  # finishing the ground, next frames
     steps: list[int] = field(default_factory=list)  # displayed frames those took
     full: list[float] = field(default_factory=list)
@@ -92,12 +93,12 @@ def time_edits(kind: str, repeats: int, doc: edit.Document, terrain: object,
         start = time.perf_counter()
         before = history.doc
         touched = history.do(edit_for(kind, history.doc, rng))
-        solve_start = time.perf_counter()
+        solve_start, cpu_start = time.perf_counter(), time.thread_time()
         earlier = [(before.rigs[i], motions[i]) for i in touched]
         playhead = n % frames.frame_count
         solved_motions = solve_tracks(history.doc, terrain, touched, previous=earlier,
                                       budget=GROUND_BUDGET, playhead=playhead)
-        solved = time.perf_counter()
+        solved, cpu_end = time.perf_counter(), time.thread_time()
         for i, motion in zip(touched, solved_motions, strict=True):
             frames = frames.replace(i, motion)
             motions[i] = motion
@@ -109,6 +110,7 @@ def time_edits(kind: str, repeats: int, doc: edit.Document, terrain: object,
         end = time.perf_counter()
         out.totals.append((end - start) * 1e3)
         out.solves.append((solved - solve_start) * 1e3)
+        out.solve_cpu.append((cpu_end - cpu_start) * 1e3)
         rest_start, steps = time.perf_counter(), 0
         while any(motions[i].ground_pending is not None for i in touched):
             for i, motion in finish_pending(history.doc, terrain, motions, playhead).items():
@@ -149,10 +151,12 @@ def run(args: argparse.Namespace) -> int:
     print(f"load average {os.getloadavg()[0]:.2f} (other work on the machine slows every row)")
     print("total: command, re-solve, frame stack and the edited vehicle's lines; solve: the "
           "solver's work alone (the target: inside one 60 Hz frame, 16.7 ms)")
+    print("cpu p95: the solve's own CPU time (wall time less the time the shared machine ran "
+          "other work meanwhile)")
     print(f"the rest of the ground (over {GROUND_BUDGET} frames) is finished over the next "
           "frames: 'rest' is that work in all, 'frames' how many displayed frames it took")
     head = (f"{'edit':>11} {'total med':>10} {'total p95':>10} {'solve med':>10} "
-            f"{'solve p95':>10} {'rest med':>9} {'frames':>6}")
+            f"{'solve p95':>10} {'cpu p95':>8} {'rest med':>9} {'frames':>6}")
     if args.compare:
         head += f" {'full med':>9} {'full p95':>9} {'apart m':>8}"
     print(head + f" {'target':>7}")
@@ -164,7 +168,8 @@ def run(args: argparse.Namespace) -> int:
         inside = "met" if solve_med <= FRAME_MS and solve_p95 <= FRAME_MS else "missed"
         ok &= inside == "met"
         row = (f"{kind:>11} {statistics.median(t.totals):>10.2f} {_p95(t.totals):>10.2f} "
-               f"{solve_med:>10.2f} {solve_p95:>10.2f} {statistics.median(t.rest):>9.2f} "
+               f"{solve_med:>10.2f} {solve_p95:>10.2f} {_p95(t.solve_cpu):>8.2f} "
+               f"{statistics.median(t.rest):>9.2f} "
                f"{max(t.steps):>6}")
         if args.compare:
             row += f" {statistics.median(t.full):>9.2f} {_p95(t.full):>9.2f} {t.apart:>8.1e}"
