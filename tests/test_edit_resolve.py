@@ -158,3 +158,24 @@ def test_finish_pending_steps_only_the_tracks_in_progress(rough) -> None:
     full = solve_tracks(after, terrain, [2])[0]
     np.testing.assert_allclose(shown[2].body, full.body, rtol=0, atol=1e-9)
     assert finish_pending(after, terrain, shown) == {}
+
+
+def test_a_playhead_in_a_hold_beyond_the_budget_is_shown_right(rough) -> None:
+    """A vehicle standing at its last key for 3 s; both keys of the stand move: the frame on
+    screen in the stand is solved at once, not copied from a provisional frame before it."""
+    doc, terrain, _ = rough
+    keys = doc.tracks[0].keys
+    held = keys + (replace(keys[-1], t=keys[-1].t + 3.0),)
+    tracks = (replace(doc.tracks[0], keys=held), *doc.tracks[1:])
+    start = edit.Document(replace(doc.take, tracks=tracks), doc.rigs, doc.rig_files)
+    before = solve_tracks(start, terrain, [0])[0]
+    last = len(held) - 1
+    after = edit.move_keys(start, 0, [last - 1, last], 0.0, 0.6).apply(start)
+    full = solve_tracks(after, terrain, [0])[0]
+    playhead = full.frame_count - 5
+    still = np.all(full.zero_xy[playhead - 3:playhead + 1] == full.zero_xy[playhead], axis=1)
+    assert still.all(), "the playhead stands in the hold"
+    first = solve_tracks(after, terrain, [0], previous=[(start.rigs[0], before)], budget=20,
+                         playhead=playhead)[0]
+    assert first.ground_pending is not None and first.ground_pending < playhead
+    assert np.abs(first.body[playhead] - full.body[playhead]).max() < 2e-3

@@ -207,7 +207,11 @@ def ground_reuse(previous: Sequence[Previous | None], rigs: list[Rig], arrays: R
         if m.ground_pending is not None:
             keep[i, m.ground_pending:] = False
         if budget is not None:
-            pending[i] = _budget(keep[i], max(int(budget), 1), playhead)
+            still = np.zeros(f, dtype=bool)  # posed exactly as the frame before (a hold)
+            still[1:] = ((x[i, 1:] == x[i, :-1]) & (y[i, 1:] == y[i, :-1])
+                         & (psi[i, 1:] == psi[i, :-1])
+                         & (wheel_steer[i, 1:] == wheel_steer[i, :-1]).all(axis=1))
+            pending[i] = _budget(keep[i], max(int(budget), 1), playhead, still)
         position[i], rotation[i] = m.chassis[:, :3, 3], m.chassis[:, :3, :3]
         centre[i], suspension[i] = m.wheels[:, :, :3, 3], m.suspension
         contact[i], off[i] = m.contact, m.off_terrain
@@ -216,16 +220,22 @@ def ground_reuse(previous: Sequence[Previous | None], rigs: list[Rig], arrays: R
     return GroundPose(position, rotation, centre, suspension, contact, off), keep, pending
 
 
-def _budget(keep: np.ndarray, budget: int, playhead: int | None) -> int | None:
+def _budget(keep: np.ndarray, budget: int, playhead: int | None,
+            still: np.ndarray) -> int | None:
     """Leave all but the first ``budget`` frames to solve (and the playhead's) for a later
-    call, in ``keep`` (F,) in place; the first frame left, or None when none is."""
+    call, in ``keep`` (F,) in place; the first frame left, or None when none is. A playhead
+    in a hold (``still``: posed as the frame before, which the ground copies) is solved
+    from the hold's first frame."""
     todo = np.flatnonzero(~keep)
     if len(todo) <= budget:
         return None
     first = int(todo[budget])
     keep[first:] = True
     if playhead is not None and first <= playhead < len(keep) and playhead in todo:
-        keep[playhead] = False
+        start = playhead
+        while start > first and still[start]:
+            start -= 1
+        keep[start:playhead + 1] = False
     return first
 
 
