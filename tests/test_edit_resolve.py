@@ -107,11 +107,25 @@ def test_ground_reuse_solves_only_the_rest_and_agrees_exactly(rough, method) -> 
         assert part_stats.rays < full_stats.rays
 
 
-def test_reuse_needs_the_same_frame_count(rough) -> None:
+@pytest.mark.parametrize("budget", [None, 50])
+def test_a_longer_take_reuses_the_frames_the_earlier_solve_had(rough, budget,
+                                                               monkeypatch) -> None:
+    """Retiming the last key later lengthens the take: the frames both solves have stand,
+    the new ones are solved (provisionally holding the earlier last frame meanwhile)."""
     doc, terrain, motions = rough
-    short = replace(motions[0], time=motions[0].time[:-1])
-    again = solve_tracks(doc, terrain, [0], previous=[(doc.rigs[0], short)])[0]
-    assert np.array_equal(again.body, motions[0].body)
+    last = len(doc.tracks[2].keys) - 1
+    after = edit.retime_keys(doc, 2, [last], 1.0, doc.take.fps).apply(doc)
+    assert after.take.frame_count > motions[2].frame_count
+    full = solve_tracks(after, terrain, [2])[0]
+    counts = ground_frames_solved(monkeypatch)
+    motion = solve_tracks(after, terrain, [2], previous=[(doc.rigs[2], motions[2])],
+                          budget=budget, playhead=0)[0]
+    assert counts[0] < full.frame_count
+    assert np.isfinite(motion.body).all() and np.all(motion.chassis[:, 2, 2] > 0.5)  # upright
+    while motion.ground_pending is not None:
+        motion = solve_tracks(after, terrain, [2], previous=[(after.rigs[2], motion)],
+                              budget=budget)[0]
+    np.testing.assert_allclose(motion.body, full.body, rtol=0, atol=1e-9)
 
 
 def test_a_budgeted_resolve_shows_the_playhead_at_once_and_finishes_as_a_full_solve(

@@ -114,7 +114,7 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
     pending: list[int | None] = [None] * v
 
     def reuse(wheel_steer: np.ndarray) -> tuple[GroundPose, np.ndarray] | None:
-        found = ground_reuse(previous, list(rigs), arrays, x, y, psi, wheel_steer,
+        found = ground_reuse(previous, list(rigs), arrays, x, y, psi, wheel_steer, fps,
                              ground_budget, playhead)
         if found is None:
             return None
@@ -178,12 +178,13 @@ REUSE_TOLERANCE = 1e-9  # m and rad: a zero-rig pose this close keeps its ground
 
 def ground_reuse(previous: Sequence[Previous | None], rigs: list[Rig], arrays: RigArrays,
                  x: np.ndarray, y: np.ndarray, psi: np.ndarray, wheel_steer: np.ndarray,
-                 budget: int | None = None, playhead: int | None = None,
+                 fps: float, budget: int | None = None, playhead: int | None = None,
                  ) -> tuple[GroundPose, np.ndarray, list[int | None]] | None:
     """The earlier solves' ground poses (V, F), the frames whose answer stands (the same
-    frame count and wheels (dimensions), a zero-rig pose and wheel steer that have not
-    moved, and a final answer there) and per vehicle the first frame left provisional by
-    ``budget`` (see :func:`solve_many`). None where no earlier answer is of use."""
+    frame rate and wheels (dimensions), a frame the earlier solve had, a zero-rig pose and
+    wheel steer that have not moved, and a final answer there) and per vehicle the first
+    frame left provisional by ``budget`` (see :func:`solve_many`). None where no earlier
+    answer is of use."""
     if len(previous) != len(rigs):
         raise ValueError(f"{len(previous)} previous solves for {len(rigs)} vehicles")
     v, f = x.shape
@@ -197,13 +198,15 @@ def ground_reuse(previous: Sequence[Previous | None], rigs: list[Rig], arrays: R
         if earlier is None:
             continue
         rig, m = earlier
-        if m.frame_count != f or rig.dimensions != rigs[i].dimensions:
+        if m.fps != fps or rig.dimensions != rigs[i].dimensions:
             continue
         usable = True
-        moved = np.maximum.reduce([np.abs(m.zero_xy[:, 0] - x[i]), np.abs(m.zero_xy[:, 1] - y[i]),
-                                   np.abs(m.heading - psi[i]),
-                                   np.abs(m.wheel_steer - wheel_steer[i]).max(axis=1)])
-        keep[i] = moved <= REUSE_TOLERANCE  # NaN never stands
+        n = min(f, m.frame_count)  # a retimed last key lengthens or shortens the take
+        moved = np.maximum.reduce([np.abs(m.zero_xy[:n, 0] - x[i, :n]),
+                                   np.abs(m.zero_xy[:n, 1] - y[i, :n]),
+                                   np.abs(m.heading[:n] - psi[i, :n]),
+                                   np.abs(m.wheel_steer[:n] - wheel_steer[i, :n]).max(axis=1)])
+        keep[i, :n] = moved <= REUSE_TOLERANCE  # NaN never stands
         if m.ground_pending is not None:
             keep[i, m.ground_pending:] = False
         if budget is not None:
@@ -212,9 +215,11 @@ def ground_reuse(previous: Sequence[Previous | None], rigs: list[Rig], arrays: R
                          & (psi[i, 1:] == psi[i, :-1])
                          & (wheel_steer[i, 1:] == wheel_steer[i, :-1]).all(axis=1))
             pending[i] = _budget(keep[i], max(int(budget), 1), playhead, still)
-        position[i], rotation[i] = m.chassis[:, :3, 3], m.chassis[:, :3, :3]
-        centre[i], suspension[i] = m.wheels[:, :, :3, 3], m.suspension
-        contact[i], off[i] = m.contact, m.off_terrain
+        # Frames past the earlier solve's end hold its last answer until they are solved.
+        frames = np.minimum(np.arange(f), n - 1)
+        position[i], rotation[i] = m.chassis[frames, :3, 3], m.chassis[frames, :3, :3]
+        centre[i], suspension[i] = m.wheels[frames, :, :3, 3], m.suspension[frames]
+        contact[i], off[i] = m.contact[frames], m.off_terrain[frames]
     if not usable or not (keep.any() or any(p is not None for p in pending)):
         return None
     return GroundPose(position, rotation, centre, suspension, contact, off), keep, pending
