@@ -6,7 +6,12 @@ re-solves only the edited vehicle, ground included, puts its motion back among t
 others and reads the frame's pose for all vehicles: what the program does between a
 mouse move and the redrawn frame (the edited vehicle's path and key lines welded for
 drawing included), less the GL upload. Prints median and 95th percentile of the whole and
-of the solver's work alone, whose target is one 60 Hz frame (16.7 ms).
+of the solver's work alone, whose target is one 60 Hz frame (16.7 ms), and that work's CPU
+time (on a shared machine the wall-time tail is mostly other programs' turns).
+
+The edited vehicle re-solves as the app does it (:mod:`realtime.app.solving`): from its
+motion before the edit, at most ``GROUND_BUDGET`` ground frames (the playhead's among
+them) in the edit's frame and the rest over the next frames, timed as "rest".
 """
 
 from __future__ import annotations
