@@ -40,7 +40,7 @@ from realtime.app.input import Controls, ControlScript, GlfwInputPoller
 from realtime.app.overlaycache import OverlayCache
 from realtime.app.recordmode import RecordMode
 from realtime.app.simclock import FIXED_DT, SimClock
-from realtime.app.solving import solve_tracks
+from realtime.app.solving import GROUND_BUDGET, finish_pending, solve_tracks
 from realtime.capture.drive import LiveVehicle
 from realtime.capture.journal import journal_path
 from realtime.capture.recording import recovered_take
@@ -357,14 +357,16 @@ class App:
         if len(doc.tracks) != len(self.scene.tracks):
             self._sync_tracks(doc)
             touched = ()
+        earlier = [(self.scene.tracks[i].rig, self.view.motions[i]) for i in touched]
         for i in touched:
             self.scene.tracks[i] = replace(self.scene.tracks[i], keys=doc.tracks[i].keys,
                                            rig=doc.rigs[i])
         self.scene.take = doc.take
-        if touched:
+        if touched:  # only the frames the edit moved go through the ground stage again
             frames = self.view.frames
-            for i, motion in zip(touched, solve_tracks(doc, self.scene.terrain, touched),
-                                 strict=True):
+            solved = solve_tracks(doc, self.scene.terrain, touched, previous=earlier,
+                                  budget=GROUND_BUDGET, playhead=self.playback.frame)
+            for i, motion in zip(touched, solved, strict=True):
                 frames = frames.replace(i, motion)
             self.view.frames = frames
             self.view.motions = frames.motions
@@ -373,6 +375,18 @@ class App:
         self.state.selected_keys = frozenset(k for k in keys if k < count)
         self.playback.duration = doc.take.duration
         self.refresh_overlays()
+
+    def _finish_solves(self) -> None:
+        """An edit's re-solve left frames to finish (its ground, beyond the budget): one more
+        step of it this frame."""
+        if not any(m.ground_pending is not None for m in self.view.motions):
+            return
+        frames = self.view.frames
+        for i, motion in finish_pending(self.shown_doc, self.scene.terrain, self.view.motions,
+                                        self.playback.frame).items():
+            frames = frames.replace(i, motion)
+        self.view.frames = frames
+        self.view.motions = frames.motions
 
     def refresh_overlays(self) -> None:
         """Paths, key gizmos and the selection; only what changed is rebuilt."""
@@ -621,6 +635,7 @@ class App:
         if self.state.message and self.clock() > self.state.message_until:
             self.state.message = ""
         self.recorder.frame()
+        self._finish_solves()
         self._maybe_autosave()
 
     def step(self, dt: float, controls: Controls) -> None:
@@ -792,7 +807,8 @@ class App:
         car = self.live
         traj = car.trajectory()
         return {
-            "name": car.name, "x": car.x, "y": car.y, "heading": car.psi, "speed": car.speed,
+            "name": car.name, "time": car.time, "x": car.x, "y": car.y, "heading": car.psi,
+            "speed": car.speed,
             "steer": car.steer, "start": [float(traj.x[0]), float(traj.y[0]),
                                           float(traj.psi[0])],
             "max_abs_speed": float(np.max(np.abs(traj.speed))),

@@ -19,7 +19,7 @@ from realtime.model.motion import KeyReport, Motion
 from realtime.model.rig import Rig
 from realtime.model.take import DriverKey
 from realtime.solver.assemble import assemble
-from realtime.solver.ground import ground_stage
+from realtime.solver.ground import GroundPose, ground_stage
 from realtime.solver.intent import IntentBlock, check_keys, intent_block
 from realtime.solver.layout import I_HEADING, I_X, I_Y
 from realtime.solver.limits import OUT_ROWS, integrate_zero_rig, limit_rows
@@ -33,6 +33,7 @@ __all__ = ["Motion", "pose_from_state", "pose_from_trajectory", "settle_report",
            "solve_many"]
 
 Keys = Sequence[DriverKey]
+Previous = tuple[Rig, Motion]  # an earlier solve of a vehicle: its rig and its motion
 COAST_DECEL = 3.0  # m/s^2: a track that ends moving rolls to a stop this gently
 SETTLE_CAP = 30.0  # s after the latest key: the default range ends here at the latest
 
@@ -58,13 +59,27 @@ def solve(rig: Rig, keys: Keys, terrain: object | None = None, fps: float = 24.0
 
 def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object | None = None,
                fps: float = 24.0, frames: int | None = None,
-               names: Sequence[str] | None = None) -> list[Motion]:
+               names: Sequence[str] | None = None,
+               previous: Sequence[Previous | None] | None = None,
+               ground_budget: int | None = None, playhead: int | None = None) -> list[Motion]:
     """Solve every vehicle on one shared timeline.
 
     Default ``frames``: up to the latest key, and on until every vehicle has come to rest
     at its last key (a late vehicle is never cut off mid-manoeuvre), at most
     ``SETTLE_CAP`` seconds after the latest key (:func:`settle_report` says which).
     Vehicles hold their first key's pose before it and their last key's after it.
+
+    ``previous`` (per vehicle, or None): an earlier solve of the same vehicle on the same
+    terrain, for an editor re-solving after an edit. Where its zero-rig pose is unchanged
+    (within ``REUSE_TOLERANCE``) and the rig's wheels are the same, its ground answer
+    stands and only the changed frames go through the ground stage (the costly one); every
+    other stage runs in full, so the motion is a full solve's within the ground stage's own
+    tolerance. ``ground_budget`` (with ``previous``) caps the frames each vehicle sends
+    through the ground stage in this call: the rest keep the earlier answer for now and
+    the motion's ``ground_pending`` says from which frame; solving again with that motion
+    as ``previous`` goes on from there (in order, so the finished answer is the same).
+    Frame ``playhead`` is solved in any case (from its provisional neighbours, within the
+    ground's tolerance), so the frame on screen is right at once.
     """
     if len(rigs) != len(keys_list):
         raise ValueError(f"{len(rigs)} rigs but {len(keys_list)} key lists")
@@ -96,7 +111,18 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
         time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, int(frames))
     v = len(rigs)
     x, y, psi, speed, steer, progress = (out[:, i] for i in range(6))
-    pose = _pose(list(rigs), arrays, time, x, y, psi, speed, steer, terrain)
+    pending: list[int | None] = [None] * v
+
+    def reuse(wheel_steer: np.ndarray) -> tuple[GroundPose, np.ndarray] | None:
+        found = ground_reuse(previous, list(rigs), arrays, x, y, psi, wheel_steer, fps,
+                             ground_budget, playhead)
+        if found is None:
+            return None
+        pending[:] = found[2]
+        return found[0], found[1]
+
+    pose = _pose(list(rigs), arrays, time, x, y, psi, speed, steer, terrain,
+                 reuse=None if previous is None or terrain is None else reuse)
     lateness, miss = key_report_kernel(time, progress, x, y, block.key_distance, block.keys,
                                        block.key_input_count)
     motions = []
@@ -105,7 +131,7 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
                   for k, key in enumerate(keys_list[i])]
         intent_xy = block.frames[i, I_X:I_Y + 1].T
         motions.append(_motion(names[i], fps, time, pose, i, intent_xy,
-                               block.frames[i, I_HEADING], flags[i], report))
+                               block.frames[i, I_HEADING], flags[i], report, pending[i]))
     for m in motions:
         check_finite(m)
     return motions
@@ -145,6 +171,77 @@ def settle_report(motions: Sequence[Motion], keys_list: Sequence[Keys]) -> list[
             lines.append(f"{m.name}: comes to rest at {rest:.2f} s, {rest - last_key:.2f} s "
                          "after the last key")
     return lines
+
+
+REUSE_TOLERANCE = 1e-9  # m and rad: a zero-rig pose this close keeps its ground answer
+
+
+def ground_reuse(previous: Sequence[Previous | None], rigs: list[Rig], arrays: RigArrays,
+                 x: np.ndarray, y: np.ndarray, psi: np.ndarray, wheel_steer: np.ndarray,
+                 fps: float, budget: int | None = None, playhead: int | None = None,
+                 ) -> tuple[GroundPose, np.ndarray, list[int | None]] | None:
+    """The earlier solves' ground poses (V, F), the frames whose answer stands (the same
+    frame rate and wheels (dimensions), a frame the earlier solve had, a zero-rig pose and
+    wheel steer that have not moved, and a final answer there) and per vehicle the first
+    frame left provisional by ``budget`` (see :func:`solve_many`). None where no earlier
+    answer is of use."""
+    if len(previous) != len(rigs):
+        raise ValueError(f"{len(previous)} previous solves for {len(rigs)} vehicles")
+    v, f = x.shape
+    pending: list[int | None] = [None] * v
+    usable = False
+    keep = np.zeros((v, f), dtype=bool)
+    position, rotation = np.zeros((v, f, 3)), np.zeros((v, f, 3, 3))
+    centre, suspension = np.zeros((v, f, 4, 3)), np.zeros((v, f, 4))
+    contact, off = np.zeros((v, f, 4, 3)), np.zeros((v, f, 4), dtype=bool)
+    for i, earlier in enumerate(previous):
+        if earlier is None:
+            continue
+        rig, m = earlier
+        if m.fps != fps or rig.dimensions != rigs[i].dimensions:
+            continue
+        usable = True
+        n = min(f, m.frame_count)  # a retimed last key lengthens or shortens the take
+        moved = np.maximum.reduce([np.abs(m.zero_xy[:n, 0] - x[i, :n]),
+                                   np.abs(m.zero_xy[:n, 1] - y[i, :n]),
+                                   np.abs(m.heading[:n] - psi[i, :n]),
+                                   np.abs(m.wheel_steer[:n] - wheel_steer[i, :n]).max(axis=1)])
+        keep[i, :n] = moved <= REUSE_TOLERANCE  # NaN never stands
+        if m.ground_pending is not None:
+            keep[i, m.ground_pending:] = False
+        if budget is not None:
+            still = np.zeros(f, dtype=bool)  # posed exactly as the frame before (a hold)
+            still[1:] = ((x[i, 1:] == x[i, :-1]) & (y[i, 1:] == y[i, :-1])
+                         & (psi[i, 1:] == psi[i, :-1])
+                         & (wheel_steer[i, 1:] == wheel_steer[i, :-1]).all(axis=1))
+            pending[i] = _budget(keep[i], max(int(budget), 1), playhead, still)
+        # Frames past the earlier solve's end hold its last answer until they are solved.
+        frames = np.minimum(np.arange(f), n - 1)
+        position[i], rotation[i] = m.chassis[frames, :3, 3], m.chassis[frames, :3, :3]
+        centre[i], suspension[i] = m.wheels[frames, :, :3, 3], m.suspension[frames]
+        contact[i], off[i] = m.contact[frames], m.off_terrain[frames]
+    if not usable or not (keep.any() or any(p is not None for p in pending)):
+        return None
+    return GroundPose(position, rotation, centre, suspension, contact, off), keep, pending
+
+
+def _budget(keep: np.ndarray, budget: int, playhead: int | None,
+            still: np.ndarray) -> int | None:
+    """Leave all but the first ``budget`` frames to solve (and the playhead's) for a later
+    call, in ``keep`` (F,) in place; the first frame left, or None when none is. A playhead
+    in a hold (``still``: posed as the frame before, which the ground copies) is solved
+    from the hold's first frame."""
+    todo = np.flatnonzero(~keep)
+    if len(todo) <= budget:
+        return None
+    first = int(todo[budget])
+    keep[first:] = True
+    if playhead is not None and first <= playhead < len(keep) and playhead in todo:
+        start = playhead
+        while start > first and still[start]:
+            start -= 1
+        keep[start:playhead + 1] = False
+    return first
 
 
 def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, fps: float,
@@ -199,11 +296,14 @@ def pose_from_state(rig: Rig, arrays: RigArrays, time: float, x: float, y: float
 
 def _pose(rigs: list[Rig], arrays: RigArrays, time: np.ndarray, x: np.ndarray, y: np.ndarray,
           psi: np.ndarray, speed: np.ndarray, steer: np.ndarray, terrain: object | None,
-          accel: np.ndarray | None = None, angles: np.ndarray | None = None) -> dict:
-    """Stages 5-7 for (V, F) zero-rig arrays (secondary angles computed unless given)."""
+          accel: np.ndarray | None = None, angles: np.ndarray | None = None,
+          reuse=None) -> dict:
+    """Stages 5-7 for (V, F) zero-rig arrays (secondary angles computed unless given;
+    ``reuse(wheel_steer)`` gives the ground answers that stand, see :func:`ground_reuse`)."""
     dt = float(time[1] - time[0]) if len(time) > 1 else 1.0 / 24.0
     wheel_steer = ackermann(arrays, steer)
-    ground = ground_stage(arrays, x, y, psi, terrain, wheel_yaw=wheel_steer)
+    ground = ground_stage(arrays, x, y, psi, terrain, wheel_yaw=wheel_steer,
+                          reuse=None if reuse is None else reuse(wheel_steer))
     curvature = np.tan(steer) / arrays.wheelbase[:, None]
     if accel is None:
         # Backward differences keep every stage causal: a frame never sees the future.
@@ -226,8 +326,10 @@ def _pose(rigs: list[Rig], arrays: RigArrays, time: np.ndarray, x: np.ndarray, y
 
 
 def _motion(name: str, fps: float, time: np.ndarray, pose: dict, i: int, intent_xy: np.ndarray,
-            intent_heading: np.ndarray, flags: np.ndarray, report: list[KeyReport]) -> Motion:
+            intent_heading: np.ndarray, flags: np.ndarray, report: list[KeyReport],
+            ground_pending: int | None = None) -> Motion:
     return Motion(
         name=name, fps=fps, time=time, intent_xy=intent_xy, intent_heading=intent_heading,
-        limit_flags=flags, key_report=report, **{k: a[i] for k, a in pose.items()},
+        limit_flags=flags, key_report=report, ground_pending=ground_pending,
+        **{k: a[i] for k, a in pose.items()},
     )

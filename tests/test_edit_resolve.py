@@ -1,0 +1,195 @@
+"""Re-solving after an edit: only the frames the edit moved go through the ground stage,
+and the answer is the full solve's."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import realtime.solver as solver
+from realtime.app import edit
+from realtime.app.rigpanel import set_field
+from realtime.app.solving import solve_tracks
+from realtime.model.scene import load_scene
+from realtime.solver.ground import ground_detect
+from realtime.solver.rigarrays import RigArrays
+
+REPO = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def rough():
+    scene = load_scene(REPO / "scenes" / "rough")
+    doc = edit.Document(scene.take, tuple(t.rig for t in scene.tracks),
+                        tuple(str(t.rig_path) for t in scene.tracks))
+    return doc, scene.terrain, solve_tracks(doc, scene.terrain)
+
+
+def ground_frames_solved(monkeypatch) -> list[int]:
+    """Record how many frames each ground stage solves."""
+    counts = []
+    original = solver.ground_stage
+
+    def counting(*args, reuse=None, **kwargs):
+        x = args[1]
+        counts.append(x.size if reuse is None else int((~reuse[1]).sum()))
+        return original(*args, reuse=reuse, **kwargs)
+
+    monkeypatch.setattr(solver, "ground_stage", counting)
+    return counts
+
+
+@pytest.mark.parametrize("kind", ["move", "retime", "speed limit", "wheelbase"])
+def test_resolve_with_the_motion_before_equals_a_full_solve(rough, kind, monkeypatch) -> None:
+    doc, terrain, motions = rough
+    track, key = 0, 4
+    if kind == "move":
+        cmd = edit.move_keys(doc, track, [key], 0.8, -0.5)
+    elif kind == "retime":
+        cmd = edit.retime_keys(doc, track, [key], 0.5, doc.take.fps)
+    elif kind == "speed limit":
+        cmd = edit.change_rig(doc, doc.rig_files[track],
+                              set_field(doc.rigs[track], "limits", "max_speed_kmh", 12.0))
+    else:
+        cmd = edit.change_rig(doc, doc.rig_files[track],
+                              doc.rigs[track].with_dimensions(wheelbase=3.1))
+    after = cmd.apply(doc)
+    counts = ground_frames_solved(monkeypatch)
+    again = solve_tracks(after, terrain, [track], previous=[(doc.rigs[track], motions[track])])[0]
+    full = solve_tracks(after, terrain, [track])[0]
+    frames = motions[track].frame_count
+    assert counts[0] < frames if kind != "wheelbase" else counts[0] == frames
+    for name in solver.FINITE_FIELDS:
+        np.testing.assert_allclose(getattr(again, name), getattr(full, name), rtol=0, atol=1e-9,
+                                   err_msg=name)
+    assert [r.lateness for r in again.key_report] == [r.lateness for r in full.key_report]
+    # Before the first frame the edit reaches, nothing changed at all (new wheels change
+    # every frame).
+    moved = np.flatnonzero(np.abs(full.zero_xy - motions[track].zero_xy).max(axis=1) > 1e-9)
+    if len(moved) and kind != "wheelbase":
+        assert np.array_equal(again.body[: moved[0]], motions[track].body[: moved[0]])
+    if kind in ("move", "retime"):  # a key at 14 s leaves the first seconds alone
+        assert moved[0] > 5 * doc.take.fps
+
+
+def test_an_unchanged_track_solves_no_ground_frame(rough, monkeypatch) -> None:
+    doc, terrain, motions = rough
+    counts = ground_frames_solved(monkeypatch)
+    again = solve_tracks(doc, terrain, [1], previous=[(doc.rigs[1], motions[1])])[0]
+    assert counts == [0]
+    assert np.array_equal(again.body, motions[1].body)
+
+
+@pytest.mark.parametrize("method", ["grid", "mesh"])
+def test_ground_reuse_solves_only_the_rest_and_agrees_exactly(rough, method) -> None:
+    """Frames from f0 on re-solved from the frames before them: the full stage's answer,
+    bit for bit, on either contact finder (the mesh casts seed rays under those frames only).
+    """
+    doc, terrain, motions = rough
+    m = motions[2]
+    arrays = RigArrays.from_rigs([doc.rigs[2]])
+    x, y, psi = m.zero_xy[None, :, 0], m.zero_xy[None, :, 1].copy(), m.heading[None]
+    f0 = m.frame_count // 2
+    y[0, f0:] += 0.3  # the second half moved
+    yaw = m.wheel_steer[None]
+    before, _ = ground_detect(arrays, x, m.zero_xy[None, :, 1], psi, terrain, wheel_yaw=yaw,
+                              method=method)
+    full, full_stats = ground_detect(arrays, x, y, psi, terrain, wheel_yaw=yaw, method=method)
+    keep = np.zeros((1, m.frame_count), dtype=bool)
+    keep[0, :f0] = True
+    part, part_stats = ground_detect(arrays, x, y, psi, terrain, wheel_yaw=yaw, method=method,
+                                     reuse=(before, keep))
+    for name in ("position", "rotation", "wheel_center", "suspension", "contact", "off_terrain"):
+        assert np.array_equal(getattr(part, name), getattr(full, name)), name
+    if method == "mesh":
+        assert part_stats.rays < full_stats.rays
+
+
+@pytest.mark.parametrize("budget", [None, 50])
+def test_a_longer_take_reuses_the_frames_the_earlier_solve_had(rough, budget,
+                                                               monkeypatch) -> None:
+    """Retiming the last key later lengthens the take: the frames both solves have stand,
+    the new ones are solved (provisionally holding the earlier last frame meanwhile)."""
+    doc, terrain, motions = rough
+    last = len(doc.tracks[2].keys) - 1
+    after = edit.retime_keys(doc, 2, [last], 1.0, doc.take.fps).apply(doc)
+    assert after.take.frame_count > motions[2].frame_count
+    full = solve_tracks(after, terrain, [2])[0]
+    counts = ground_frames_solved(monkeypatch)
+    motion = solve_tracks(after, terrain, [2], previous=[(doc.rigs[2], motions[2])],
+                          budget=budget, playhead=0)[0]
+    assert counts[0] < full.frame_count
+    assert np.isfinite(motion.body).all() and np.all(motion.chassis[:, 2, 2] > 0.5)  # upright
+    while motion.ground_pending is not None:
+        motion = solve_tracks(after, terrain, [2], previous=[(after.rigs[2], motion)],
+                              budget=budget)[0]
+    np.testing.assert_allclose(motion.body, full.body, rtol=0, atol=1e-9)
+
+
+def test_a_budgeted_resolve_shows_the_playhead_at_once_and_finishes_as_a_full_solve(
+        rough, monkeypatch) -> None:
+    doc, terrain, motions = rough
+    track, budget = 0, 60
+    after = edit.move_keys(doc, track, [1], 0.6, 0.4).apply(doc)  # moves almost every frame
+    full = solve_tracks(after, terrain, [track])[0]
+    playhead = full.frame_count - 40  # far beyond the budget
+    counts = ground_frames_solved(monkeypatch)
+    first = solve_tracks(after, terrain, [track], previous=[(doc.rigs[track], motions[track])],
+                         budget=budget, playhead=playhead)[0]
+    assert first.ground_pending is not None and counts == [budget + 1]
+    # The frame on screen is right at once (within the ground's own tolerance), and the
+    # frames the budget reached are final.
+    assert np.abs(first.body[playhead] - full.body[playhead]).max() < 2e-3
+    done = first.ground_pending
+    np.testing.assert_allclose(first.body[:done], full.body[:done], rtol=0, atol=1e-9)
+    steps, motion = 0, first
+    while motion.ground_pending is not None:
+        motion = solve_tracks(after, terrain, [track], previous=[(after.rigs[track], motion)],
+                              budget=budget, playhead=playhead)[0]
+        steps += 1
+    assert steps == int(np.ceil((full.frame_count - done) / budget))
+    assert max(counts) <= budget + 1
+    for name in solver.FINITE_FIELDS:
+        np.testing.assert_allclose(getattr(motion, name), getattr(full, name), rtol=0,
+                                   atol=1e-9, err_msg=name)
+
+
+def test_finish_pending_steps_only_the_tracks_in_progress(rough) -> None:
+    from realtime.app.solving import GROUND_BUDGET, finish_pending
+
+    doc, terrain, motions = rough
+    after = edit.move_keys(doc, 2, [1], -0.5, 0.3).apply(doc)
+    first = solve_tracks(after, terrain, [2], previous=[(doc.rigs[2], motions[2])],
+                         budget=GROUND_BUDGET, playhead=0)[0]
+    assert first.ground_pending is not None
+    shown = [motions[0], motions[1], first]
+    stepped = finish_pending(after, terrain, shown, playhead=0)
+    assert list(stepped) == [2]
+    while shown[2].ground_pending is not None:
+        shown[2] = finish_pending(after, terrain, shown, playhead=0)[2]
+    full = solve_tracks(after, terrain, [2])[0]
+    np.testing.assert_allclose(shown[2].body, full.body, rtol=0, atol=1e-9)
+    assert finish_pending(after, terrain, shown) == {}
+
+
+def test_a_playhead_in_a_hold_beyond_the_budget_is_shown_right(rough) -> None:
+    """A vehicle standing at its last key for 3 s; both keys of the stand move: the frame on
+    screen in the stand is solved at once, not copied from a provisional frame before it."""
+    doc, terrain, _ = rough
+    keys = doc.tracks[0].keys
+    held = keys + (replace(keys[-1], t=keys[-1].t + 3.0),)
+    tracks = (replace(doc.tracks[0], keys=held), *doc.tracks[1:])
+    start = edit.Document(replace(doc.take, tracks=tracks), doc.rigs, doc.rig_files)
+    before = solve_tracks(start, terrain, [0])[0]
+    last = len(held) - 1
+    after = edit.move_keys(start, 0, [last - 1, last], 0.0, 0.6).apply(start)
+    full = solve_tracks(after, terrain, [0])[0]
+    playhead = full.frame_count - 5
+    still = np.all(full.zero_xy[playhead - 3:playhead + 1] == full.zero_xy[playhead], axis=1)
+    assert still.all(), "the playhead stands in the hold"
+    first = solve_tracks(after, terrain, [0], previous=[(start.rigs[0], before)], budget=20,
+                         playhead=playhead)[0]
+    assert first.ground_pending is not None and first.ground_pending < playhead
+    assert np.abs(first.body[playhead] - full.body[playhead]).max() < 2e-3
