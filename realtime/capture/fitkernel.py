@@ -56,13 +56,16 @@ from realtime.solver.timing import build_slopes, hermite
 RESULT_SLOTS = 11
 # Why a segment failed (R_REASON); the first check that failed is kept.
 (FAIL_NONE, FAIL_POSITION, FAIL_HEADING, FAIL_STEER, FAIL_SPEED, FAIL_ACCEL, FAIL_BRAKE,
- FAIL_STEER_RATE, FAIL_JUNCTION, FAIL_PINNED, FAIL_HANDLES) = range(11)
+ FAIL_STEER_RATE, FAIL_JUNCTION, FAIL_PINNED, FAIL_HANDLES, FAIL_END_STEER) = range(12)
 MIN_HANDLE = 1e-3  # m: handle lengths must be positive
 FEASIBLE_MARGIN = 1.0 - 1e-6  # fitted rates stay this fraction inside each limit
 # Where the drive itself was at a limit, the fitted intent may ask this much more (the
 # zero rig then clips it, as it clipped the drive): a cubic cannot hold a limit exactly.
 AT_LIMIT_SLACK = np.array([1.002, 1.002, 1.6, 1.1, 1.1])  # speed, steer, rate, accel, brake
 REFINE_ROUNDS = 4
+# rad: where the drive is at its steering lock or rate, a segment ends this close to the
+# drive's steering (a lag or lead there cannot be made up by the next segment).
+END_STEER_MATCH = 0.01
 
 
 @njit(cache=True)
@@ -248,9 +251,12 @@ def fit_segment(t: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
     step only as far as the rate limit allows within ``junction_time`` (one frame, or a
     whole stop when ``hold``: the wheels turn while the vehicle stands). ``at_limit``
     (N,) holds the LIMIT_* bits the drive was at near each sample, ``curvature`` (N,) the
-    drive's vehicle curvature (NaN where unknown). Where both ends' curvatures are known,
-    the cubic that interpolates them is tried first; otherwise, or when it does not fit,
-    the handles are fitted by least squares.
+    drive's vehicle curvature (NaN where unknown). Where both ends' curvatures are known
+    (the start's from the previous segment's end, the end's from the drive), the cubic
+    that interpolates them is tried first; otherwise, or when it does not fit, the
+    handles are fitted by least squares. Where the drive is at its steering lock or rate
+    at ``b``, the segment must end on the drive's steering (within ``END_STEER_MATCH``):
+    the next segment could not make up a lag or lead there within the limits.
     Result slots: R_OK (1 when within tolerance and feasible), the handle lengths, the
     largest position (m) and heading (rad) errors, the worst sample, and the steering
     angle and rate at both ends.
@@ -279,17 +285,23 @@ def fit_segment(t: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
     table_s = np.empty((1, TABLE_SAMPLES))
     dist = np.empty(2)
     slope = np.empty(2)
-    if not math.isnan(curvature[a]) and not math.isnan(curvature[b]):
+    # The curvature the segment starts with: the previous segment's end (so the steering
+    # is continuous at the key; not after a stop: the wheels turn while the vehicle
+    # stands), else the drive's.
+    k_start = curvature[a]
+    if not hold and not math.isnan(steer_before):
+        k_start = math.tan(steer_before) / limits[L_WHEELBASE]
+    if not math.isnan(k_start) and not math.isnan(curvature[b]):
         roots = np.empty((4, 2))
-        count = _g2_roots(p0x, p0y, p3x, p3y, f0x, f0y, f3x, f3y, curvature[a] * direction,
+        count = _g2_roots(p0x, p0y, p3x, p3y, f0x, f0y, f3x, f3y, k_start * direction,
                           curvature[b] * direction, lo, hi, roots)
         best = np.zeros(RESULT_SLOTS)
         best[R_POSITION] = np.inf
         for i in range(count):
-            _check(t, x, y, psi, speed, at_limit, a, b, direction, roots[i, 0], roots[i, 1],
-                   limits, tolerance, heading_tolerance, moving, steer_before, rate_before,
-                   junction_time, hold, keys, control, seg_dir, length, table_s, dist, slope,
-                   result)
+            _check(t, x, y, psi, speed, curvature, at_limit, a, b, direction, roots[i, 0],
+                   roots[i, 1], limits, tolerance, heading_tolerance, moving, steer_before,
+                   rate_before, junction_time, hold, keys, control, seg_dir, length, table_s,
+                   dist, slope, result)
             if result[R_OK] > best[R_OK] or (result[R_OK] == best[R_OK]
                                              and result[R_POSITION] < best[R_POSITION]):
                 best[:] = result
@@ -333,15 +345,16 @@ def fit_segment(t: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
         if alpha < 0:
             result[R_REASON] = FAIL_HANDLES
             return
-    _check(t, x, y, psi, speed, at_limit, a, b, direction, alpha, beta, limits, tolerance,
-           heading_tolerance, moving, steer_before, rate_before, junction_time, hold, keys,
-           control, seg_dir, length, table_s, dist, slope, result)
+    _check(t, x, y, psi, speed, curvature, at_limit, a, b, direction, alpha, beta, limits,
+           tolerance, heading_tolerance, moving, steer_before, rate_before, junction_time, hold,
+           keys, control, seg_dir, length, table_s, dist, slope, result)
 
 
 @njit(cache=True)
-def _check(t, x, y, psi, speed, at_limit, a, b, direction, alpha, beta, limits, tolerance,
-           heading_tolerance, moving, steer_before, rate_before, junction_time, hold, keys,
-           control, seg_dir, length, table_s, dist, slope, result) -> None:
+def _check(t, x, y, psi, speed, drive_curvature, at_limit, a, b, direction, alpha, beta,
+           limits, tolerance, heading_tolerance, moving, steer_before, rate_before,
+           junction_time, hold, keys, control, seg_dir, length, table_s, dist, slope,
+           result) -> None:
     """Evaluate the segment exactly as the solver will, and check error and feasibility."""
     _segment_keys(keys, t, x, y, psi, speed, a, b, direction, alpha, beta)
     build_segments(keys, 2, control, seg_dir, length, table_s)
@@ -398,6 +411,11 @@ def _check(t, x, y, psi, speed, at_limit, a, b, direction, alpha, beta, limits, 
             budget -= max(abs(rate_before), abs(first_rate)) * junction_time
         if step > budget:
             reason = reason or FAIL_JUNCTION
+    # Where the drive is at its steering limits, the next segment cannot catch up with a
+    # steering that lags or leads the drive's: end on the drive's steering.
+    if at_limit[b] & (LIMIT_STEER | LIMIT_STEER_RATE) and not math.isnan(drive_curvature[b]):
+        if abs(prev_steer - math.atan(wb * drive_curvature[b])) > END_STEER_MATCH:
+            reason = reason or FAIL_END_STEER
     if worst_pos > tolerance:
         reason = reason or FAIL_POSITION
     if worst_head > heading_tolerance:
