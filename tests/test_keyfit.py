@@ -15,6 +15,7 @@ from realtime.capture.fitreport import fit_report
 from realtime.capture.keyfit import FitSettings, Samples, fit_keys
 from realtime.model.rig import load_rig
 from realtime.model.scene import load_scene
+from realtime.solver import solve
 
 ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "scenes" / "default" / "rigs" / "sedan.rig.toml"
@@ -45,11 +46,14 @@ def fitted(name: str):
     return fit_keys(samples, rig())
 
 
-# Where the zero rig still leaves the fitted keys by more than the tolerance (issue 12 stays
-# open for these): the fitted intent asks past full lock near the three-point turn's cusps,
-# and past the steering rate on the hills where the drive was not at it. These bounds are
-# what holds today, so a regression shows; the goal is the tolerance, as for the others.
-KNOWN_GAPS = {"three-point-turn": (0.50, 8.0), "hills-2min": (0.07, 1.5)}  # m, deg
+# Where the solve still leaves the drive (issue 12 stays open for it): while the three-point
+# turn stands at its cusps, the intent takes the next move's steering at once instead of
+# turning the wheels over the stop (solver/intent.py picks the moving segment after a hold:
+# its walk `while seg < count - 2 and s >= start[seg + 1] and length[seg + 1] > 0` must not
+# leave a hold, `length[seg_t] > 0`), so the zero rig turns them at its rate limit before
+# the drive did. With that walk fixed the turn is within tolerance (2.5 cm, 0.26 deg, no
+# limit tripped); until then this bound holds, so a regression shows.
+KNOWN_GAPS = {"three-point-turn": (0.05, 1.5)}  # m, deg
 
 
 @pytest.mark.parametrize("name", list(DRIVES))
@@ -131,3 +135,20 @@ def test_a_standing_vehicle_is_one_hold():
     keys = fit_keys(samples, rig())
     assert len(keys) == 2 and keys[-1].t == pytest.approx(5.0)
     assert (keys[0].x, keys[0].y) == (keys[1].x, keys[1].y)
+
+
+def test_a_drive_ending_moving_ends_its_last_key_on_a_frame():
+    """The take is solved to its last whole frame: a drive that ends moving puts its last
+    key there (the vehicle runs on from it), so the key is reached, not reported missed."""
+    fps = FitSettings().fps
+    samples = Samples.from_trajectory(
+        scripted.replay(rig(), DRIVES["slalom"].controls, duration=6.03))
+    keys = fit_keys(samples, rig())
+    last = keys[-1]
+    assert last.speed_kmh and last.speed_kmh > 10
+    assert samples.time[-1] - 1.0 / fps < last.t < samples.time[-1]
+    assert last.t * fps == pytest.approx(round(last.t * fps), abs=1e-6)
+    motion = solve(rig(), keys, fps=fps, frames=int(math.floor(last.t * fps + 1e-9)) + 1)
+    report = motion.key_report[-1]
+    assert math.isfinite(report.lateness) and report.lateness < 0.01
+    assert report.miss <= FitSettings().tolerance

@@ -253,13 +253,36 @@ class KeyFitter:
         return made
 
     def finish(self) -> list[DriverKey]:
-        """Fit up to the last sample and return every key."""
+        """Fit up to the last sample and return every key.
+
+        A drive that ends moving ends its last key on the take's last whole frame (the
+        last sample at or before it, when one lies within a frame of the end): the take
+        is solved to that frame, so a key after it would never be reached by the frames
+        shown; the vehicle runs on (the solver's run-out coast) from there."""
         if not self._finished:
+            self._end_on_frame()
             while self._step(final=True) >= 0:
                 pass
             self._close()
             self._finished = True
         return list(self.keys)
+
+    def _end_on_frame(self) -> None:
+        """Drop the samples after the last whole frame when the drive ends moving (and
+        no fitting work has looked at them yet)."""
+        n = self._n
+        if n < 2 or abs(self._buf[4, n - 1]) <= self.settings.stop_speed:
+            return
+        t = self._buf[0, :n]
+        frame_time = math.floor(t[-1] * self.settings.fps + 1e-9) / self.settings.fps
+        last = int(np.searchsorted(t, frame_time + 1e-9, side="right")) - 1
+        run = self._run
+        used = max([self._key_samples[-1] if self._key_samples else 0,
+                    *((run.tried, run.good, run.fallback, run.end) if run else ())])
+        if used < last < n - 1 and t[-1] - t[last] <= self._frame + 1e-9:
+            self._n = last + 1
+            if run is not None:
+                run.scanned = min(run.scanned, last)
 
     def preview_keys(self) -> list[DriverKey]:
         """The final keys plus the newest sample as a provisional key (for drawing)."""
