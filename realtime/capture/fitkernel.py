@@ -286,9 +286,9 @@ def fit_segment(t: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
     dist = np.empty(2)
     slope = np.empty(2)
     # The curvature the segment starts with: the previous segment's end (so the steering
-    # is continuous at the key; not after a stop: the wheels turn while the vehicle
-    # stands), else the drive's.
-    k_start = curvature[a]
+    # is continuous at the key), else the drive's; after a stop the drive's as it moves
+    # off (the wheels may still have been turning on the last standing sample).
+    k_start = curvature[a + 1] if hold and not math.isnan(curvature[a + 1]) else curvature[a]
     if not hold and not math.isnan(steer_before):
         k_start = math.tan(steer_before) / limits[L_WHEELBASE]
     if not math.isnan(k_start) and not math.isnan(curvature[b]):
