@@ -46,16 +46,6 @@ def fitted(name: str):
     return fit_keys(samples, rig())
 
 
-# Where the solve still leaves the drive (issue 12 stays open for it): while the three-point
-# turn stands at its cusps, the intent takes the next move's steering at once instead of
-# turning the wheels over the stop (solver/intent.py picks the moving segment after a hold:
-# its walk `while seg < count - 2 and s >= start[seg + 1] and length[seg + 1] > 0` must not
-# leave a hold, `length[seg_t] > 0`), so the zero rig turns them at its rate limit before
-# the drive did. With that walk fixed the turn is within tolerance (2.5 cm, 0.26 deg, no
-# limit tripped); until then this bound holds, so a regression shows.
-KNOWN_GAPS = {"three-point-turn": (0.05, 1.5)}  # m, deg
-
-
 @pytest.mark.parametrize("name", list(DRIVES))
 def test_keys_reproduce_the_drive_within_tolerance(name):
     """Solving the fitted keys with the same rig (and terrain) stays within 5 cm at
@@ -66,11 +56,6 @@ def test_keys_reproduce_the_drive_within_tolerance(name):
     report = fit_report(rig(), keys, samples, terrain)
     settings = FitSettings()
     assert report.intent_position_error <= settings.tolerance + 1e-9
-    if name in KNOWN_GAPS:
-        position, heading = KNOWN_GAPS[name]
-        assert report.max_position_error <= position, report.summary()
-        assert report.max_heading_error_deg <= heading, report.summary()
-        return
     assert report.max_position_error <= settings.tolerance + 1e-3, report.summary()
     assert report.max_heading_error_deg <= settings.heading_tolerance_deg + 0.05
     assert report.limit_trips == 0, report.summary()

@@ -287,9 +287,11 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
                                     kv[:, K_EASE_OUT], count)
             while run < n_stops - 2 and time[f] >= times[stop_keys[run + 1]]:
                 run += 1
-            # the segment holding distance s (the last one starting at or before s)
+            # the segment holding distance s (the last one starting at or before s); a hold
+            # keeps its own segment, so its wheels turn over the stop (_hold_curvature)
             seg = seg_t
-            while seg < count - 2 and s >= start[seg + 1] and length[seg + 1] > 0:
+            while (length[seg_t] > 0 and seg < count - 2 and s >= start[seg + 1]
+                   and length[seg + 1] > 0):
                 seg += 1
             while seg > 0 and s < start[seg]:
                 seg -= 1
