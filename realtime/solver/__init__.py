@@ -21,8 +21,8 @@ from realtime.model.take import DriverKey
 from realtime.solver.assemble import assemble
 from realtime.solver.ground import ground_stage
 from realtime.solver.intent import IntentBlock, check_keys, intent_block
-from realtime.solver.layout import I_HEADING, I_X, I_Y
-from realtime.solver.limits import OUT_ROWS, integrate_zero_rig, limit_rows
+from realtime.solver.layout import I_HEADING, I_X, I_Y, ZERO_ROWS
+from realtime.solver.limits import integrate_zero_rig, limit_rows
 from realtime.solver.preview import reference_table
 from realtime.solver.report import key_report_kernel
 from realtime.solver.rigarrays import RigArrays
@@ -153,7 +153,7 @@ def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, 
     dt = 1.0 / fps
     block = intent_block(keys_list, time, np.minimum(COAST_DECEL, arrays.max_brake))
     v = len(keys_list)
-    out = np.zeros((v, OUT_ROWS, frames))
+    out = np.zeros((v, ZERO_ROWS, frames))
     flags = np.zeros((v, frames), dtype=np.int64)
     settled = np.zeros(v, dtype=np.int64)
     reference = reference_table(block, limits, dt)

@@ -20,13 +20,32 @@ FRAME_ROWS = 8
 T_DISTANCE, T_X, T_Y, T_HEADING, T_CURVATURE, T_DIRECTION = range(6)
 TABLE_ROWS = 6
 
-# -- the zero rig's limits per vehicle: (V, LIMIT_COLUMNS), "no limit" as a huge number
+# -- the zero rig's limits per vehicle: (V, LIMIT_COLUMNS), SI units, NO_LIMIT
+#    (solver/kinematics.py) where none (solver/limits.py, preview.py, capture/keyfit.py)
 L_WHEELBASE, L_MAX_SPEED, L_MAX_STEER, L_MAX_STEER_RATE, L_MAX_ACCEL, L_MAX_BRAKE = range(6)
 LIMIT_COLUMNS = 6
 
 # -- the zero rig per frame: (V, ZERO_ROWS, F); progress is the distance along the path
 Z_X, Z_Y, Z_HEADING, Z_SPEED, Z_STEER, Z_PROGRESS = range(6)
 ZERO_ROWS = 6
+
+# -- the zero rig's reference, the path it follows off the intent: (V, REF_ROWS, N)
+#    (solver/preview.py fills it, limits.py reads it): the intent's table (T_* rows, same
+#    order) with the pose bent by the preview, plus its lateral offset from the intent,
+#    its stretch (reference length per unit of intent distance) and the top speed at
+#    which the steering rate can follow its curvature (braking included)
+(R_DISTANCE, R_X, R_Y, R_HEADING, R_CURVATURE, R_DIRECTION, R_OFFSET, R_STRETCH,
+ R_TOP_SPEED) = range(9)
+REF_ROWS = 9
+
+# -- one vehicle's running state in the zero rig: (ZS_SLOTS,) (solver/limits.py).
+#    ZS_HINT: the reference table interval last looked up (lookups walk from it);
+#    ZS_REF_*: the reference at the progress, as the last projection found it;
+#    ZS_SHADOW: 1 while the car, having left the intent for a marginal steering excess
+#    only, shadows the intent's feasible steering (0: it follows the reference)
+(ZS_X, ZS_Y, ZS_HEADING, ZS_SPEED, ZS_STEER, ZS_PROGRESS, ZS_DIRECTION, ZS_RUN, ZS_HINT,
+ ZS_REF_X, ZS_REF_Y, ZS_REF_HEADING, ZS_REF_STRETCH, ZS_REF_TOP, ZS_SHADOW) = range(15)
+ZS_SLOTS = 15
 
 # -- one wheel's contact ``best`` (B_*) and its candidate triangles ``cand`` (C_*) are
 #    named beside the kernels that fill them, in terrain/footprint.py (the terrain layer

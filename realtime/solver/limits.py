@@ -24,8 +24,8 @@ Flags come from the state (:func:`_state_bits`): a limit is flagged on a frame o
 the vehicle's speed, steering angle, steering rate, acceleration or braking is at it.
 
 Time-stepping is inherent here, so the loop is compiled with numba and runs every vehicle
-in one call. Array layouts are named below (rows of ``limits``, ``out`` and the reference
-table, slots of the per-vehicle state).
+in one call. Array layouts (rows of ``limits``, ``out`` and the reference table, slots of
+the per-vehicle state) are named in :mod:`realtime.solver.layout`.
 """
 
 from __future__ import annotations
@@ -60,30 +60,45 @@ from realtime.solver.layout import (
     I_SPEED,
     I_X,
     I_Y,
+    L_MAX_ACCEL,
+    L_MAX_BRAKE,
+    L_MAX_SPEED,
+    L_MAX_STEER,
+    L_MAX_STEER_RATE,
+    L_WHEELBASE,
+    LIMIT_COLUMNS,
+    R_CURVATURE,
+    R_DISTANCE,
+    R_HEADING,
+    R_OFFSET,
+    R_STRETCH,
+    R_TOP_SPEED,
+    R_X,
+    R_Y,
+    Z_HEADING,
+    Z_PROGRESS,
+    Z_SPEED,
+    Z_STEER,
+    Z_X,
+    Z_Y,
+    ZS_DIRECTION,
+    ZS_HEADING,
+    ZS_HINT,
+    ZS_PROGRESS,
+    ZS_REF_HEADING,
+    ZS_REF_STRETCH,
+    ZS_REF_TOP,
+    ZS_REF_X,
+    ZS_REF_Y,
+    ZS_RUN,
+    ZS_SHADOW,
+    ZS_SLOTS,
+    ZS_SPEED,
+    ZS_STEER,
+    ZS_X,
+    ZS_Y,
 )
 from realtime.solver.search import bracket
-
-# Rows of the per-vehicle limits (V, LIMIT_ROWS), SI units, NO_LIMIT where none.
-L_WHEELBASE, L_MAX_SPEED, L_MAX_STEER, L_STEER_RATE, L_ACCEL, L_BRAKE = range(6)
-LIMIT_ROWS = 6
-# Rows of the zero rig's output (V, OUT_ROWS, F).
-Z_X, Z_Y, Z_HEADING, Z_SPEED, Z_STEER, Z_PROGRESS = range(6)
-OUT_ROWS = 6
-# Rows of the reference table (V, REF_ROWS, N): the intent's table (distance, x, y,
-# heading, curvature, direction) with the pose bent by the preview, plus its lateral
-# offset from the intent, its stretch (reference length per unit of intent distance) and
-# the top speed at which the steering rate can follow its curvature (braking included).
-(R_DISTANCE, R_X, R_Y, R_HEADING, R_CURVATURE, R_DIRECTION, R_OFFSET, R_STRETCH,
- R_TOP_SPEED) = range(9)
-REF_ROWS = 9
-# Slots of one vehicle's running state (STATE_SLOTS,).
-# S_HINT: the reference table interval last looked up (lookups walk from it); S_REF_*:
-# the reference at the progress, as the last projection found it.
-# S_SHADOW: 1 while the car, having left the intent for a marginal steering excess only,
-# shadows the intent's feasible steering (0: it follows the reference).
-(S_X, S_Y, S_HEADING, S_SPEED, S_STEER, S_PROGRESS, S_DIRECTION, S_RUN, S_HINT, S_REF_X,
- S_REF_Y, S_REF_HEADING, S_REF_STRETCH, S_REF_TOP, S_SHADOW) = range(15)
-STATE_SLOTS = 15
 
 REJOIN_DISTANCE = 5e-4  # m
 REJOIN_HEADING = 1.5e-4  # rad (0.0086 deg)
@@ -135,8 +150,8 @@ def _lookup(table: np.ndarray, n: int, s: float, state: np.ndarray) -> tuple:
     """The reference at distance s: x, y, heading, curvature, offset, stretch, top speed
     (interpolated; the top speed is the lower of its two points)."""
     dist = table[R_DISTANCE]
-    i = _index(dist, n, s, int(state[S_HINT]))
-    state[S_HINT] = i
+    i = _index(dist, n, s, int(state[ZS_HINT]))
+    state[ZS_HINT] = i
     span = dist[i + 1] - dist[i]
     t = min(max((s - dist[i]) / span, 0.0), 1.0) if span > 0 else 0.0
     j = i + 1
@@ -158,15 +173,15 @@ def _state_bits(speed0: float, speed1: float, steer0: float, steer1: float,
         bits |= LIMIT_SPEED
     if _at(abs(steer1), lim[L_MAX_STEER]):
         bits |= LIMIT_STEER
-    if _at(abs(steer1 - steer0), lim[L_STEER_RATE] * dt):
+    if _at(abs(steer1 - steer0), lim[L_MAX_STEER_RATE] * dt):
         bits |= LIMIT_STEER_RATE
     if speed0 * speed1 >= 0.0:
         change = abs(speed1) - abs(speed0)
-        if change > 0 and _at(change, lim[L_ACCEL] * dt):
+        if change > 0 and _at(change, lim[L_MAX_ACCEL] * dt):
             bits |= LIMIT_ACCEL
-        if change < 0 and _at(-change, lim[L_BRAKE] * dt):
+        if change < 0 and _at(-change, lim[L_MAX_BRAKE] * dt):
             bits |= LIMIT_BRAKE
-    elif _at(abs(speed0), lim[L_BRAKE] * dt) or _at(abs(speed1), lim[L_ACCEL] * dt):
+    elif _at(abs(speed0), lim[L_MAX_BRAKE] * dt) or _at(abs(speed1), lim[L_MAX_ACCEL] * dt):
         bits |= LIMIT_BRAKE if abs(speed0) >= abs(speed1) else LIMIT_ACCEL
     return bits
 
@@ -184,12 +199,12 @@ def feasible_steer(intent: np.ndarray, lim: np.ndarray, dt: float, out: np.ndarr
     (within STEER_SLACK of the lock and not in a too-fast stretch left unramped): MARGINAL,
     or RAMP inside a ramp."""
     frames = intent.shape[1]
-    wb, top, step = lim[L_WHEELBASE], lim[L_MAX_STEER], lim[L_STEER_RATE] * dt
+    wb, top, step = lim[L_WHEELBASE], lim[L_MAX_STEER], lim[L_MAX_STEER_RATE] * dt
     for j in range(frames):
         want = math.atan(wb * intent[I_CURVATURE, j])
         out[j] = min(max(want, -top), top)
         marginal[j] = MARGINAL if abs(want) <= top * (1.0 + STEER_SLACK) else 0
-    if lim[L_STEER_RATE] >= NO_LIMIT:
+    if lim[L_MAX_STEER_RATE] >= NO_LIMIT:
         return
     j = 1
     while j < frames:
@@ -237,22 +252,22 @@ def _intent_breaks(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarra
     wb = lim[L_WHEELBASE]
     dref = math.atan(wb * intent[I_CURVATURE, j])
     steers = (abs(dref) > lim[L_MAX_STEER] + EPS
-              or abs(dref - state[S_STEER]) > lim[L_STEER_RATE] * dt + EPS
+              or abs(dref - state[ZS_STEER]) > lim[L_MAX_STEER_RATE] * dt + EPS
               or abs(feasible[j] - dref) > EPS)  # (a ramp starts ahead of a fast turn)
-    sp_ref, sp = abs(intent[I_SPEED, j]), abs(state[S_SPEED])
+    sp_ref, sp = abs(intent[I_SPEED, j]), abs(state[ZS_SPEED])
     if sp_ref > lim[L_MAX_SPEED] + EPS:
         return 2
-    if intent[I_DIRECTION, j] == state[S_DIRECTION]:
-        if sp_ref - sp > lim[L_ACCEL] * dt + EPS or sp - sp_ref > lim[L_BRAKE] * dt + EPS:
+    if intent[I_DIRECTION, j] == state[ZS_DIRECTION]:
+        if sp_ref - sp > lim[L_MAX_ACCEL] * dt + EPS or sp - sp_ref > lim[L_MAX_BRAKE] * dt + EPS:
             return 2
-    elif sp > lim[L_BRAKE] * dt + EPS or sp_ref > lim[L_ACCEL] * dt + EPS:
+    elif sp > lim[L_MAX_BRAKE] * dt + EPS or sp_ref > lim[L_MAX_ACCEL] * dt + EPS:
         return 2  # crossing a cusp between frames: stop, then pull away
     # Anticipate: can it still stop where its run ends? (The intent moves continuously,
     # so the continuous stopping distance applies.)
     r = int(intent[I_RUN, j])
-    if run_rests[r] > 0 and lim[L_BRAKE] < NO_LIMIT:
+    if run_rests[r] > 0 and lim[L_MAX_BRAKE] < NO_LIMIT:
         to_stop = max(stops[r + 1] - intent[I_DISTANCE, j], 0.0)
-        if sp_ref > stopping_speed(to_stop, lim[L_BRAKE]) + 1e-6:
+        if sp_ref > stopping_speed(to_stop, lim[L_MAX_BRAKE]) + 1e-6:
             return 2
     _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j], state)
     if abs(offset) > SHADOW_OFFSET:
@@ -264,22 +279,23 @@ def _intent_breaks(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarra
 
 @njit(cache=True)
 def _copy_intent(intent: np.ndarray, j: int, state: np.ndarray, wb: float) -> None:
-    state[S_X], state[S_Y], state[S_HEADING] = intent[I_X, j], intent[I_Y, j], intent[I_HEADING, j]
-    state[S_SPEED], state[S_STEER] = intent[I_SPEED, j], math.atan(wb * intent[I_CURVATURE, j])
-    state[S_PROGRESS], state[S_DIRECTION] = intent[I_DISTANCE, j], intent[I_DIRECTION, j]
-    state[S_RUN] = intent[I_RUN, j]
+    state[ZS_X], state[ZS_Y] = intent[I_X, j], intent[I_Y, j]
+    state[ZS_HEADING] = intent[I_HEADING, j]
+    state[ZS_SPEED], state[ZS_STEER] = intent[I_SPEED, j], math.atan(wb * intent[I_CURVATURE, j])
+    state[ZS_PROGRESS], state[ZS_DIRECTION] = intent[I_DISTANCE, j], intent[I_DIRECTION, j]
+    state[ZS_RUN] = intent[I_RUN, j]
 
 
 @njit(cache=True)
 def _next_run(intent: np.ndarray, j: int, state: np.ndarray, stops: np.ndarray,
               run_dir: np.ndarray) -> None:
     """At rest at the end of its run while the intent has gone on: take the next run."""
-    run = int(state[S_RUN])
-    if (abs(state[S_SPEED]) < 1e-9 and state[S_PROGRESS] >= stops[run + 1] - AT_STOP
+    run = int(state[ZS_RUN])
+    if (abs(state[ZS_SPEED]) < 1e-9 and state[ZS_PROGRESS] >= stops[run + 1] - AT_STOP
             and intent[I_RUN, j] > run):
-        state[S_RUN] = run + 1
-        state[S_DIRECTION] = run_dir[run + 1]
-        state[S_PROGRESS] = stops[run + 1]
+        state[ZS_RUN] = run + 1
+        state[ZS_DIRECTION] = run_dir[run + 1]
+        state[ZS_PROGRESS] = stops[run + 1]
 
 
 @njit(cache=True)
@@ -287,22 +303,22 @@ def _project(state: np.ndarray, table: np.ndarray, n: int, lo: float, hi: float,
              dt: float) -> None:
     """Progress: the nearest reference point, searched only near the last progress (at
     most a few frames' travel away), so a car off the path never jumps to another leg."""
-    reach = 3.0 * max(abs(state[S_SPEED]), 1.0) * dt
-    start = state[S_PROGRESS]
+    reach = 3.0 * max(abs(state[ZS_SPEED]), 1.0) * dt
+    start = state[ZS_PROGRESS]
     prog = start
-    cdir = state[S_DIRECTION]
+    cdir = state[ZS_DIRECTION]
     for _ in range(2):
         px, py, ph, pk, _, stretch, _ = _lookup(table, n, prog, state)
         tx, ty = -math.sin(ph) * cdir, math.cos(ph) * cdir
-        along = (state[S_X] - px) * tx + (state[S_Y] - py) * ty
-        ey = -(state[S_X] - px) * math.cos(ph) - (state[S_Y] - py) * math.sin(ph)
+        along = (state[ZS_X] - px) * tx + (state[ZS_Y] - py) * ty
+        ey = -(state[ZS_X] - px) * math.cos(ph) - (state[ZS_Y] - py) * math.sin(ph)
         shrink = max(1.0 - pk * ey, 0.2) * stretch  # progress is slower outside a turn
         prog = min(max(prog + along / shrink, start - reach), start + reach)
         prog = min(max(prog, lo), hi)
-    state[S_PROGRESS] = prog
+    state[ZS_PROGRESS] = prog
     px, py, ph, pk, _, stretch, top = _lookup(table, n, prog, state)
-    state[S_REF_X], state[S_REF_Y], state[S_REF_HEADING] = px, py, ph
-    state[S_REF_STRETCH], state[S_REF_TOP] = stretch, top
+    state[ZS_REF_X], state[ZS_REF_Y], state[ZS_REF_HEADING] = px, py, ph
+    state[ZS_REF_STRETCH], state[ZS_REF_TOP] = stretch, top
 
 
 @njit(cache=True)
@@ -310,19 +326,19 @@ def _timing(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray, tabl
             n: int, hi: float, rests: bool, dt: float) -> float:
     """The speed magnitude for this step: the intent's plus catch-up on the lag along the
     path, no faster than lets it stop at the run's end; within the speed limits."""
-    run = int(state[S_RUN])
+    run = int(state[ZS_RUN])
     same_run = int(intent[I_RUN, j]) == run
     v_ref = abs(intent[I_SPEED, j]) if same_run else 0.0
     # Progress is in the intent's distance; along a longer (bent) reference the car must
     # drive that much faster to keep the intent's pace.
-    stretch = state[S_REF_STRETCH]
+    stretch = state[ZS_REF_STRETCH]
     # Lag after the step, were the car to keep the intent's pace through it.
-    ahead = state[S_PROGRESS] + 0.5 * (abs(state[S_SPEED]) / stretch + v_ref) * dt
+    ahead = state[ZS_PROGRESS] + 0.5 * (abs(state[ZS_SPEED]) / stretch + v_ref) * dt
     lag = intent[I_DISTANCE, j] - ahead if same_run else hi - ahead
-    gentle = min(lim[L_BRAKE], CATCH_UP_BRAKE)
+    gentle = min(lim[L_MAX_BRAKE], CATCH_UP_BRAKE)
     if not same_run or (v_ref == 0.0 and intent[I_DISTANCE, j] >= hi - 1e-9):
         # The intent waits at (or has gone on past) this run's stop: get there.
-        target = stopping_speed_after(hi - state[S_PROGRESS], abs(state[S_SPEED]), gentle, dt)
+        target = stopping_speed_after(hi - state[ZS_PROGRESS], abs(state[ZS_SPEED]), gentle, dt)
     elif lag >= 0.0:
         # Brake gently onto the intent in finite time (a proportional approach would never
         # quite arrive), no faster than the catch-up gain once far behind.
@@ -330,12 +346,12 @@ def _timing(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray, tabl
         target = (v_ref + settle) * stretch
     else:  # ahead of the intent: ease off, down to a wait when far ahead
         target = v_ref * stretch * max(0.0, 1.0 + lag / max(v_ref * AHEAD_TIME, 1e-9))
-    target = min(target, state[S_REF_TOP])  # slow enough for the steering to follow
+    target = min(target, state[ZS_REF_TOP])  # slow enough for the steering to follow
     if rests:
-        target = min(target, stopping_speed_after(hi - state[S_PROGRESS], abs(state[S_SPEED]),
-                                                  lim[L_BRAKE], dt))
-    sp, _ = clamp_speed(abs(state[S_SPEED]), target, lim[L_MAX_SPEED], lim[L_ACCEL],
-                        lim[L_BRAKE], dt)
+        target = min(target, stopping_speed_after(hi - state[ZS_PROGRESS], abs(state[ZS_SPEED]),
+                                                  lim[L_MAX_BRAKE], dt))
+    sp, _ = clamp_speed(abs(state[ZS_SPEED]), target, lim[L_MAX_SPEED], lim[L_MAX_ACCEL],
+                        lim[L_MAX_BRAKE], dt)
     return sp
 
 
@@ -345,18 +361,18 @@ def _steering(state: np.ndarray, speed: float, lim: np.ndarray, table: np.ndarra
     """Steering angle for this step: the reference's curvature a step ahead plus
     critically damped feedback on lateral and heading error; pure pursuit when far off."""
     wb = lim[L_WHEELBASE]
-    cdir = state[S_DIRECTION]
-    x, y, psi = state[S_X], state[S_Y], state[S_HEADING]
-    prog = state[S_PROGRESS]
-    px, py, ph = state[S_REF_X], state[S_REF_Y], state[S_REF_HEADING]
-    stretch = state[S_REF_STRETCH]
+    cdir = state[ZS_DIRECTION]
+    x, y, psi = state[ZS_X], state[ZS_Y], state[ZS_HEADING]
+    prog = state[ZS_PROGRESS]
+    px, py, ph = state[ZS_REF_X], state[ZS_REF_Y], state[ZS_REF_HEADING]
+    stretch = state[ZS_REF_STRETCH]
     # Feed-forward from a little ahead: half the time the steering needs to get to the
     # curvature there (rate-limited steering then meets the curve in the middle).
     ahead = 0.5 * speed * dt
     pk = 0.0
     for _ in range(3):
         _, _, _, pk, _, _, _ = _lookup(table, n, min(hi, prog + ahead / stretch), state)
-        need = abs(math.atan(wb * pk) - state[S_STEER]) / lim[L_STEER_RATE]
+        need = abs(math.atan(wb * pk) - state[ZS_STEER]) / lim[L_MAX_STEER_RATE]
         ahead = speed * (0.5 * dt + min(0.5 * need, PREVIEW_CAP))
     ey = -(x - px) * math.cos(ph) - (y - py) * math.sin(ph)
     epsi = wrap_angle(psi - ph)
@@ -375,8 +391,8 @@ def _steering(state: np.ndarray, speed: float, lim: np.ndarray, table: np.ndarra
             fx, fy = -math.sin(psi) * cdir, math.cos(psi) * cdir
             alpha = math.atan2(fx * dy - fy * dx, fx * dx + fy * dy)
             kcmd = cdir * 2.0 * math.sin(alpha) / dist
-    steer, _ = clamp_steer(math.atan(wb * kcmd), state[S_STEER], lim[L_MAX_STEER],
-                           lim[L_STEER_RATE], dt)
+    steer, _ = clamp_steer(math.atan(wb * kcmd), state[ZS_STEER], lim[L_MAX_STEER],
+                           lim[L_MAX_STEER_RATE], dt)
     return steer
 
 
@@ -386,12 +402,12 @@ def _near_intent(intent: np.ndarray, j: int, state: np.ndarray, table: np.ndarra
     """Close to the intent's previous frame, on its run, where the reference is (within
     SHADOW_OFFSET) the intent itself: the car then shadows the intent's feasible steering."""
     i = j - 1
-    if (intent[I_RUN, i] != state[S_RUN] or intent[I_DIRECTION, i] != state[S_DIRECTION]
-            or intent[I_RUN, j] != state[S_RUN]):
+    if (intent[I_RUN, i] != state[ZS_RUN] or intent[I_DIRECTION, i] != state[ZS_DIRECTION]
+            or intent[I_RUN, j] != state[ZS_RUN]):
         return False
-    if math.hypot(state[S_X] - intent[I_X, i], state[S_Y] - intent[I_Y, i]) > SHADOW_DISTANCE:
+    if math.hypot(state[ZS_X] - intent[I_X, i], state[ZS_Y] - intent[I_Y, i]) > SHADOW_DISTANCE:
         return False
-    if abs(wrap_angle(state[S_HEADING] - intent[I_HEADING, i])) > SHADOW_HEADING:
+    if abs(wrap_angle(state[ZS_HEADING] - intent[I_HEADING, i])) > SHADOW_HEADING:
         return False
     _, _, _, _, offset, _, _ = _lookup(table, n, intent[I_DISTANCE, j], state)
     return abs(offset) <= SHADOW_OFFSET
@@ -405,17 +421,17 @@ def _shadow_steering(intent: np.ndarray, j: int, state: np.ndarray, speed: float
     critically damped feedback on the lateral and heading error from the intent's path
     (softer inside a ramp, which leaves the path on purpose)."""
     wb = lim[L_WHEELBASE]
-    cdir = state[S_DIRECTION]
-    ph = state[S_REF_HEADING]
-    ey = (-(state[S_X] - state[S_REF_X]) * math.cos(ph)
-          - (state[S_Y] - state[S_REF_Y]) * math.sin(ph))
-    epsi = wrap_angle(state[S_HEADING] - ph)
+    cdir = state[ZS_DIRECTION]
+    ph = state[ZS_REF_HEADING]
+    ey = (-(state[ZS_X] - state[ZS_REF_X]) * math.cos(ph)
+          - (state[ZS_Y] - state[ZS_REF_Y]) * math.sin(ph))
+    epsi = wrap_angle(state[ZS_HEADING] - ph)
     reach = max(SHADOW_REACH * wb, SHADOW_TIME * speed)  # tight: the errors are small
     if marginal[j] == RAMP:
         reach *= RAMP_REACH
     kcmd = math.tan(feasible[j]) / wb - ey / (reach * reach) - 2.0 * cdir * epsi / reach
-    steer, _ = clamp_steer(math.atan(wb * kcmd), state[S_STEER], lim[L_MAX_STEER],
-                           lim[L_STEER_RATE], dt)
+    steer, _ = clamp_steer(math.atan(wb * kcmd), state[ZS_STEER], lim[L_MAX_STEER],
+                           lim[L_MAX_STEER_RATE], dt)
     return steer
 
 
@@ -424,14 +440,14 @@ def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
              table: np.ndarray, n: int, feasible: np.ndarray, dt: float) -> bool:
     """Indistinguishable from a feasible intent at frame j (and the reference is on it)."""
     if not (
-        math.hypot(state[S_X] - intent[I_X, j], state[S_Y] - intent[I_Y, j]) < REJOIN_DISTANCE
-        and abs(wrap_angle(state[S_HEADING] - intent[I_HEADING, j])) < REJOIN_HEADING
-        and abs(state[S_SPEED] - intent[I_SPEED, j]) < REJOIN_SPEED
-        and intent[I_DIRECTION, j] == state[S_DIRECTION]
+        math.hypot(state[ZS_X] - intent[I_X, j], state[ZS_Y] - intent[I_Y, j]) < REJOIN_DISTANCE
+        and abs(wrap_angle(state[ZS_HEADING] - intent[I_HEADING, j])) < REJOIN_HEADING
+        and abs(state[ZS_SPEED] - intent[I_SPEED, j]) < REJOIN_SPEED
+        and intent[I_DIRECTION, j] == state[ZS_DIRECTION]
     ):
         return False  # (checked first: the lookup below is only near the car)
     dref = math.atan(lim[L_WHEELBASE] * intent[I_CURVATURE, j])
-    if abs(dref) > lim[L_MAX_STEER] or abs(dref - state[S_STEER]) > lim[L_STEER_RATE] * dt:
+    if abs(dref) > lim[L_MAX_STEER] or abs(dref - state[ZS_STEER]) > lim[L_MAX_STEER_RATE] * dt:
         return False
     if abs(feasible[j] - dref) > EPS:
         return False  # inside a ramp the feasible steering is not the intent's
@@ -446,32 +462,32 @@ def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
                 dt: float) -> None:
     """One frame off the intent: run, progress, timing, steering, arc step."""
     _next_run(intent, j, state, stops, run_dir)
-    run = int(state[S_RUN])
+    run = int(state[ZS_RUN])
     lo, hi = stops[run], stops[run + 1]
     _project(state, table, n, lo, hi, dt)
-    sp0, steer0 = abs(state[S_SPEED]), state[S_STEER]
+    sp0, steer0 = abs(state[ZS_SPEED]), state[ZS_STEER]
     sp1 = _timing(intent, j, state, lim, table, n, hi, run_rests[run] > 0, dt)
     if not marginal[j]:  # far off the limits: follow the reference until it rejoins
-        state[S_SHADOW] = 0.0
-    if state[S_SHADOW] > 0.0 and _near_intent(intent, j, state, table, n):
+        state[ZS_SHADOW] = 0.0
+    if state[ZS_SHADOW] > 0.0 and _near_intent(intent, j, state, table, n):
         steer1 = _shadow_steering(intent, j, state, sp1, lim, feasible, marginal, dt)
     else:
         steer1 = _steering(state, sp1, lim, table, n, hi, run_rests[run] > 0, dt)
-    cdir = state[S_DIRECTION]
-    x, y, psi, _, _ = advance(state[S_X], state[S_Y], state[S_HEADING], cdir * sp0, cdir * sp1,
+    cdir = state[ZS_DIRECTION]
+    x, y, psi, _, _ = advance(state[ZS_X], state[ZS_Y], state[ZS_HEADING], cdir * sp0, cdir * sp1,
                               steer0, steer1, lim[L_WHEELBASE], dt)
-    state[S_X], state[S_Y], state[S_HEADING] = x, y, intent[I_HEADING, j] + wrap_angle(
+    state[ZS_X], state[ZS_Y], state[ZS_HEADING] = x, y, intent[I_HEADING, j] + wrap_angle(
         psi - intent[I_HEADING, j])
-    state[S_SPEED], state[S_STEER] = cdir * sp1, steer1
-    state[S_PROGRESS] = min(hi, state[S_PROGRESS] + 0.5 * (sp0 + sp1) * dt
-                            / state[S_REF_STRETCH])
+    state[ZS_SPEED], state[ZS_STEER] = cdir * sp1, steer1
+    state[ZS_PROGRESS] = min(hi, state[ZS_PROGRESS] + 0.5 * (sp0 + sp1) * dt
+                            / state[ZS_REF_STRETCH])
 
 
 @njit(cache=True)
 def _write(out: np.ndarray, j: int, state: np.ndarray) -> None:
-    out[Z_X, j], out[Z_Y, j], out[Z_HEADING, j] = state[S_X], state[S_Y], state[S_HEADING]
-    out[Z_SPEED, j], out[Z_STEER, j] = state[S_SPEED], state[S_STEER]
-    out[Z_PROGRESS, j] = state[S_PROGRESS]
+    out[Z_X, j], out[Z_Y, j], out[Z_HEADING, j] = state[ZS_X], state[ZS_Y], state[ZS_HEADING]
+    out[Z_SPEED, j], out[Z_STEER, j] = state[ZS_SPEED], state[ZS_STEER]
+    out[Z_PROGRESS, j] = state[ZS_PROGRESS]
 
 
 @njit(cache=True)
@@ -483,42 +499,42 @@ def integrate_zero_rig(
     stops: np.ndarray,  # (V, R + 1) distance where each run starts (and the last ends)
     run_dir: np.ndarray,  # (V, R) direction of each run (runs are split at stops)
     run_rests: np.ndarray,  # (V, R) 1 where the run ends at rest, 0 where the path ends moving
-    limits: np.ndarray,  # (V, LIMIT_ROWS)
-    out: np.ndarray,  # (V, OUT_ROWS, F)
+    limits: np.ndarray,  # (V, LIMIT_COLUMNS)
+    out: np.ndarray,  # (V, ZERO_ROWS, F)
     flags: np.ndarray,  # (V, F) int: LIMIT_* bits of the state on each frame
     settled: np.ndarray,  # (V,) int: first frame from which the vehicle rests at its end
 ) -> None:
     n_vehicles = intent.shape[0]
     frames = intent.shape[2]
-    state = np.empty(STATE_SLOTS)
+    state = np.empty(ZS_SLOTS)
     feasible = np.empty(frames)
     marginal = np.empty(frames, dtype=np.int8)
     for v in range(n_vehicles):
-        state[S_HINT] = 0
+        state[ZS_HINT] = 0
         lim, frm, table, n = limits[v], intent[v], reference[v], table_n[v]
         feasible_steer(frm, lim, dt, feasible, marginal)
-        state[S_SHADOW] = 0.0
+        state[ZS_SHADOW] = 0.0
         _copy_intent(frm, 0, state, lim[L_WHEELBASE])
         # The first key may already ask too much: start at the limit.
-        state[S_STEER] = max(-lim[L_MAX_STEER], min(lim[L_MAX_STEER], state[S_STEER]))
-        sp = min(abs(state[S_SPEED]), lim[L_MAX_SPEED])
-        state[S_SPEED] = sp if state[S_SPEED] >= 0 else -sp
-        locked = (state[S_STEER] == math.atan(lim[L_WHEELBASE] * frm[I_CURVATURE, 0])
-                  and state[S_SPEED] == frm[I_SPEED, 0])
+        state[ZS_STEER] = max(-lim[L_MAX_STEER], min(lim[L_MAX_STEER], state[ZS_STEER]))
+        sp = min(abs(state[ZS_SPEED]), lim[L_MAX_SPEED])
+        state[ZS_SPEED] = sp if state[ZS_SPEED] >= 0 else -sp
+        locked = (state[ZS_STEER] == math.atan(lim[L_WHEELBASE] * frm[I_CURVATURE, 0])
+                  and state[ZS_SPEED] == frm[I_SPEED, 0])
         _write(out[v], 0, state)
-        flags[v, 0] = _state_bits(state[S_SPEED], state[S_SPEED], state[S_STEER],
-                                  state[S_STEER], lim, dt)
+        flags[v, 0] = _state_bits(state[ZS_SPEED], state[ZS_SPEED], state[ZS_STEER],
+                                  state[ZS_STEER], lim, dt)
         last_run = int(frm[I_RUN, frames - 1])
         end = stops[v, last_run + 1]
         settled[v] = frames
         for j in range(1, frames):
-            sp0, steer0 = state[S_SPEED], state[S_STEER]
+            sp0, steer0 = state[ZS_SPEED], state[ZS_STEER]
             if locked:
                 why = _intent_breaks(frm, j, state, lim, table, n, stops[v], run_rests[v],
                                      feasible, marginal, dt)
                 if why:
                     locked = False
-                    state[S_SHADOW] = 1.0 if why == 1 else 0.0
+                    state[ZS_SHADOW] = 1.0 if why == 1 else 0.0
             if locked:
                 _copy_intent(frm, j, state, lim[L_WHEELBASE])
             else:
@@ -528,9 +544,9 @@ def integrate_zero_rig(
                     locked = True
                     _copy_intent(frm, j, state, lim[L_WHEELBASE])
             _write(out[v], j, state)
-            flags[v, j] = _state_bits(sp0, state[S_SPEED], steer0, state[S_STEER], lim, dt)
-            at_rest = (abs(state[S_SPEED]) < 1e-9 and int(state[S_RUN]) >= last_run
-                       and state[S_PROGRESS] >= end - AT_STOP)
+            flags[v, j] = _state_bits(sp0, state[ZS_SPEED], steer0, state[ZS_STEER], lim, dt)
+            at_rest = (abs(state[ZS_SPEED]) < 1e-9 and int(state[ZS_RUN]) >= last_run
+                       and state[ZS_PROGRESS] >= end - AT_STOP)
             if not at_rest:
                 settled[v] = frames
             elif settled[v] == frames:
@@ -541,9 +557,9 @@ def integrate_zero_rig(
 
 def limit_rows(wheelbase: np.ndarray, max_speed: np.ndarray, max_steer: np.ndarray,
                steer_rate: np.ndarray, accel: np.ndarray, brake: np.ndarray) -> np.ndarray:
-    """The (V, LIMIT_ROWS) limits array from per-vehicle values (NO_LIMIT where none)."""
-    rows = np.empty((len(wheelbase), LIMIT_ROWS))
+    """The (V, LIMIT_COLUMNS) limits array from per-vehicle values (NO_LIMIT where none)."""
+    rows = np.empty((len(wheelbase), LIMIT_COLUMNS))
     rows[:, L_WHEELBASE], rows[:, L_MAX_SPEED], rows[:, L_MAX_STEER] = (
         wheelbase, max_speed, max_steer)
-    rows[:, L_STEER_RATE], rows[:, L_ACCEL], rows[:, L_BRAKE] = steer_rate, accel, brake
+    rows[:, L_MAX_STEER_RATE], rows[:, L_MAX_ACCEL], rows[:, L_MAX_BRAKE] = steer_rate, accel, brake
     return rows

@@ -40,10 +40,10 @@ from numba import njit
 
 from realtime.solver.intent import IntentBlock
 from realtime.solver.kinematics import NO_LIMIT
-from realtime.solver.limits import (
-    L_BRAKE,
+from realtime.solver.layout import (
+    L_MAX_BRAKE,
     L_MAX_STEER,
-    L_STEER_RATE,
+    L_MAX_STEER_RATE,
     L_WHEELBASE,
     R_CURVATURE,
     R_DIRECTION,
@@ -299,8 +299,8 @@ def bend_reference(ref: np.ndarray, table_n: np.ndarray, stops: np.ndarray,
     for v in range(ref.shape[0]):
         table, n, lim = ref[v], table_n[v], limits[v]
         kmax = math.tan(lim[L_MAX_STEER]) / lim[L_WHEELBASE]
-        rate_k = lim[L_STEER_RATE] / lim[L_WHEELBASE] * RATE_MARGIN
-        brake = lim[L_BRAKE] * BRAKE_MARGIN
+        rate_k = lim[L_MAX_STEER_RATE] / lim[L_WHEELBASE] * RATE_MARGIN
+        brake = lim[L_MAX_BRAKE] * BRAKE_MARGIN
         dist = table[R_DISTANCE]
         for r in range(n_runs):
             lo, hi = stops[v, r], stops[v, r + 1]
