@@ -106,8 +106,11 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
         intent_xy = block.frames[i, I_X:I_Y + 1].T
         motions.append(_motion(names[i], fps, time, pose, i, intent_xy,
                                block.frames[i, I_HEADING], flags[i], report))
-    for m in motions:
-        check_finite(m)
+    # A sum is non-finite if any term is (or, harmlessly, if it overflows): one pass over
+    # the batch, then per vehicle only to name the culprit.
+    if not all(np.isfinite(np.sum(pose[name])) for name in FINITE_FIELDS):
+        for m in motions:
+            check_finite(m)
     return motions
 
 

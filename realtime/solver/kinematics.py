@@ -56,7 +56,7 @@ GRAVITY = 9.81  # m/s^2
 AT_LIMIT = 1e-9  # relative margin within which a value counts as on its limit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _on(value: float, limit: float) -> bool:
     """``value`` (>= 0) is at ``limit``: within a relative hair of it (never for no limit)."""
     return limit < NO_LIMIT and value >= limit - AT_LIMIT * max(1.0, limit)
@@ -79,7 +79,7 @@ def arc_step(x: float, y: float, psi: float, distance: float, kappa: float) -> t
     return x - math.sin(mid) * chord, y + math.cos(mid) * chord, psi + dpsi
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def advance(x: float, y: float, psi: float, speed0: float, speed1: float, steer0: float,
             steer1: float, wheelbase: float, dt: float) -> tuple:
     """One step of ``dt`` seconds in which the signed speed goes ``speed0 -> speed1`` and the
@@ -91,7 +91,7 @@ def advance(x: float, y: float, psi: float, speed0: float, speed1: float, steer0
     return nx, ny, npsi, distance, kappa
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def clamp_steer(target: float, current: float, max_steer: float, max_rate: float,
                 dt: float) -> tuple:
     """The steering angle reachable in ``dt`` towards ``target`` from ``current`` within
@@ -113,7 +113,7 @@ def clamp_steer(target: float, current: float, max_steer: float, max_rate: float
     return steer, bits
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def clamp_speed(current: float, target: float, max_speed: float, max_accel: float,
                 max_brake: float, dt: float) -> tuple:
     """Speed magnitude (>= 0, along the direction of travel) reachable in ``dt`` towards
@@ -136,7 +136,7 @@ def clamp_speed(current: float, target: float, max_speed: float, max_accel: floa
     return speed, bits
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stopping_speed(distance: float, max_brake: float) -> float:
     """Highest speed from which braking at ``max_brake`` stops within ``distance`` (with the
     mean-speed step of :func:`advance` the continuous ``sqrt(2 b d)`` holds exactly)."""
@@ -145,7 +145,7 @@ def stopping_speed(distance: float, max_brake: float) -> float:
     return math.sqrt(2.0 * max_brake * max(distance, 0.0))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stopping_speed_after(distance: float, speed0: float, max_brake: float, dt: float) -> float:
     """Highest speed at the end of a step of ``dt`` that starts at ``speed0`` from which
     braking at ``max_brake`` still stops within ``distance`` of the step's start (the step

@@ -125,12 +125,12 @@ EPS = 1e-7
 AT_LIMIT = 1e-6  # relative: a state within this of a limit is at it
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _at(value: float, limit: float) -> bool:
     return limit < NO_LIMIT and value >= limit * (1.0 - AT_LIMIT) - 1e-12
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _index(dist: np.ndarray, n: int, s: float, hint: int) -> int:
     """Interval i of the sorted distances with dist[i] <= s < dist[i + 1], walked from the
     last one found (progress moves a few points a frame), by bisection when far."""
@@ -145,7 +145,7 @@ def _index(dist: np.ndarray, n: int, s: float, hint: int) -> int:
     return bracket(dist, n, s)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _lookup(table: np.ndarray, n: int, s: float, state: np.ndarray) -> tuple:
     """The reference at distance s: x, y, heading, curvature, offset, stretch, top speed
     (interpolated; the top speed is the lower of its two points)."""
@@ -164,7 +164,7 @@ def _lookup(table: np.ndarray, n: int, s: float, state: np.ndarray) -> tuple:
             min(table[R_TOP_SPEED, i], table[R_TOP_SPEED, j]))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _state_bits(speed0: float, speed1: float, steer0: float, steer1: float,
                 lim: np.ndarray, dt: float) -> int:
     """The limits the step ``(speed0, steer0) -> (speed1, steer1)`` lies on."""
@@ -241,7 +241,7 @@ def feasible_steer(intent: np.ndarray, lim: np.ndarray, dt: float, out: np.ndarr
         j = max(hi, j + 1)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _intent_breaks(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
                    table: np.ndarray, n: int, stops: np.ndarray, run_rests: np.ndarray,
                    feasible: np.ndarray, marginal: np.ndarray, dt: float) -> int:
@@ -277,7 +277,7 @@ def _intent_breaks(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarra
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _copy_intent(intent: np.ndarray, j: int, state: np.ndarray, wb: float) -> None:
     state[ZS_X], state[ZS_Y] = intent[I_X, j], intent[I_Y, j]
     state[ZS_HEADING] = intent[I_HEADING, j]
@@ -286,7 +286,7 @@ def _copy_intent(intent: np.ndarray, j: int, state: np.ndarray, wb: float) -> No
     state[ZS_RUN] = intent[I_RUN, j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _next_run(intent: np.ndarray, j: int, state: np.ndarray, stops: np.ndarray,
               run_dir: np.ndarray) -> None:
     """At rest at the end of its run while the intent has gone on: take the next run."""
@@ -298,7 +298,7 @@ def _next_run(intent: np.ndarray, j: int, state: np.ndarray, stops: np.ndarray,
         state[ZS_PROGRESS] = stops[run + 1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _project(state: np.ndarray, table: np.ndarray, n: int, lo: float, hi: float,
              dt: float) -> None:
     """Progress: the nearest reference point, searched only near the last progress (at
@@ -321,7 +321,7 @@ def _project(state: np.ndarray, table: np.ndarray, n: int, lo: float, hi: float,
     state[ZS_REF_STRETCH], state[ZS_REF_TOP] = stretch, top
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _timing(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray, table: np.ndarray,
             n: int, hi: float, rests: bool, dt: float) -> float:
     """The speed magnitude for this step: the intent's plus catch-up on the lag along the
@@ -355,7 +355,7 @@ def _timing(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray, tabl
     return sp
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _steering(state: np.ndarray, speed: float, lim: np.ndarray, table: np.ndarray, n: int,
               hi: float, run_rests: bool, dt: float) -> float:
     """Steering angle for this step: the reference's curvature a step ahead plus
@@ -396,7 +396,7 @@ def _steering(state: np.ndarray, speed: float, lim: np.ndarray, table: np.ndarra
     return steer
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _near_intent(intent: np.ndarray, j: int, state: np.ndarray, table: np.ndarray,
                  n: int) -> bool:
     """Close to the intent's previous frame, on its run, where the reference is (within
@@ -413,7 +413,7 @@ def _near_intent(intent: np.ndarray, j: int, state: np.ndarray, table: np.ndarra
     return abs(offset) <= SHADOW_OFFSET
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _shadow_steering(intent: np.ndarray, j: int, state: np.ndarray, speed: float,
                      lim: np.ndarray, feasible: np.ndarray, marginal: np.ndarray,
                      dt: float) -> float:
@@ -435,7 +435,7 @@ def _shadow_steering(intent: np.ndarray, j: int, state: np.ndarray, speed: float
     return steer
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
              table: np.ndarray, n: int, feasible: np.ndarray, dt: float) -> bool:
     """Indistinguishable from a feasible intent at frame j (and the reference is on it)."""
@@ -455,7 +455,7 @@ def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
     return abs(offset) <= OFFSET_EPS
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
                 table: np.ndarray, n: int, stops: np.ndarray, run_dir: np.ndarray,
                 run_rests: np.ndarray, feasible: np.ndarray, marginal: np.ndarray,
@@ -483,7 +483,7 @@ def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
                             / state[ZS_REF_STRETCH])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _write(out: np.ndarray, j: int, state: np.ndarray) -> None:
     out[Z_X, j], out[Z_Y, j], out[Z_HEADING, j] = state[ZS_X], state[ZS_Y], state[ZS_HEADING]
     out[Z_SPEED, j], out[Z_STEER, j] = state[ZS_SPEED], state[ZS_STEER]

@@ -70,7 +70,7 @@ STEP = 0.25  # m: grid spacing of a window (coarser for long windows)
 MAX_POINTS = 800
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bump(height: float, d: float, a: float) -> float:
     """The least offset a path with |l''| <= a needs at distance d from a point where it
     must be ``height`` out: a parabola down from the peak, then one easing onto zero."""
@@ -182,7 +182,7 @@ def _windows(table: np.ndarray, first: int, last: int, kmax: float, lo: float, h
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _pose_at(table: np.ndarray, n: int, s: float) -> tuple:
     dist = table[R_DISTANCE]
     i = bracket(dist, n, s)
@@ -279,7 +279,7 @@ def _top_speed(table: np.ndarray, first: int, last: int, rate_k: float, brake: f
                                         math.sqrt(after * after + 2.0 * brake * ds))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _ease(x: float) -> float:
     """0 at x <= 0, 1 at x >= 1, smooth (zero slope) at both ends."""
     if x <= 0.0:
