@@ -60,7 +60,7 @@ from realtime.solver.search import bracket
 
 CURVATURE_MARGIN = 0.95  # the reference keeps this fraction of the steering limit
 MARGIN_GAIN = 1.0  # margin below the limit per unit of relative excess (up to the above)
-RATE_MARGIN = 2.0  # and this multiple of its steering rate (a soft cap)
+RATE_MARGIN = 6.0  # and this multiple of its steering rate (a soft cap)
 BRAKE_MARGIN = 0.8  # and brakes for it at this fraction of the braking limit
 MIN_TOP_SPEED = 6.0  # m/s: never slower than this for the steering's sake
 RATE_BASELINE = 1.5  # m of reference over which its curvature rate is measured
