@@ -110,15 +110,15 @@ LANDING_REACH = 0.5  # wheelbases: the tightest feedback length, on the way into
 LANDING_SPAN = 3.0  # feedback lengths of path left before a stop, at most
 PREVIEW_CAP = 0.6  # s: the steering feed-forward looks at most this far ahead
 AT_STOP = 0.02  # m: progress this close to a run's end counts as arrived at its stop
-RAMP_GAP = 0.1  # rad: the most a ramp may differ from the intent's steering
-RAMP_RATE = 2.6  # and the fastest the intent may turn, relative to the steering rate
+RAMP_GAP = 1.0  # rad: the most a ramp may differ from the intent's steering
+RAMP_RATE = 20.0  # and the fastest the intent may turn, relative to the steering rate
 STEER_SLACK = 0.1  # relative: steering this far past the lock still counts as marginal
 SHADOW_REACH = 0.5  # wheelbases: the shadow's feedback length, at least
 SHADOW_TIME = 0.4  # s of travel: and at speed
 RAMP_REACH = 3.0  # feedback lengths inside a ramp, relative to outside (softer there)
 MARGINAL, RAMP = 1, 2  # values of the per-frame marginal mask (0: far off the limits)
-SHADOW_DISTANCE = 0.3  # m: this close to the intent the car shadows its steering
-SHADOW_HEADING = 0.1  # rad, and this close in heading
+SHADOW_DISTANCE = 2.0  # m: this close to the intent the car shadows its steering
+SHADOW_HEADING = 0.5  # rad, and this close in heading
 SHADOW_OFFSET = 0.01  # m: a reference bent less than this still counts as the intent
 OFFSET_EPS = 1e-6  # m: reference offsets below this are the intent itself
 EPS = 1e-7
@@ -194,10 +194,10 @@ def feasible_steer(intent: np.ndarray, lim: np.ndarray, dt: float, out: np.ndarr
     a ramp at that rate through the middle of the too-fast stretch (it starts early and
     ends late by the same amount, so the heading it gives comes out the same), where that
     ramp stays within RAMP_GAP of the intent's steering and the intent turns at most
-    RAMP_RATE times the rate (a marginal excess; a far too fast turn is left to the path
-    tracker). ``marginal`` (F,) marks the frames whose steering is at most that far off
-    (within STEER_SLACK of the lock and not in a too-fast stretch left unramped): MARGINAL,
-    or RAMP inside a ramp."""
+    RAMP_RATE times the rate (a chicane's steering steps become ramps that start early, as
+    a driver turns in early; a ramp further off is left to the path tracker). ``marginal``
+    (F,) marks the frames whose steering is at most that far off (within STEER_SLACK of
+    the lock and not in a too-fast stretch left unramped): MARGINAL, or RAMP inside a ramp."""
     frames = intent.shape[1]
     wb, top, step = lim[L_WHEELBASE], lim[L_MAX_STEER], lim[L_MAX_STEER_RATE] * dt
     for j in range(frames):
@@ -230,7 +230,7 @@ def feasible_steer(intent: np.ndarray, lim: np.ndarray, dt: float, out: np.ndarr
         gap = 0.0
         for q in range(lo + 1, hi):
             gap = max(gap, abs(vc + sgn * step * (q - c) - out[q]))
-        if gap <= RAMP_GAP and fastest <= RAMP_RATE * step:  # a marginal excess only
+        if gap <= RAMP_GAP and fastest <= RAMP_RATE * step:
             for q in range(lo + 1, hi):
                 out[q] = min(max(vc + sgn * step * (q - c), -top), top)
                 if marginal[q]:
