@@ -21,8 +21,8 @@ from realtime.model.take import DriverKey
 from realtime.solver.assemble import assemble
 from realtime.solver.ground import GroundPose, ground_stage
 from realtime.solver.intent import IntentBlock, check_keys, intent_block
-from realtime.solver.layout import I_HEADING, I_X, I_Y
-from realtime.solver.limits import OUT_ROWS, integrate_zero_rig, limit_rows
+from realtime.solver.layout import I_HEADING, I_X, I_Y, ZERO_ROWS
+from realtime.solver.limits import integrate_zero_rig, limit_rows
 from realtime.solver.preview import reference_table
 from realtime.solver.report import key_report_kernel
 from realtime.solver.rigarrays import RigArrays
@@ -132,8 +132,11 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
         intent_xy = block.frames[i, I_X:I_Y + 1].T
         motions.append(_motion(names[i], fps, time, pose, i, intent_xy,
                                block.frames[i, I_HEADING], flags[i], report, pending[i]))
-    for m in motions:
-        check_finite(m)
+    # A sum is non-finite if any term is (or, harmlessly, if it overflows): one pass over
+    # the batch, then per vehicle only to name the culprit.
+    if not all(np.isfinite(np.sum(pose[name])) for name in FINITE_FIELDS):
+        for m in motions:
+            check_finite(m)
     return motions
 
 
@@ -250,7 +253,7 @@ def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, 
     dt = 1.0 / fps
     block = intent_block(keys_list, time, np.minimum(COAST_DECEL, arrays.max_brake))
     v = len(keys_list)
-    out = np.zeros((v, OUT_ROWS, frames))
+    out = np.zeros((v, ZERO_ROWS, frames))
     flags = np.zeros((v, frames), dtype=np.int64)
     settled = np.zeros(v, dtype=np.int64)
     reference = reference_table(block, limits, dt)

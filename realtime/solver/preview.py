@@ -40,10 +40,10 @@ from numba import njit
 
 from realtime.solver.intent import IntentBlock
 from realtime.solver.kinematics import NO_LIMIT
-from realtime.solver.limits import (
-    L_BRAKE,
+from realtime.solver.layout import (
+    L_MAX_BRAKE,
     L_MAX_STEER,
-    L_STEER_RATE,
+    L_MAX_STEER_RATE,
     L_WHEELBASE,
     R_CURVATURE,
     R_DIRECTION,
@@ -60,7 +60,7 @@ from realtime.solver.search import bracket
 
 CURVATURE_MARGIN = 0.95  # the reference keeps this fraction of the steering limit
 MARGIN_GAIN = 1.0  # margin below the limit per unit of relative excess (up to the above)
-RATE_MARGIN = 2.0  # and this multiple of its steering rate (a soft cap)
+RATE_MARGIN = 6.0  # and this multiple of its steering rate (a soft cap)
 BRAKE_MARGIN = 0.8  # and brakes for it at this fraction of the braking limit
 MIN_TOP_SPEED = 6.0  # m/s: never slower than this for the steering's sake
 RATE_BASELINE = 1.5  # m of reference over which its curvature rate is measured
@@ -70,7 +70,7 @@ STEP = 0.25  # m: grid spacing of a window (coarser for long windows)
 MAX_POINTS = 800
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bump(height: float, d: float, a: float) -> float:
     """The least offset a path with |l''| <= a needs at distance d from a point where it
     must be ``height`` out: a parabola down from the peak, then one easing onto zero."""
@@ -182,7 +182,7 @@ def _windows(table: np.ndarray, first: int, last: int, kmax: float, lo: float, h
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _pose_at(table: np.ndarray, n: int, s: float) -> tuple:
     dist = table[R_DISTANCE]
     i = bracket(dist, n, s)
@@ -279,7 +279,7 @@ def _top_speed(table: np.ndarray, first: int, last: int, rate_k: float, brake: f
                                         math.sqrt(after * after + 2.0 * brake * ds))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _ease(x: float) -> float:
     """0 at x <= 0, 1 at x >= 1, smooth (zero slope) at both ends."""
     if x <= 0.0:
@@ -299,8 +299,8 @@ def bend_reference(ref: np.ndarray, table_n: np.ndarray, stops: np.ndarray,
     for v in range(ref.shape[0]):
         table, n, lim = ref[v], table_n[v], limits[v]
         kmax = math.tan(lim[L_MAX_STEER]) / lim[L_WHEELBASE]
-        rate_k = lim[L_STEER_RATE] / lim[L_WHEELBASE] * RATE_MARGIN
-        brake = lim[L_BRAKE] * BRAKE_MARGIN
+        rate_k = lim[L_MAX_STEER_RATE] / lim[L_WHEELBASE] * RATE_MARGIN
+        brake = lim[L_MAX_BRAKE] * BRAKE_MARGIN
         dist = table[R_DISTANCE]
         for r in range(n_runs):
             lo, hi = stops[v, r], stops[v, r + 1]
