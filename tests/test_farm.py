@@ -167,7 +167,9 @@ def test_frame_lines_on_stdout_for_start_end_and_error(scene_dir, tmp_path):
     lines = proc.stdout.splitlines()
     assert "frame 0 start" in lines and any(x.startswith("frame 0 done ") for x in lines)
     assert any(x.startswith("frame 2 error: ") for x in lines), proc.stdout
-    assert "writing frames failed" in proc.stderr
+    assert proc.stderr.strip() == (f"error: {out}: cannot write frame 2: frame_00002.png: is "
+                                   "a folder; give a file name; the frames before it are "
+                                   "complete (rerun with --skip-complete to go on)")
     assert FrameStore(out, "any").check(2).state != "complete"
 
 

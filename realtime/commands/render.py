@@ -17,11 +17,14 @@ import argparse
 import queue
 import threading
 import time
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
 
 from realtime.errors import RealtimeError
+from realtime.farm.manifest import MANIFEST_DIR
+from realtime.model.atomic import atomic_files, check_folder, check_target
 
 DEFAULT_SIZE = "1280x720"
 
@@ -45,20 +48,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 class _Writer:
-    """Worker thread writing PNGs and feeding ffmpeg, so encoding overlaps rendering."""
+    """Worker thread writing PNGs and feeding ffmpeg, so encoding overlaps rendering.
+
+    The first failure (a full or read-only disk) stops all writing; :meth:`put` and
+    :meth:`close` then raise one line naming the folder (or video) and the frame.
+    """
 
     def __init__(self, store, video: Path | None, size: tuple[int, int],
-                 fps: float, log=None) -> None:
+                 fps: float, log=None, video_name: Path | None = None) -> None:
         self.store, self.video, self.log = store, video, log
+        self.video_name = video_name or video  # what the user called the video
         self.queue: queue.Queue = queue.Queue(maxsize=8)
-        self.error: BaseException | None = None
+        self.error: RealtimeError | None = None
         self._encoder = None
         if video is not None:
             import imageio_ffmpeg
 
             self._encoder = imageio_ffmpeg.write_frames(
                 str(video), size, fps=fps, codec="libx264", pix_fmt_out="yuv420p",
-                quality=None, macro_block_size=2,
+                quality=None, macro_block_size=2, ffmpeg_log_level="fatal",
                 output_params=["-preset", "veryfast", "-crf", "18"])
             self._encoder.send(None)
         self.thread = threading.Thread(target=self._run, daemon=True)
@@ -76,35 +84,89 @@ class _Writer:
             frame, image, started = item
             if self.error is not None:
                 continue
+            entry = None
             try:
-                entry = None
                 if self.store is not None:
                     data = io.BytesIO()
                     Image.fromarray(image).save(data, format="PNG", compress_level=3)
                     entry = self.store.write(frame, data.getvalue())
+            except Exception as exc:  # reported on the main thread
+                self._fail(frame, exc, frames_error(self.store.folder, frame, exc))
+                continue
+            try:
                 if self._encoder is not None:
                     self._encoder.send(np.ascontiguousarray(image))
-                if self.log is not None:
-                    written = f" {entry['file']} {entry['size']} bytes" if entry else ""
-                    self.log(f"frame {frame} done {time.perf_counter() - started:.3f} s"
-                             f"{written}")
-            except BaseException as exc:  # reported on the main thread
-                self.error = exc
-                if self.log is not None:
-                    self.log(f"frame {frame} error: {exc}")
+            except Exception as exc:
+                self._fail(frame, exc, video_error(self.video_name, exc, frame))
+                continue
+            if self.log is not None:
+                written = f" {entry['file']} {entry['size']} bytes" if entry else ""
+                self.log(f"frame {frame} done {time.perf_counter() - started:.3f} s{written}")
+
+    def _fail(self, frame: int, exc: BaseException, error: RealtimeError) -> None:
+        self.error = error
+        if self.log is not None:
+            self.log(f"frame {frame} error: {error}")
 
     def put(self, frame: int, image: np.ndarray, started: float) -> None:
         if self.error is not None:
-            raise RealtimeError(f"writing frames failed: {self.error}")
+            raise self.error
         self.queue.put((frame, image, started))
 
     def close(self) -> None:
         self.queue.put(None)
         self.thread.join()
         if self._encoder is not None:
-            self._encoder.close()
+            try:
+                self._encoder.close()
+            except Exception as exc:
+                if self.error is None:
+                    self.error = video_error(self.video_name, exc)
         if self.error is not None:
-            raise RealtimeError(f"writing frames failed: {self.error}")
+            raise self.error
+
+
+def _reason(exc: BaseException) -> str:
+    """The system's words for a failed write, on one line."""
+    from realtime.errors import FileFormatError
+    from realtime.model.atomic import WriteError
+
+    if isinstance(exc, WriteError):
+        return exc.reason
+    if isinstance(exc, FileFormatError):  # a frame's own path in the way (a folder, ...)
+        return f"{Path(exc.path).name}: {exc.problem}" if exc.path else exc.problem
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
+    text = str(exc).strip()
+    for line in text.splitlines():  # ffmpeg's message: the line that says what went wrong
+        if "No space" in line or "ermission" in line or "Read-only" in line:
+            return line.strip()[:200]
+    return (text.splitlines()[0][:200] if text else type(exc).__name__)
+
+
+def frames_error(folder: Path, frame: int, exc: BaseException) -> RealtimeError:
+    return RealtimeError(f"{folder}: cannot write frame {frame}: {_reason(exc)}; the frames "
+                         "before it are complete (rerun with --skip-complete to go on)")
+
+
+def video_error(video: Path, exc: BaseException, frame: int | None = None) -> RealtimeError:
+    """ffmpeg (its errors silenced: one line per buffer on a full disk) stops reading when
+    it cannot write; the folder says why."""
+    import os
+
+    reason = _reason(exc)
+    folder = video.parent if str(video.parent) else Path(".")
+    try:
+        fs = os.statvfs(folder)
+        if fs.f_bavail * fs.f_frsize < 1 << 20:
+            reason = "No space left on device"
+        elif not os.access(folder, os.W_OK):
+            reason = "Read-only file system or folder"
+    except OSError:
+        pass
+    at = f" at frame {frame}" if frame is not None else ""
+    return RealtimeError(f"{video}: cannot write the video{at}: {reason}; no video was "
+                         "written")
 
 
 def render_scene(scene_path: str | Path, frames: str | None, out: str | Path | None,
@@ -133,19 +195,23 @@ def render_scene(scene_path: str | Path, frames: str | None, out: str | Path | N
             raise RealtimeError(f"--video {video}: expected a file name ending in .mp4")
         if width % 2 or height % 2:
             raise RealtimeError(f"--size {size}: an MP4 needs even width and height")
-        video_path.parent.mkdir(parents=True, exist_ok=True)
         if skip_complete:
             raise RealtimeError("--skip-complete renders PNG frames only; leave out --video "
                                 "(make the playblast from the complete frames afterwards)")
     if skip_complete and out is None:
         raise RealtimeError("--skip-complete needs --out DIR (the frames to check)")
+    # Where the output goes is checked (and created) before the solve and the GL context.
+    out_dir = check_folder(out) if out is not None else None
+    if out_dir is not None and (out_dir / MANIFEST_DIR).exists():
+        check_folder(out_dir / MANIFEST_DIR)
+    if video_path is not None:
+        check_folder(video_path.parent)
+        check_target(video_path)
     scene = load_scene(scene_path)
     motions = solve_scene(scene)  # by default on until every vehicle rests at its last key
     frame_range = parse_frame_range(frames, max(m.frame_count for m in motions))
-    out_dir = Path(out) if out is not None else None
     store = None
     if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
         store = FrameStore(out_dir, render_key(scene, render_settings(width, height, camera,
                                                                       samples)))
     to_render = list(frame_range)
@@ -161,29 +227,37 @@ def render_scene(scene_path: str | Path, frames: str | None, out: str | Path | N
                 "video": None}
     ctx = standalone_context()
     view = SceneView(ctx, scene, motions)
-    view.camera(camera, frame_range.start, width / height)  # fail early on a bad name
-    target = OffscreenTarget(ctx, width, height, samples=samples)
-    writer = _Writer(store, video_path, (width, height), scene.fps, log)
     started = time.perf_counter()
-    try:
-        for frame in to_render:
-            if log is not None:
-                log(f"frame {frame} start")
-            frame_started = time.perf_counter()
+    with ExitStack() as outputs:
+        # The video is encoded into a temporary beside it and renamed when complete.
+        temp_video = (outputs.enter_context(atomic_files(video_path))[0]
+                      if video_path is not None else None)
+        target = None
+        try:
+            view.camera(camera, frame_range.start, width / height)  # fail early on a bad name
+            target = OffscreenTarget(ctx, width, height, samples=samples)
+            writer = _Writer(store, temp_video, (width, height), scene.fps, log, video_path)
             try:
-                view.draw(frame, view.camera(camera, frame, width / height), target.fbo,
-                          (width, height))
-                image = target.read()
-            except Exception as exc:
-                if log is not None:
-                    log(f"frame {frame} error: {exc}")
-                raise
-            writer.put(frame, image, frame_started)
-    finally:
-        writer.close()
-        target.release()
-        view.release()
-        ctx.release()
+                for frame in to_render:
+                    if log is not None:
+                        log(f"frame {frame} start")
+                    frame_started = time.perf_counter()
+                    try:
+                        view.draw(frame, view.camera(camera, frame, width / height), target.fbo,
+                                  (width, height))
+                        image = target.read()
+                    except Exception as exc:
+                        if log is not None:
+                            log(f"frame {frame} error: {exc}")
+                        raise
+                    writer.put(frame, image, frame_started)
+            finally:
+                writer.close()
+        finally:
+            if target is not None:
+                target.release()
+            view.release()
+            ctx.release()
     seconds = time.perf_counter() - started
     return {"frames": len(to_render), "skipped": len(frame_range) - len(to_render),
             "first": frame_range.start, "last": frame_range.stop - 1, "seconds": seconds,

@@ -19,6 +19,7 @@ keeps growing and interpolates the right way between frames.
 
 from __future__ import annotations
 
+import errno
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +29,7 @@ from pxr import Gf, Sdf, Tf, Usd, UsdGeom, Vt
 from realtime.errors import RealtimeError
 from realtime.export.bake import ExportScene, vertex_colors
 from realtime.export.nodes import NodeTrack, is_constant, vehicle_nodes
-from realtime.model.atomic import atomic_files
+from realtime.model.atomic import atomic_files, check_target, write_atomic
 
 SUFFIXES = (".usda", ".usdc", ".usd")
 TYRE_COLOR = (0.06, 0.06, 0.06)
@@ -40,11 +41,37 @@ def write_usd(scene: ExportScene, path: str | Path) -> list[Path]:
     path = Path(path)
     if path.suffix.lower() not in SUFFIXES:
         raise RealtimeError(f"{path}: --out for USD must end in .usda, .usdc or .usd")
+    check_target(path)  # before the stage is built
     stage = build_stage(scene)
+    layer = stage.GetRootLayer()  # the stage owns the layer: keep both
+    if path.suffix.lower() == ".usda":  # text: the one atomic writer writes the bytes
+        write_atomic(path, layer.ExportToString())
+        return [path]
     with atomic_files(path) as (tmp,):
-        if not stage.GetRootLayer().Export(str(tmp)):
-            raise RealtimeError(f"{path}: USD could not write the layer")
+        _export(layer, tmp)
     return [path]
+
+
+def _export(layer: Sdf.Layer, tmp: Path) -> None:
+    """USD writes a binary (crate) layer itself; a failed write (a full disk) becomes one
+    OSError naming the first cause, not USD's error per buffer it could not flush."""
+    try:
+        written = layer.Export(str(tmp))
+    except Tf.ErrorException as exc:
+        raise OSError(errno.EIO, _first_cause(exc)) from None
+    if not written:
+        raise OSError(errno.EIO, "USD could not write the layer")
+
+
+def _first_cause(exc: Tf.ErrorException) -> str:
+    """The message of USD's first error (``Error in '...' at line N ... : 'message'``)."""
+    first = str(exc.args[0]) if exc.args else str(exc)
+    first = first.strip().splitlines()[0] if first.strip() else "USD error"
+    _, _, message = first.rpartition(" : ")
+    message = message.strip().strip("'") or first
+    for prefix in ("Error occurred writing file: ",):
+        message = message.removeprefix(prefix)
+    return message[:200]
 
 
 def prim_name(name: str) -> str:

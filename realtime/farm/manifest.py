@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from realtime.errors import RealtimeError
 from realtime.model.atomic import write_atomic
 
 if TYPE_CHECKING:
@@ -109,7 +110,11 @@ class FrameStore:
         write_atomic(path, data)
         entry = {"format": 1, "frame": frame, "file": path.name, "size": len(data),
                  "sha256": sha256_bytes(data), "key": self.key}
-        write_atomic(self.entry_path(frame), json.dumps(entry, sort_keys=True) + "\n")
+        try:
+            write_atomic(self.entry_path(frame), json.dumps(entry, sort_keys=True) + "\n")
+        except RealtimeError:
+            path.unlink(missing_ok=True)  # no frame without its entry (a full disk)
+            raise
         return entry
 
     def check(self, frame: int) -> FrameState:

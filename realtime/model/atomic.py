@@ -53,6 +53,32 @@ def check_target(path: str | Path, *, folder: bool = False) -> Path:
     return path
 
 
+def check_folder(path: str | Path) -> Path:
+    """A folder that files will be written into, created (with its parents) if missing.
+
+    It fails clearly, before anything is created, when the folder (or, while it is missing,
+    the nearest existing folder above it) is a file, a device or read-only, and turns an
+    OS error while creating it (a full or read-only disk) into one line naming it.
+    """
+    path = check_path(path)
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        if existing.is_symlink():  # a dangling link: mkdir would fail obscurely
+            raise FileFormatError(existing, None, "is a link to nothing; give a folder")
+        existing = existing.parent
+    _refuse_special(existing)
+    if not existing.is_dir():
+        raise FileFormatError(existing, None, "is a file; a folder is expected here")
+    if not _writable(existing) or not os.access(existing, os.W_OK | os.X_OK):
+        raise FileFormatError(existing, None, "folder is read-only; nothing was written")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise FileFormatError(path, None, f"cannot create the folder: {exc.strerror or exc}; "
+                              "nothing was written") from None
+    return path
+
+
 def check_path(path: str | Path) -> Path:
     """``path`` as a :class:`Path` if the system can name it: no NUL byte, no component
     over 255 bytes, encodable; otherwise a clear error (never an OS traceback)."""
@@ -131,14 +157,23 @@ def atomic_files(*targets: str | Path) -> Iterator[list[Path]]:
             tmp.unlink(missing_ok=True)
 
 
+class WriteError(FileFormatError):
+    """An OS error while writing (a full or read-only disk); ``reason`` is the system's
+    words for it (``No space left on device``)."""
+
+    def __init__(self, path: str | Path, reason: str) -> None:
+        self.reason = reason
+        super().__init__(path, None, f"cannot write: {reason}; nothing was written (the old "
+                         "file, if any, is unchanged)")
+
+
 @contextmanager
 def _write_errors(path: Path) -> Iterator[None]:
     """An OS error while writing (a full or read-only disk) as one clear line."""
     try:
         yield
     except OSError as exc:
-        raise FileFormatError(path, None, f"cannot write: {exc.strerror or exc}; nothing was "
-                              "written (the old file, if any, is unchanged)") from None
+        raise WriteError(path, str(exc.strerror or exc)) from None
 
 
 def write_atomic(path: str | Path, data: str | bytes) -> None:
