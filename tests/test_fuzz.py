@@ -78,11 +78,9 @@ def _sample_files(tmp: Path) -> dict[str, tuple[object, bytes]]:
     Image.fromarray(np.arange(64, dtype=np.uint8).reshape(8, 8)).save(png, format="PNG")
     npz = io.BytesIO()
     np.savez(npz, heights=np.zeros((4, 4)), origin=np.zeros(2), spacing=np.ones(2))
-    journal = (b'{"kind": "recording", "take": "t.take.json", "track": "car", "fps": 24}\n'
-               b'{"t": 0.0, "x": 0, "y": 0, "heading": 0}\n')
     return {
         "rig.toml": (load_rig, (DEFAULT / "rigs" / "sedan.rig.toml").read_bytes()),
-        "take.json": (load_take, (DEFAULT / "demo.take.json").read_bytes()[:4000]),
+        "take.json": (load_take, _small_take_bytes()),
         "controls.csv": (load_controls, b"t,throttle,brake,steer,handbrake,reverse\n"
                          b"0,1,0,0,0,0\n1,0.5,0,0.2,0,0\n2,0,1,0,0,0\n"),
         "trajectory.csv": (load_trajectory, b"t,x,y\n0,0,0\n1,5,0\n2,10,1\n3,15,3\n"),
@@ -95,13 +93,134 @@ def _sample_files(tmp: Path) -> dict[str, tuple[object, bytes]]:
         "terrain.png": (load_terrain, png.getvalue()),
         "terrain.obj": (load_terrain,
                         b"v 0 0 0\nv 10 0 0\nv 0 10 0\nv 10 10 1\nf 1 2 3\nf 2 4 3\n"),
-        "journal.jsonl": (read_journal, journal),
+        "journal.jsonl": (read_journal, _journal_bytes()),
         "model.obj": (load_geometry, b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
+        "t.take.json.autosave": (_read_autosave, _autosave_bytes()),
+        "farm/job.json": (_load_job, _job_bytes()),
+        "manifest/frame_00000.json": (_check_frame, _entry_bytes()),
     }
 
 
+# -- the capture, editing and farm files, each written by the code that writes it -----------
+
+def _demo_document():
+    from realtime.app.edit import Document
+    from realtime.model.take import load_take
+
+    take = load_take(DEFAULT / "demo.take.json")
+    files = tuple(str((DEFAULT / t.rig).resolve()) for t in take.tracks)
+    return Document(take, tuple(load_rig(f) for f in files), files)
+
+
+def _small_take() -> object:
+    """Two tracks of the demo take, the first with a recorded take beside its keys."""
+    from realtime.model.take import Take
+
+    take = DOC.take
+    first = take.tracks[0]
+    recorded = first.add_take([replace(k, t=k.t + 0.5) for k in first.keys[:3]], "drive")
+    return Take(take.fps, (recorded, take.tracks[1]))
+
+
+def _small_take_bytes() -> bytes:
+    from realtime.model.take import take_to_dict
+
+    return json.dumps(take_to_dict(_small_take()), indent=1).encode()
+
+
+def _journal_bytes() -> bytes:
+    import tempfile
+
+    from realtime.capture.journal import JournalHeader, JournalWriter
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "t.take.json.journal"
+        writer = JournalWriter(path, JournalHeader("car", "car.rig.toml", 1.0, 4.0, False,
+                                                   "2026-01-01T00:00:00", {"fps": 24.0}),
+                               flush_interval=0.1)
+        for i in range(12):
+            writer.append(1.0 + i / 24, i * 0.5, 0.1 * i, 0.01 * i, 12.0, i % 3)
+        writer.close()
+        return path.read_bytes()
+
+
+def _autosave_bytes() -> bytes:
+    import tempfile
+
+    from realtime.app.edit import move_keys, write_autosave
+
+    moved = move_keys(DOC, 0, [1], 2.0, -1.0).apply(DOC)
+    with tempfile.TemporaryDirectory() as tmp:
+        return write_autosave(moved, Path(tmp) / "t.take.json").read_bytes()
+
+
+def _read_autosave(path: Path):
+    from realtime.app.edit import read_autosave
+
+    return read_autosave(path.with_name(path.name.removesuffix(".autosave")), DOC)
+
+
+def _job_bytes() -> bytes:
+    import tempfile
+
+    from realtime.farm.job import Job, Submission
+    from realtime.farm.plan import FarmPlan
+
+    with tempfile.TemporaryDirectory() as tmp:
+        plan = FarmPlan(scene=str(DEFAULT), kind="render", first=0, last=47, chunk_size=12,
+                        out=tmp)
+        job = Job(plan, "slurm", "fuzz", 1, [Submission("17", [0, 1, 2, 3])])
+        return job.save().read_bytes()
+
+
+def _load_job(path: Path):
+    from realtime.farm.job import load_job
+
+    job = load_job(path.parent.parent)
+    with no_hang():
+        _ = job.plan.chunks  # what every farm command does next
+    return job
+
+
+FRAME = b"\x89PNG not really"
+FRAME_KEY = "k" * 64
+
+
+def _entry_bytes() -> bytes:
+    from realtime.farm.manifest import sha256_bytes
+
+    return json.dumps({"format": 1, "frame": 0, "file": "frame_00000.png",
+                       "size": len(FRAME), "sha256": sha256_bytes(FRAME),
+                       "key": FRAME_KEY}).encode()
+
+
+def _check_frame(path: Path):
+    """A manifest entry is judged, never trusted: any bytes give a frame state."""
+    from realtime.farm.manifest import FrameStore
+
+    folder = path.parent.parent
+    (folder / "frame_00000.png").write_bytes(FRAME)
+    state = FrameStore(folder, FRAME_KEY).check(0)
+    assert state.state in ("complete", "missing", "unrecorded", "stale", "damaged")
+    return state
+
+
+DOC = _demo_document()
 SAMPLES = _sample_files(Path("."))
 edits = st.lists(st.tuples(st.integers(0, 1 << 20), st.integers(0, 255)), max_size=8)
+
+
+@pytest.mark.parametrize("name", sorted(SAMPLES))
+def test_each_sample_is_a_file_its_loader_accepts(tmp_path, name):
+    """Mutations start from a valid file, so the fuzz reaches past the first check."""
+    loader, good = SAMPLES[name]
+    path = tmp_path / name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(good)
+    result = loader(path)
+    assert result is not None
+    if name.startswith("manifest/"):
+        assert result.complete, result
 
 
 @pytest.mark.parametrize("name", sorted(SAMPLES))
@@ -114,6 +233,7 @@ def test_loaders_survive_mutated_files(tmp_path, name, edits, cut, junk):
         data[pos % len(data)] = byte
     data = bytes(data[: max(1, cut % (len(data) + 1))]) + junk
     path = tmp_path / name
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_bytes(data)
     valid_or_own_error(loader, path)
 
@@ -123,6 +243,7 @@ def test_loaders_survive_mutated_files(tmp_path, name, edits, cut, junk):
 @given(data=st.binary(max_size=512))
 def test_loaders_survive_random_bytes(tmp_path, name, data):
     path = tmp_path / name
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_bytes(data)
     valid_or_own_error(SAMPLES[name][0], path)
 
@@ -149,6 +270,40 @@ def test_take_with_wrong_values(tmp_path, field, value, fps):
     except ValueError:  # json cannot write it; the loader never sees it
         return
     valid_or_own_error(load_take, path)
+
+
+@settings(max_examples=40 * SCALE, **COMMON)
+@given(where=st.sampled_from(["job", "plan", "submission", "autosave", "journal", "entry"]),
+       key=st.sampled_from(["format", "manager", "name", "retries", "plan", "submissions",
+                            "frames", "chunk_size", "out", "options", "job_id", "indices",
+                            "saved_at", "take", "rigs", "track", "rig", "start", "punch_out",
+                            "settings", "frame", "size", "sha256", "key", "file"])
+       | st.text(max_size=4),
+       value=numbers | json_values)
+def test_capture_edit_and_farm_files_with_wrong_values(tmp_path, where, key, value):
+    """Structurally valid files (autosave, journal header, farm job, manifest entry) with
+    one field of the wrong kind, size or sign."""
+    name, part = {"job": ("farm/job.json", ()), "plan": ("farm/job.json", ("plan",)),
+                  "submission": ("farm/job.json", ("submissions", 0)),
+                  "autosave": ("t.take.json.autosave", ()), "journal": ("journal.jsonl", ()),
+                  "entry": ("manifest/frame_00000.json", ())}[where]
+    loader, good = SAMPLES[name]
+    lines = good.decode().splitlines()
+    data = json.loads(lines[0] if where == "journal" else good)
+    target = data
+    for step in part:
+        target = target[step]
+    target[key] = value
+    try:
+        text = json.dumps(data)
+    except ValueError:
+        return
+    if where == "journal":
+        text = "\n".join([text, *lines[1:]]) + "\n"
+    path = tmp_path / name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    valid_or_own_error(loader, path)
 
 
 SEDAN = tomllib.loads((DEFAULT / "rigs" / "sedan.rig.toml").read_text())

@@ -197,3 +197,115 @@ def test_killed_recording_journal_loses_at_most_a_second(tmp_path):
         times = journal.samples[:, 0]
         assert np.all(np.diff(times) > 0)
         np.testing.assert_allclose(journal.samples[:, 1], times * 10.0)
+
+
+def _demo_copy(tmp_path: Path) -> Path:
+    """The default scene's take and rigs in a folder of their own (saves go there)."""
+    import shutil
+
+    root = Path(__file__).resolve().parent.parent / "scenes"
+    shutil.copytree(root / "default", tmp_path / "scenes" / "default")
+    shutil.copytree(root / "models", tmp_path / "scenes" / "models")
+    return tmp_path / "scenes" / "default"
+
+
+def test_killed_editor_save_and_autosave_keep_each_file_old_or_new(tmp_path):
+    """The editor's Ctrl+S (rigs, then the take) and its autosave, killed at random: every
+    file reads back as the old version or the new one, never half of either."""
+    from realtime.app import edit
+    from realtime.model.rig import load_rig, rig_to_dict
+    from realtime.model.scene import load_scene
+    from realtime.model.take import load_take, take_to_dict
+
+    scene = load_scene(_demo_copy(tmp_path))
+    base = edit.Document(scene.take, tuple(t.rig for t in scene.tracks),
+                         tuple(str(t.rig_path) for t in scene.tracks))
+    rig_file = base.rig_files[0]
+    faster = dataclasses.replace(base.rigs[0].limits, max_speed_kmh=77.0)
+    changed = edit.History(base)
+    changed.do(edit.move_keys(base, 0, range(len(base.tracks[0].keys)), 3.0, -2.0))
+    changed.do(edit.change_rig(changed.doc, rig_file,
+                               dataclasses.replace(base.rigs[0], limits=faster)))
+    docs = (base, changed.doc)
+    takes = [take_to_dict(d.take) for d in docs]
+    rigs = [rig_to_dict(d.rig_of(rig_file)) for d in docs]
+    take_path = scene.take_path
+    autosave = edit.autosave_path(take_path)
+
+    def write(i: int) -> None:
+        doc = docs[i % 2]
+        edit.write_autosave(doc, take_path)
+        edit.save_document(doc, take_path)
+
+    def check() -> None:
+        assert take_to_dict(load_take(take_path)) in takes
+        assert rig_to_dict(load_rig(rig_file)) in rigs
+        if autosave.exists():  # written, not yet removed by the save that follows it
+            saved = json.loads(autosave.read_text())
+            assert saved["take"] in takes
+
+    assert _kill_trials(take_path.parent, write, check) == KILL_TRIALS
+
+
+def test_killed_recording_recovers_all_but_the_last_second(tmp_path):
+    """The program's recording (:class:`Recording`: fitting keys as it drives, journaling
+    beside the take), killed at random: the recovery turns the journal into a new take
+    that reaches to within FLUSH_INTERVAL (<= 1 s) of where the car was at the kill."""
+    import mmap
+    import struct
+
+    from realtime.app.input import Controls
+    from realtime.capture.drive import LiveVehicle
+    from realtime.capture.journal import FLUSH_INTERVAL, journal_path
+    from realtime.capture.recording import Recording, recover_recording
+    from realtime.model.scene import load_scene
+    from realtime.model.take import load_take
+    from realtime.solver.scene import solve_scene
+
+    scene = load_scene(_demo_copy(tmp_path))
+    motions = solve_scene(scene)
+    track = scene.take.tracks[1]
+    start = 2.0
+    dt = 1 / 120
+
+    def record(seconds: float | None, shared=None) -> None:
+        motion = motions[1]
+        car = LiveVehicle.from_motion(scene.tracks[1].rig, motion,
+                                      int(start * motion.fps), terrain=scene.terrain)
+        rec = Recording(scene.take_path, track.name, track.rig, car, car.time)
+        steps = 0
+        while seconds is None or rec.elapsed < seconds:
+            steer = 0.6 if (steps // 120) % 2 else -0.6
+            rec.step(Controls(throttle=0.7, steer=steer), dt)
+            steps += 1
+            if steps % 4 == 0:
+                rec.frame()
+            if shared is not None:
+                shared[:8] = struct.pack("d", car.time)
+        rec.discard()
+
+    record(0.5)  # compile the kernels before forking
+    rng = random.Random(7)
+    shared = mmap.mmap(-1, 8)
+    before = len(load_take(scene.take_path).track(track.name).takes)
+    for trial in range(KILL_TRIALS):
+        shared[:8] = struct.pack("d", -1.0)
+        pid = os.fork()
+        if pid == 0:
+            try:
+                record(None, shared)
+            finally:
+                os._exit(0)
+        time.sleep(rng.uniform(0.3, 1.2))
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        last = struct.unpack("d", shared[:8])[0]
+        assert last > start, "the child never recorded"
+        recovered = recover_recording(scene.take_path)
+        assert not journal_path(scene.take_path).exists()
+        saved = load_take(scene.take_path).track(track.name)
+        assert len(saved.takes) == max(before, 1) + trial + 1
+        assert saved.takes[-1].source == "recovered"
+        reached = start + recovered.seconds
+        assert last - reached <= FLUSH_INTERVAL + dt + 1e-9, (trial, last, reached)
+        assert saved.keys[-1].t >= reached - dt - 1e-9  # the keys reach as far

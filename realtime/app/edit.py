@@ -436,6 +436,8 @@ def read_autosave(take_path: str | Path, current: Document) -> Autosave | None:
         raise FileFormatError(path, None, f"not a readable autosave ({exc}); delete it") from None
     if take.names != current.take.names:
         raise FileFormatError(path, "take.tracks", "its tracks are not the take's; delete it")
+    if not isinstance(rigs_data, dict):
+        raise FileFormatError(path, "rigs", "expected a table of rig files; delete it")
     rigs = tuple(rig_from_dict(rigs_data[f], path) if f in rigs_data else r
                  for f, r in zip(current.rig_files, current.rigs, strict=True))
     doc = Document(replace(take, source=current.take.source), rigs, current.rig_files)

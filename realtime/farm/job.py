@@ -71,6 +71,8 @@ def load_job(out: str | Path) -> Job:
                               "`run.py farm submit ... --out DIR`") from None
     except ValueError as exc:
         raise FileFormatError(path, None, f"not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise FileFormatError(path, None, "expected a JSON object (a farm job)")
     try:
         if data.get("format") != 1:
             raise FileFormatError(path, "format", f"expected 1, got {data.get('format')!r}")
@@ -80,6 +82,6 @@ def load_job(out: str | Path) -> Job:
                 for s in data.get("submissions", [])]
         return Job(FarmPlan.from_dict(data["plan"]), data["manager"], data["name"],
                    int(data.get("retries", 0)), subs, dict(data.get("files", {})))
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
         raise FileFormatError(path, None, f"missing or malformed field ({exc})") from None
 

@@ -127,6 +127,8 @@ class FrameStore:
             return FrameState(frame, "unrecorded", f"{path.name} has no manifest entry")
         except (OSError, ValueError) as exc:
             return FrameState(frame, "damaged", f"{entry_path.name}: unreadable entry ({exc})")
+        if not isinstance(entry, dict):
+            return FrameState(frame, "damaged", f"{entry_path.name}: not a manifest entry")
         if entry.get("key") != self.key:
             return FrameState(frame, "stale", "rendered from other scene files or settings")
         size = path.stat().st_size

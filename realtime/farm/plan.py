@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from realtime.errors import RealtimeError
+from realtime.model.bounds import MAX_FRAMES
 
 REPO = Path(__file__).resolve().parents[2]
 KINDS = ("render", "export")
@@ -45,6 +46,8 @@ def plan_chunks(first: int, last: int, size: int) -> tuple[Chunk, ...]:
         raise RealtimeError(f"--chunk {size}: expected a whole number of frames, 1 or more")
     if last < first:
         raise RealtimeError(f"frames {first}-{last}: the first frame is after the last")
+    if last - first + 1 > MAX_FRAMES:
+        raise RealtimeError(f"frames {first}-{last}: at most {MAX_FRAMES} frames in one job")
     starts = range(first, last + 1, size)
     return tuple(Chunk(i, a, min(a + size - 1, last)) for i, a in enumerate(starts))
 
