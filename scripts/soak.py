@@ -137,7 +137,9 @@ class Driver:
             self.failures.append(f"record: take {done['take']} of {done['track']} not saved "
                                  "or its journal left behind")
         self.recordings += 1
-        # The report keeps every drive sample for the window tests; a soak keeps none.
+        # The app's run report keeps every recording's drive samples for the window tests
+        # (about 180 KB per 14 s recording, growing with recordings, not frames); the soak
+        # drops them so that only what the program itself keeps is measured.
         done["drive"] = None
 
     def edit(self, n: int, vehicle: int) -> None:
