@@ -308,4 +308,5 @@ def test_killed_recording_recovers_all_but_the_last_second(tmp_path):
         assert saved.takes[-1].source == "recovered"
         reached = start + recovered.seconds
         assert last - reached <= FLUSH_INTERVAL + dt + 1e-9, (trial, last, reached)
-        assert saved.keys[-1].t >= reached - dt - 1e-9  # the keys reach as far
+        # the keys reach as far: a drive that ends moving keys its last whole frame
+        assert saved.keys[-1].t >= reached - 1 / scene.fps - 1e-9

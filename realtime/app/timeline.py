@@ -72,7 +72,8 @@ class Timeline:
         self._drag: tuple[str, int, int] | None = None  # (kind, track, key) held last frame
         self._last_cmd: edit.Command | None = None
         self._fitted_for: int | None = None
-        self._dope_span: float | None = None  # the time axes refit when the take's length changes
+        # the take's length the time axes were last fitted to (they refit when it changes)
+        self._dope_span: float | None = None
         self._timing_span: float | None = None
 
     def draw(self, view: UiView, out: list) -> None:
@@ -149,10 +150,13 @@ class Timeline:
             return None
         implot.setup_axes("time (s)", "", 0, implot.AxisFlags_.lock
                           | implot.AxisFlags_.invert | implot.AxisFlags_.no_grid_lines)
-        grown = self._dope_span != duration  # a recording or a retime changed the length
-        self._dope_span = duration
+        # Refit when a recording or a retime changed the length, but never under a drag: the
+        # axis must not move beneath the mouse that retimes the last key.
+        refit = self._dope_span != duration and self._drag is None
+        if refit:
+            self._dope_span = duration
         implot.setup_axis_limits(implot.ImAxis_.x1, 0.0, duration,
-                                 implot.Cond_.always if grown else implot.Cond_.once)
+                                 implot.Cond_.always if refit else implot.Cond_.once)
         implot.setup_axis_limits_constraints(implot.ImAxis_.x1, -1.0, duration + 5.0)
         implot.setup_axis_limits(implot.ImAxis_.y1, -0.7, n - 0.3, implot.Cond_.always)
         implot.setup_axis_ticks(implot.ImAxis_.y1, np.arange(n, dtype=float).tolist(),
@@ -210,8 +214,9 @@ class Timeline:
         s_intent = path_distance(motion.intent_xy)
         s_feasible = path_distance(motion.zero_xy)
         duration = max(view.last_frame / view.fps, 1e-3)
-        refit = self._fitted_for != i or self._timing_span != duration
-        self._timing_span = duration
+        refit = self._fitted_for != i or (self._timing_span != duration and self._drag is None)
+        if refit:
+            self._timing_span = duration
         cond = implot.Cond_.always if refit else implot.Cond_.once
         implot.setup_axis_limits(implot.ImAxis_.x1, 0.0, duration, cond)
         implot.setup_axis_limits_constraints(implot.ImAxis_.x1, -1.0, duration + 5.0)
