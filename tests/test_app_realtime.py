@@ -37,7 +37,8 @@ def test_window_starts_in_the_software_tier_and_keeps_real_time(xvfb, tmp_path):
                     "--frames-limit", "40", "--size", "320x240", "--report", str(report)], xvfb)
     assert proc.returncode == 0, proc.stderr
     result = json.loads(report.read_text())
-    assert result["view"].endswith("software"), result["view"]
+    assert result["start_tier"] == "software", result
+    # From there the governor may move up a tier: a 320x240 view is cheap even on llvmpipe.
     width, height = (int(v) for v in result["view"].split()[0].split("x"))
     assert 160 <= width <= 320 and 120 <= height <= 240
     # Wall-clock frames: the simulation covered the run's wall time (to a step or two).

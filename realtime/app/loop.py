@@ -101,6 +101,7 @@ class RunResult:
     live: dict | None = None
     screenshot: str | None = None
     view: str = ""  # the 3D view at the end: internal resolution and quality tier
+    start_tier: str = ""  # the tier the view started in (from the GL renderer string)
     sim_ratio: float = 1.0  # simulated / wall time over the last seconds (1 = real time)
     mode: str = "play"
     dirty: bool = False
@@ -790,7 +791,8 @@ class App:
                          camera=self.cameras.describe(), show_ui=self.state.show_ui,
                          playback_time=self.playback.time, playing=self.playback.playing,
                          undo=self.history.undo_label, key_report=report,
-                         view=self.scaled.describe(), sim_ratio=self.sim_clock.ratio,
+                         view=self.scaled.describe(), start_tier=self.scaled.start_tier,
+                         sim_ratio=self.sim_clock.ratio,
                          recordings=self.recorder.finished)
 
     def _count_fps(self, frame_dt: float) -> None:

@@ -205,6 +205,7 @@ class ScaledView:
         from realtime.render.governor import DEFAULT_TARGET_FPS, FrameGovernor
 
         tier = tier or start_tier(ctx)
+        self.start_tier = tier.name  # the governor may move up or down from it
         # A software rasteriser starts a little below full size; the governor settles it.
         scale = 0.75 if tier.name == "software" else 1.0
         self.governor = FrameGovernor(tier, target_fps or DEFAULT_TARGET_FPS, scale=scale)
