@@ -62,7 +62,7 @@ def xvfb() -> Iterator[str]:
     exe = shutil.which("Xvfb")
     assert exe, "Xvfb is required for the window tests (Debian: apt-get install xvfb)"
     read_fd, write_fd = os.pipe()
-    server = subprocess.Popen([exe, "-displayfd", str(write_fd), "-screen", "0", "640x480x24",
+    server = subprocess.Popen([exe, "-displayfd", str(write_fd), "-screen", "0", "1024x768x24",
                                "-nolisten", "tcp"], pass_fds=(write_fd,),
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     os.close(write_fd)

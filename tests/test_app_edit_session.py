@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -29,27 +29,10 @@ SIZE = (800, 600)
 STEP_S = 2.5  # between events: several frames of the software-rendered window
 
 
-@pytest.fixture(scope="module")
-def xvfb():
-    exe, tool = shutil.which("Xvfb"), shutil.which("xdotool")
-    assert exe, "Xvfb is required for the window tests (Debian: apt-get install xvfb)"
-    assert tool, "xdotool is required for the edit session tests (apt-get install xdotool)"
-    read_fd, write_fd = os.pipe()
-    proc = subprocess.Popen([exe, "-displayfd", str(write_fd), "-screen", "0", "1024x768x24",
-                             "-nolisten", "tcp"], pass_fds=(write_fd,),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    os.close(write_fd)
-    with os.fdopen(read_fd) as pipe:
-        number = pipe.readline().strip()
-    assert number, "Xvfb did not report a display"
-    yield f":{number}"
-    proc.terminate()
-    proc.wait(timeout=10)
-
-
 def session(display: str, scene: Path, steps: list[list[str]], extra: list[str],
-            report: Path) -> dict:
-    """Run the program, play ``steps`` (xdotool argument lists), wait for it to quit."""
+            report: Path, after: Callable[[str, int], None] | None = None) -> dict:
+    """Run the program, play ``steps`` (xdotool argument lists), then ``after(display,
+    window)`` if given (for example closing the window), and wait for it to quit."""
     env = {k: v for k, v in os.environ.items() if k != "WAYLAND_DISPLAY"}
     env.update(DISPLAY=display, PYTHONPATH=str(REPO))
     app = subprocess.Popen([sys.executable, str(REPO / "run.py"), str(scene), "--size",
@@ -66,6 +49,8 @@ def session(display: str, scene: Path, steps: list[list[str]], extra: list[str],
             args = [a.replace("WINDOW", window) for a in step]
             subprocess.run(["xdotool", *args], env=env, check=True, timeout=30)
             time.sleep(STEP_S)
+        if after is not None:
+            after(display, int(window))
         out, err = app.communicate(timeout=180)
     finally:
         if app.poll() is None:

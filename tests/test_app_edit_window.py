@@ -8,11 +8,6 @@ a window (a WM_DELETE_WINDOW message), so the report holds the live car as it wa
 from __future__ import annotations
 
 import ctypes
-import json
-import os
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,8 +19,8 @@ from realtime.app.solving import solve_tracks
 from realtime.model.scene import load_scene
 from realtime.model.take import load_take
 from realtime.render.camera import View
-from tests.render_scenes import REPO, TOP_CAMERA, write_scene
-from tests.test_app_edit_session import SIZE, STEP_S, session, xvfb  # noqa: F401
+from tests.render_scenes import TOP_CAMERA, write_scene
+from tests.test_app_edit_session import SIZE, session
 
 S_CURVE = [{"t": 0.0, "x": 0.0, "y": 0.0, "heading_deg": 0.0},
            {"t": 4.0, "x": -8.0, "y": 24.0, "heading_deg": 0.0}]
@@ -41,7 +36,7 @@ def camera_view(scene: Path) -> View:
     return View(cam.position, cam.target, fov_deg=cam.fov_deg)
 
 
-def test_dragging_a_path_segment_bends_it_through_the_mouse(xvfb, tmp_path):  # noqa: F811
+def test_dragging_a_path_segment_bends_it_through_the_mouse(xvfb, tmp_path):
     """Grab the S-bend's middle and pull it 4 m along +Y: the handles on the keys' forward
     axes change length so the path passes near where the mouse let go; keys stay put."""
     scene = write_scene(tmp_path / "scene", [{"name": "car", "keys": S_CURVE}], TOP_CAMERA)
@@ -108,34 +103,7 @@ def close_window(display: str, window: int) -> None:
     x11.XCloseDisplay(dpy)
 
 
-def drive_session(display: str, scene: Path, steps: list[list[str]], report: Path) -> dict:
-    """Like :func:`session`, but the window is closed after the steps (still driving)."""
-    env = {k: v for k, v in os.environ.items() if k != "WAYLAND_DISPLAY"}
-    env.update(DISPLAY=display, PYTHONPATH=str(REPO))
-    app = subprocess.Popen([sys.executable, str(REPO / "run.py"), str(scene), "--size",
-                            f"{SIZE[0]}x{SIZE[1]}", "--report", str(report), "--camera",
-                            "above"], cwd=REPO, env=env, stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, text=True)
-    try:
-        found = subprocess.run(["xdotool", "search", "--sync", "--onlyvisible", "--name",
-                                "realtime - "], env=env, capture_output=True, text=True,
-                               timeout=180)
-        window = found.stdout.split()[0]
-        time.sleep(3 * STEP_S)
-        for step in steps:
-            subprocess.run(["xdotool", *step], env=env, check=True, timeout=30)
-            time.sleep(STEP_S)
-        close_window(display, int(window))
-        _, err = app.communicate(timeout=180)
-    finally:
-        if app.poll() is None:
-            app.kill()
-            app.wait()
-    assert app.returncode == 0, err
-    return json.loads(report.read_text())
-
-
-def test_backspace_during_a_drive_resets_the_car_and_the_take_time(xvfb, tmp_path):  # noqa: F811
+def test_backspace_during_a_drive_resets_the_car_and_the_take_time(xvfb, tmp_path):
     """Drive ahead, press Backspace, stand: the car is back where the drive began and the
     take's time went back with it, so the live car and the other tracks stay in step."""
     long_take = [{"t": 0.0, "x": 0.0, "y": 0.0, "heading_deg": 0.0},
@@ -147,7 +115,8 @@ def test_backspace_during_a_drive_resets_the_car_and_the_take_time(xvfb, tmp_pat
              ["key", "Return"],  # drive it from there (the take plays on meanwhile)
              ["keydown", "w"], ["sleep", "3"], ["keyup", "w"],
              ["key", "BackSpace"]]
-    report = drive_session(xvfb, scene, steps, tmp_path / "run.json")
+    report = session(xvfb, scene, steps, ["--camera", "above"], tmp_path / "run.json",
+                     after=close_window)  # still driving
     live = report["live"]
     assert report["mode"] == "drive" and live is not None, report
     assert (live["x"], live["y"], live["heading"]) == pytest.approx(live["start"], abs=1e-9)
@@ -158,7 +127,7 @@ def test_backspace_during_a_drive_resets_the_car_and_the_take_time(xvfb, tmp_pat
     assert report["playback_time"] < report["sim_time"] - 2.0
 
 
-def test_dragging_an_ease_handle_on_the_timing_curve(xvfb, tmp_path):  # noqa: F811
+def test_dragging_an_ease_handle_on_the_timing_curve(xvfb, tmp_path):
     """Select the last key, drag its ease-in handle on the timing curve to the left: a
     stronger ease into the stop, saved; the car slows earlier and still arrives on time."""
     keys = [{"t": 0.0, "x": 0.0, "y": 0.0, "heading_deg": 0.0},

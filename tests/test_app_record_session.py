@@ -12,10 +12,10 @@ from realtime.capture.keyfit import FitSettings, Samples
 from realtime.model.scene import load_scene
 from realtime.model.take import load_take
 from tests.render_scenes import STRAIGHT, straight_scene
-from tests.test_app_edit_session import session, xvfb  # noqa: F401  (the fixture)
+from tests.test_app_edit_session import session
 
 
-def test_record_a_take_in_the_window(xvfb, tmp_path):  # noqa: F811
+def test_record_a_take_in_the_window(xvfb, tmp_path):
     scene = straight_scene(tmp_path / "scene")
     steps = [
         ["key", "space", "Home"],  # pause at the start of the take
