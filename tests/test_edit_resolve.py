@@ -61,8 +61,12 @@ def test_resolve_with_the_motion_before_equals_a_full_solve(rough, kind, monkeyp
     full = solve_tracks(after, terrain, [track])[0]
     frames = motions[track].frame_count
     assert counts[0] < frames if kind != "wheelbase" else counts[0] == frames
+    # A zero-rig pose that moved by less than REUSE_TOLERANCE keeps its ground answer (a
+    # refined window the edit reaches may move that little anywhere along it), where the
+    # full solve settles it again from a start that close: equal to well within the ground
+    # fixed point's own tolerance (0.1 mm).
     for name in solver.FINITE_FIELDS:
-        np.testing.assert_allclose(getattr(again, name), getattr(full, name), rtol=0, atol=1e-9,
+        np.testing.assert_allclose(getattr(again, name), getattr(full, name), rtol=0, atol=1e-6,
                                    err_msg=name)
     assert [r.lateness for r in again.key_report] == [r.lateness for r in full.key_report]
     # Before the first frame the edit reaches, nothing changed at all (new wheels change

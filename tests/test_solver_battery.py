@@ -117,16 +117,17 @@ def test_limit_flags_match_the_state_on_every_frame(solved, name):
     assert np.array_equal(m.limit_flags, _state_flags(m, rig))
 
 
-def test_the_hairpin_swings_out_before_the_turn_as_well_as_after_it(solved):
-    """The van moves to the outside (right, +x) of its approach before the turn-in key."""
+def test_the_hairpin_prepares_before_the_turn_and_stays_close(solved):
+    """The van leaves the intent before the turn-in key (it turns in early, as the closest
+    feasible motion does) and its widest swing off the path is far less than the 9 m of a car
+    that waits for the bend (about 3.4 m would do: the difference of the turning radii)."""
     m = solved["hairpin"]
-    approach = (m.intent_xy[:, 1] > -12.0) & (m.intent_xy[:, 1] < -1.0) & (m.time < 2.7)
-    assert m.zero_xy[approach, 0].max() > 0.5
-    # and its widest swing off the path is far less than the 9 m of a car that waits for the
-    # bend (about 3.4 m would do: the difference of the turning radii)
-    path = m.intent_xy[:: 1]
+    approach = m.time < 2.7
+    off = np.linalg.norm(m.zero_xy - m.intent_xy, axis=1)
+    assert off[approach].max() > 0.05
+    path = m.intent_xy
     gap = np.linalg.norm(m.zero_xy[:, None] - path[None], axis=2).min(axis=1)
-    assert gap.max() < 5.0
+    assert gap.max() < 3.4
 
 
 def test_a_late_vehicle_completes_its_path_and_frames_cut_it():

@@ -33,6 +33,7 @@ from realtime.model.scene import load_scene
 from realtime.render import overlays
 from realtime.render.frames import MotionFrames
 from realtime.render.overlays import line_levels
+from realtime.solver.zerocache import forget
 
 ROOT = Path(__file__).resolve().parents[2]
 FRAME_MS = 1000.0 / 60.0
@@ -125,6 +126,7 @@ def time_edits(kind: str, repeats: int, doc: edit.Document, terrain: object,
         out.steps.append(steps)
         solved_motions = [motions[i] for i in touched]
         if compare:  # the same edit solved in full, for the figures and the agreement
+            forget()  # from scratch: no zero rig remembered
             full_start = time.perf_counter()
             full = solve_tracks(history.doc, terrain, touched)
             out.full.append((time.perf_counter() - full_start) * 1e3)

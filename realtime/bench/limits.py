@@ -22,6 +22,7 @@ import numpy as np
 from realtime.bench.limits_cases import SCENARIOS, Deviation, deviation
 from realtime.solver import solve, solve_many
 from realtime.solver.optimum import optimum
+from realtime.solver.zerocache import forget
 
 FRAMES = 300
 FPS = 24.0
@@ -65,6 +66,7 @@ def time_fleet(count: int, repeats: int) -> tuple[list[float], float]:
     motions = solve_many(rigs, takes, fps=FPS, frames=FRAMES)  # compile, warm caches
     samples = []
     for _ in range(repeats):
+        forget()  # every timed solve computes its zero rig (none is remembered)
         start = time.perf_counter()
         solve_many(rigs, takes, fps=FPS, frames=FRAMES)
         samples.append(time.perf_counter() - start)

@@ -86,7 +86,7 @@ SCENARIOS = (
         K(3.5, -3.0, 0.0, -90.0),
         K(7.0, -7.5, -4.0, 0.0, reverse=True),
         K(8.5, -7.5, -6.0, 0.0, reverse=True),
-    ), has_room=False),  # 2 m of bay after a turn tighter than the lock
+    )),  # 2 m of bay after a turn tighter than the lock: room only if it turns in early
 )
 
 

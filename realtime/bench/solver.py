@@ -18,6 +18,7 @@ import numpy as np
 from realtime.model.rig import Dimensions, Limits, Rig
 from realtime.model.take import DriverKey as K
 from realtime.solver import solve_many
+from realtime.solver.zerocache import forget
 
 THESIS_SECONDS_PER_VEHICLE = 0.41
 FRAMES = 300
@@ -52,6 +53,7 @@ def time_solve(count: int, repeats: int) -> list[float]:
     solve_many(rigs, takes, fps=FPS, frames=FRAMES)  # compile / warm caches
     samples = []
     for _ in range(repeats):
+        forget()  # every timed solve computes its zero rig (none is remembered)
         start = time.perf_counter()
         motions = solve_many(rigs, takes, fps=FPS, frames=FRAMES)
         samples.append(time.perf_counter() - start)

@@ -21,13 +21,14 @@ from realtime.model.take import DriverKey
 from realtime.solver.assemble import assemble
 from realtime.solver.ground import GroundPose, ground_stage
 from realtime.solver.intent import IntentBlock, check_keys, intent_block
-from realtime.solver.layout import I_HEADING, I_X, I_Y, ZERO_ROWS
-from realtime.solver.limits import integrate_zero_rig, limit_rows
+from realtime.solver.layout import I_HEADING, I_X, I_Y
+from realtime.solver.limits import limit_rows
 from realtime.solver.preview import reference_table
 from realtime.solver.report import key_report_kernel
 from realtime.solver.rigarrays import RigArrays
 from realtime.solver.secondary import secondary_angles
 from realtime.solver.wheels import ackermann
+from realtime.solver.zerocache import zero_rig
 
 __all__ = ["Motion", "pose_from_state", "pose_from_trajectory", "settle_report", "solve",
            "solve_many"]
@@ -98,17 +99,18 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
     arrays = RigArrays.from_rigs(list(rigs))
     limits = limit_rows(arrays.wheelbase, arrays.max_speed, arrays.max_steer,
                         arrays.max_steer_rate, arrays.max_accel, arrays.max_brake)
-    if frames is None:
-        count = frame_count_for(keys_list, fps)
-        time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, count)
-        if settled.max() >= count:  # someone is still on the way: run on, then trim
-            cap = count + int(np.ceil(SETTLE_CAP * fps))
-            time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, cap)
-            end = min(int(settled.max()) + 1, cap)
-            time, out, flags = time[:end], out[..., :end], flags[:, :end]
-            block = _cut(block, end)
-    else:
-        time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, int(frames))
+    # The zero rig runs over the default range (or the one asked, if longer), on until
+    # every vehicle rests; a range asked for is then cut from that, so that a range is
+    # always a stretch of the same motion (a refined window sees the whole manoeuvre).
+    count = max(frame_count_for(keys_list, fps), 0 if frames is None else int(frames))
+    time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, count)
+    if settled.max() >= count:  # someone is still on the way: run on
+        cap = count + int(np.ceil(SETTLE_CAP * fps))
+        time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, cap)
+    end = min(int(settled.max()) + 1, time.shape[0]) if frames is None else int(frames)
+    if end < time.shape[0]:
+        time, out, flags = time[:end], out[..., :end], flags[:, :end]
+        block = _cut(block, end)
     v = len(rigs)
     x, y, psi, speed, steer, progress = (out[:, i] for i in range(6))
     pending: list[int | None] = [None] * v
@@ -252,13 +254,9 @@ def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, 
     time = np.arange(frames) / fps
     dt = 1.0 / fps
     block = intent_block(keys_list, time, np.minimum(COAST_DECEL, arrays.max_brake))
-    v = len(keys_list)
-    out = np.zeros((v, ZERO_ROWS, frames))
-    flags = np.zeros((v, frames), dtype=np.int64)
-    settled = np.zeros(v, dtype=np.int64)
     reference = reference_table(block, limits, dt)
-    integrate_zero_rig(dt, block.frames, reference, block.table_count, block.run_start,
-                       block.run_direction, block.run_rests, limits, out, flags, settled)
+    out, flags, settled = zero_rig(dt, block.frames, reference, block.table_count,
+                                   block.run_start, block.run_direction, block.run_rests, limits)
     return time, block, out, flags, settled
 
 

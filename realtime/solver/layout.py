@@ -48,6 +48,15 @@ REF_ROWS = 9
  ZS_REF_X, ZS_REF_Y, ZS_REF_HEADING, ZS_REF_STRETCH, ZS_REF_TOP, ZS_SHADOW) = range(15)
 ZS_SLOTS = 15
 
+# -- the refinement's state and controls per frame (solver/refine.py): the state
+#    (Q_SLOTS,) with the speed as a magnitude along the window's one gear; the controls
+#    (U_SLOTS,) are the speed's and the steering angle's change over one frame (control c
+#    drives state slot Q_SPEED + c; the pose slots come first)
+Q_X, Q_Y, Q_HEADING, Q_SPEED, Q_STEER = range(5)
+Q_SLOTS = 5
+U_ACCEL, U_RATE = range(2)
+U_SLOTS = 2
+
 # -- one wheel's contact ``best`` (B_*) and its candidate triangles ``cand`` (C_*) are
 #    named beside the kernels that fill them, in terrain/footprint.py (the terrain layer
 #    does not import the solver); listed here so that every layout reads in one place

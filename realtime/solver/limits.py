@@ -67,6 +67,12 @@ from realtime.solver.layout import (
     L_MAX_STEER_RATE,
     L_WHEELBASE,
     LIMIT_COLUMNS,
+    Q_HEADING,
+    Q_SLOTS,
+    Q_SPEED,
+    Q_STEER,
+    Q_X,
+    Q_Y,
     R_CURVATURE,
     R_DISTANCE,
     R_HEADING,
@@ -75,12 +81,16 @@ from realtime.solver.layout import (
     R_TOP_SPEED,
     R_X,
     R_Y,
+    U_ACCEL,
+    U_RATE,
+    U_SLOTS,
     Z_HEADING,
     Z_PROGRESS,
     Z_SPEED,
     Z_STEER,
     Z_X,
     Z_Y,
+    ZERO_ROWS,
     ZS_DIRECTION,
     ZS_HEADING,
     ZS_HINT,
@@ -98,6 +108,7 @@ from realtime.solver.layout import (
     ZS_X,
     ZS_Y,
 )
+from realtime.solver.refine import optimise, step_state, window_cost
 from realtime.solver.search import bracket
 
 REJOIN_DISTANCE = 5e-4  # m
@@ -123,6 +134,16 @@ SHADOW_OFFSET = 0.01  # m: a reference bent less than this still counts as the i
 OFFSET_EPS = 1e-6  # m: reference offsets below this are the intent itself
 EPS = 1e-7
 AT_LIMIT = 1e-6  # relative: a state within this of a limit is at it
+ITERATIONS = 60  # at most, per refinement window, with the rate limits soft
+HARD_ITERATIONS = 20  # and then hard
+SKIP_ERROR = 0.05  # m: a window the tracker keeps this close to the intent is left as it is
+REJOIN_WEIGHT = 20.0  # s: how much the window's end state counts, where it rejoins
+STOP_WEIGHT = 500.0  # s: and where it must land on a stop
+LEAD_TIME = 1.5  # s: a refinement window starts this long before the car leaves the intent
+TAIL_TIME = 1.5  # s: and ends at most this long after its last limit bite
+LAND_MISS = 0.05  # m: a refined window lands on its stop within this (or as the tracker did)
+LAND_HEADING = math.radians(1.0)
+LAND_SPEED = 0.05  # m/s: and this slow there (the tracker brakes it to rest in a frame)
 
 
 @njit(cache=True, inline="always")
@@ -491,6 +512,305 @@ def _write(out: np.ndarray, j: int, state: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def _track(frm: np.ndarray, j_from: int, state: np.ndarray, locked: bool, lim: np.ndarray,
+           table: np.ndarray, n: int, stops: np.ndarray, run_dir: np.ndarray,
+           run_rests: np.ndarray, feasible: np.ndarray, marginal: np.ndarray, dt: float,
+           out: np.ndarray, flags: np.ndarray, on: np.ndarray, snap: np.ndarray) -> None:
+    """The tracker from frame j_from to the end, ``state`` (and ``locked``: on the
+    intent) being frame j_from - 1's: copies the intent while it is feasible, drives after
+    it where not. Writes each frame's output, flags, whether it is on the intent (``on``)
+    and the whole state (``snap``, (F, ZS_SLOTS))."""
+    wb = lim[L_WHEELBASE]
+    for j in range(j_from, frm.shape[1]):
+        sp0, steer0 = state[ZS_SPEED], state[ZS_STEER]
+        if locked:
+            why = _intent_breaks(frm, j, state, lim, table, n, stops, run_rests, feasible,
+                                 marginal, dt)
+            if why:
+                locked = False
+                state[ZS_SHADOW] = 1.0 if why == 1 else 0.0
+        if locked:
+            _copy_intent(frm, j, state, wb)
+        else:
+            _drive_step(frm, j, state, lim, table, n, stops, run_dir, run_rests, feasible,
+                        marginal, dt)
+            if _rejoins(frm, j, state, lim, table, n, feasible, dt):
+                locked = True
+                _copy_intent(frm, j, state, wb)
+        _write(out, j, state)
+        flags[j] = _state_bits(sp0, state[ZS_SPEED], steer0, state[ZS_STEER], lim, dt)
+        on[j] = locked
+        snap[j, :] = state
+
+
+@njit(cache=True, inline="always")
+def _moving(out: np.ndarray, j: int) -> bool:
+    return abs(out[Z_SPEED, j]) >= 1e-9
+
+
+@njit(cache=True, inline="always")
+def _window_start(out: np.ndarray, on: np.ndarray, j0: int, floor: int, lead: int) -> int:
+    """The refinement window's first frame for a stretch off the intent from j0: up to
+    ``lead`` frames earlier along the intent (the car may prepare for what comes), never
+    back past ``floor`` (the last window's end), a rest or a change of gear."""
+    a = j0 - 1
+    if not on[a]:
+        return a
+    gear = out[Z_SPEED, j0]
+    steps = 0
+    while (a > floor and steps < lead and on[a - 1] and _moving(out, a - 1)
+           and out[Z_SPEED, a - 1] * gear > 0.0):
+        a -= 1
+        steps += 1
+    return a
+
+
+@njit(cache=True, inline="always")
+def _intent_breaks_limits(frm: np.ndarray, j: int, lim: np.ndarray, dt: float) -> bool:
+    """The intent itself, from frame j - 1 to j, goes past a limit (steering angle or
+    rate, speed, acceleration or braking)."""
+    wb = lim[L_WHEELBASE]
+    s0, s1 = math.atan(wb * frm[I_CURVATURE, j - 1]), math.atan(wb * frm[I_CURVATURE, j])
+    if abs(s1) > lim[L_MAX_STEER] + EPS or abs(s1 - s0) > lim[L_MAX_STEER_RATE] * dt + EPS:
+        return True
+    v0, v1 = abs(frm[I_SPEED, j - 1]), abs(frm[I_SPEED, j])
+    return (v1 > lim[L_MAX_SPEED] + EPS or v1 - v0 > lim[L_MAX_ACCEL] * dt + EPS
+            or v0 - v1 > lim[L_MAX_BRAKE] * dt + EPS)
+
+
+@njit(cache=True, inline="always")
+def _window_end(frm: np.ndarray, out: np.ndarray, on: np.ndarray, lim: np.ndarray, j0: int,
+                tail: int, dt: float) -> int:
+    """The window's last frame: where the tracker is back on the intent or at rest (the
+    frame before a change of gear between frames), or the last frame; but no later than
+    ``tail`` frames after the intent last broke a limit (from there the intent is
+    feasible, and the refined motion hands back to the tracker on it)."""
+    frames = out.shape[1]
+    gear = out[Z_SPEED, j0]
+    b, bad = j0, j0
+    while b < frames - 1:
+        if _intent_breaks_limits(frm, b, lim, dt):
+            bad = b
+        if b > bad + tail:
+            return b
+        b += 1
+        if on[b] or not _moving(out, b):
+            return b
+        if out[Z_SPEED, b] * gear < 0.0:
+            return b - 1
+    return b
+
+
+@njit(cache=True, inline="always")
+def _stretch_end(out: np.ndarray, on: np.ndarray, j0: int, frames: int) -> int:
+    """The stretch off the intent from j0 ends where the tracker is back on the intent or
+    at rest (the frame before a change of gear between frames), or at the last frame."""
+    gear = out[Z_SPEED, j0]
+    b = j0
+    while b < frames - 1:
+        b += 1
+        if on[b] or not _moving(out, b):
+            return b
+        if out[Z_SPEED, b] * gear < 0.0:
+            return b - 1
+    return b
+
+
+@njit(cache=True, inline="always")
+def _load_window(frm: np.ndarray, out: np.ndarray, a: int, b: int, wb: float,
+                 zs: np.ndarray, us: np.ndarray, q: np.ndarray) -> None:
+    """The tracker's frames a..b as the refinement's states and controls, and the intent
+    at matched time."""
+    for k in range(b - a + 1):
+        j = a + k
+        zs[k, Q_X], zs[k, Q_Y], zs[k, Q_HEADING] = out[Z_X, j], out[Z_Y, j], out[Z_HEADING, j]
+        zs[k, Q_SPEED], zs[k, Q_STEER] = abs(out[Z_SPEED, j]), out[Z_STEER, j]
+        q[k, 0], q[k, 1], q[k, 2] = frm[I_X, j], frm[I_Y, j], frm[I_HEADING, j]
+        if k > 0:
+            us[k - 1, U_ACCEL] = zs[k, Q_SPEED] - zs[k - 1, Q_SPEED]
+            us[k - 1, U_RATE] = zs[k, Q_STEER] - zs[k - 1, Q_STEER]
+
+
+@njit(cache=True, inline="always")
+def _window_target(frm: np.ndarray, out: np.ndarray, on: np.ndarray, snap: np.ndarray, b: int,
+                   wb: float, table: np.ndarray, n: int, stops: np.ndarray,
+                   state: np.ndarray, target: np.ndarray) -> bool:
+    """Where the car must be at the window's end b: at rest on its run's stop where the
+    tracker rests there (returns True), else the intent's state at b."""
+    if not on[b] and not _moving(out, b):
+        run = int(snap[b, ZS_RUN])
+        px, py, ph, _, _, _, _ = _lookup(table, n, stops[run + 1], state)
+        target[Q_X], target[Q_Y] = px, py
+        target[Q_HEADING] = ph
+        target[Q_SPEED], target[Q_STEER] = 0.0, out[Z_STEER, b]
+        return True
+    target[Q_X], target[Q_Y], target[Q_HEADING] = frm[I_X, b], frm[I_Y, b], frm[I_HEADING, b]
+    target[Q_SPEED] = abs(frm[I_SPEED, b])
+    target[Q_STEER] = math.atan(wb * frm[I_CURVATURE, b])
+    return False
+
+
+@njit(cache=True, inline="always")
+def _lands(zs: np.ndarray, n: int, target: np.ndarray, out: np.ndarray, b: int) -> bool:
+    """The refined window lands on its stop no worse than the tracker did (or within the
+    tolerance of a landing: 5 cm, 1 degree)."""
+    miss = math.hypot(zs[n, Q_X] - target[Q_X], zs[n, Q_Y] - target[Q_Y])
+    was = math.hypot(out[Z_X, b] - target[Q_X], out[Z_Y, b] - target[Q_Y])
+    turn = abs(wrap_angle(zs[n, Q_HEADING] - target[Q_HEADING]))
+    turned = abs(wrap_angle(out[Z_HEADING, b] - target[Q_HEADING]))
+    return miss <= max(was, LAND_MISS) and turn <= max(turned, LAND_HEADING)
+
+
+@njit(cache=True, inline="always")
+def _come_to_rest(zs: np.ndarray, us: np.ndarray, n: int, gear: float, lim: np.ndarray,
+                  dt: float, q: np.ndarray, target: np.ndarray, weight: float) -> float:
+    """A window that stops ends at rest exactly: its last step brakes the last crawl (below
+    LAND_SPEED) away where the braking limit allows. Returns the window's new cost (inf
+    where it cannot)."""
+    if zs[n, Q_SPEED] >= LAND_SPEED or zs[n - 1, Q_SPEED] > lim[L_MAX_BRAKE] * dt:
+        return math.inf
+    us[n - 1, U_ACCEL] = -zs[n - 1, Q_SPEED]
+    step_state(zs[n - 1], us[n - 1, U_ACCEL], us[n - 1, U_RATE], gear, lim[L_WHEELBASE], dt, zs[n])
+    zs[n, Q_SPEED] = 0.0
+    return window_cost(zs, us, n, q, target, weight, lim, dt)
+
+
+@njit(cache=True, inline="always")
+def _store_window(frm: np.ndarray, zs: np.ndarray, a: int, b: int, gear: float, stop: bool,
+                  lim: np.ndarray, table: np.ndarray, n: int, stops: np.ndarray,
+                  run_dir: np.ndarray, dt: float,
+                  state: np.ndarray, out: np.ndarray, flags: np.ndarray, on: np.ndarray,
+                  snap: np.ndarray) -> None:
+    """The refined frames a + 1..b into the output, with their flags, progress (projected
+    onto the reference, as the tracker does) and whole state."""
+    state[:] = snap[a]
+    _next_run(frm, a + 1, state, stops, run_dir)  # (a window that pulls away from a stop)
+    run = int(state[ZS_RUN])
+    lo, hi = stops[run], stops[run + 1]
+    for k in range(1, b - a + 1):
+        j = a + k
+        sp0 = abs(state[ZS_SPEED])
+        steer0 = state[ZS_STEER]
+        state[ZS_X], state[ZS_Y] = zs[k, Q_X], zs[k, Q_Y]
+        state[ZS_HEADING] = frm[I_HEADING, j] + wrap_angle(zs[k, Q_HEADING] - frm[I_HEADING, j])
+        sp1 = zs[k, Q_SPEED]
+        state[ZS_PROGRESS] = min(hi, state[ZS_PROGRESS] + 0.5 * (sp0 + sp1) * dt
+                                 / state[ZS_REF_STRETCH])
+        _project(state, table, n, lo, hi, dt)
+        state[ZS_SPEED], state[ZS_STEER] = gear * sp1, zs[k, Q_STEER]
+        if stop and k == b - a:
+            state[ZS_PROGRESS] = hi  # landed: arrived at the stop
+        _write(out, j, state)
+        flags[j] = _state_bits(gear * sp0, state[ZS_SPEED], steer0, state[ZS_STEER], lim, dt)
+        on[j] = False
+        snap[j, :] = state
+
+
+@njit(cache=True, inline="always")
+def _largest_error(zs: np.ndarray, q: np.ndarray, n: int) -> float:
+    worst = 0.0
+    for k in range(n + 1):
+        worst = max(worst, math.hypot(zs[k, Q_X] - q[k, 0], zs[k, Q_Y] - q[k, 1]))
+    return worst
+
+
+@njit(cache=True, inline="always")
+def _try_window(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray,
+                table: np.ndarray, n: int, stops: np.ndarray, run_dir: np.ndarray,
+                run_rests: np.ndarray, feasible: np.ndarray, marginal: np.ndarray, dt: float,
+                out: np.ndarray, flags: np.ndarray, on: np.ndarray, snap: np.ndarray,
+                work: tuple, iterations: int) -> bool:
+    """Re-plan frames a..b; keep the result (and track on from b) where it costs less than
+    the tracker's motion and, where the window ends at a stop, lands there no worse."""
+    zs, us, q, target = work[:4]
+    state = work[10]
+    steps = b - a
+    _load_window(frm, out, a, b, lim[L_WHEELBASE], zs, us, q)
+    state[ZS_HINT] = 0
+    stop = _window_target(frm, out, on, snap, b, lim[L_WHEELBASE], table, n, stops, state,
+                          target)
+    weight = STOP_WEIGHT if stop else REJOIN_WEIGHT
+    if _largest_error(zs, q, steps) <= SKIP_ERROR:
+        return False  # as close as a capture's tolerance already: left as it is
+    before, after, _ = optimise(zs, us, steps, q, target, weight, gear, lim, dt, work[4:10],
+                                iterations, HARD_ITERATIONS)
+    if stop and after < before:
+        after = _come_to_rest(zs, us, steps, gear, lim, dt, q, target, weight)
+    if not (after < before and (not stop or _lands(zs, steps, target, out, b))):
+        return False
+    _store_window(frm, zs, a, b, gear, stop, lim, table, n, stops, run_dir, dt, state, out,
+                  flags, on, snap)
+    if b + 1 < frm.shape[1]:
+        state[:] = snap[b]
+        _track(frm, b + 1, state, False, lim, table, n, stops, run_dir, run_rests, feasible,
+               marginal, dt, out, flags, on, snap)
+    return True
+
+
+@njit(cache=True)
+def _refine(frm: np.ndarray, lim: np.ndarray, table: np.ndarray, n: int, stops: np.ndarray,
+            run_dir: np.ndarray, run_rests: np.ndarray, feasible: np.ndarray,
+            marginal: np.ndarray, dt: float, out: np.ndarray, flags: np.ndarray,
+            on: np.ndarray, snap: np.ndarray, work: tuple, iterations: int) -> None:
+    """Every stretch off the intent, in order, re-planned (:mod:`realtime.solver.refine`)
+    where that brings the car closer to the intent (and lands it on a stop no worse): the
+    whole stretch first, and where that does not pay, only its part where the intent
+    breaks a limit; the tracker then goes on from the new window's end."""
+    frames = frm.shape[1]
+    lead, tail = int(LEAD_TIME / dt), int(TAIL_TIME / dt)
+    floor, j = 0, 1
+    while j < frames and iterations > 0:
+        if on[j] or not _moving(out, j):
+            j += 1
+            continue
+        a = _window_start(out, on, j, floor, lead)
+        gear = 1.0 if out[Z_SPEED, j] > 0.0 else -1.0
+        whole = _stretch_end(out, on, j, frames)
+        part = min(_window_end(frm, out, on, lim, j, tail, dt), whole)
+        b = whole
+        if not _try_window(frm, a, whole, gear, lim, table, n, stops, run_dir, run_rests,
+                           feasible, marginal, dt, out, flags, on, snap, work, iterations):
+            if part < whole and _try_window(frm, a, part, gear, lim, table, n, stops, run_dir,
+                                            run_rests, feasible, marginal, dt, out, flags, on,
+                                            snap, work, iterations):
+                b = part
+        floor, j = b, b + 1
+
+
+@njit(cache=True, inline="always")
+def _settled(out: np.ndarray, snap: np.ndarray, last_run: int, end: float) -> int:
+    """The first frame from which the vehicle rests at its path's end (F: never)."""
+    frames = out.shape[1]
+    if frames == 1:
+        return 0
+    first = frames
+    for j in range(frames - 1, -1, -1):
+        if (abs(out[Z_SPEED, j]) < 1e-9 and int(snap[j, ZS_RUN]) >= last_run
+                and snap[j, ZS_PROGRESS] >= end - AT_STOP):
+            first = j
+        else:
+            break
+    return first
+
+
+@njit(cache=True, inline="always")
+def _ends_as_well(out: np.ndarray, seed: np.ndarray, settled: int, seed_settled: int,
+                  table: np.ndarray, n: int, end: float, state: np.ndarray) -> bool:
+    """The refined motion comes to rest at the path's end as the tracker's did: no later
+    (if that did) and no further off it (or within a landing's tolerance)."""
+    frames = out.shape[1]
+    if seed_settled < frames and settled >= frames:
+        return False
+    px, py, ph, _, _, _, _ = _lookup(table, n, end, state)
+    f = frames - 1
+    miss = math.hypot(out[Z_X, f] - px, out[Z_Y, f] - py)
+    was = math.hypot(seed[Z_X, f] - px, seed[Z_Y, f] - py)
+    turn = abs(wrap_angle(out[Z_HEADING, f] - ph))
+    turned = abs(wrap_angle(seed[Z_HEADING, f] - ph))
+    return miss <= max(was, LAND_MISS) and turn <= max(turned, LAND_HEADING)
+
+
+@njit(cache=True)
 def integrate_zero_rig(
     dt: float,
     intent: np.ndarray,  # (V, FRAME_ROWS, F): the intent block's frames (I_* rows)
@@ -503,14 +823,26 @@ def integrate_zero_rig(
     out: np.ndarray,  # (V, ZERO_ROWS, F)
     flags: np.ndarray,  # (V, F) int: LIMIT_* bits of the state on each frame
     settled: np.ndarray,  # (V,) int: first frame from which the vehicle rests at its end
+    iterations: int = ITERATIONS,  # of each refinement window (0: the tracker alone)
 ) -> None:
     n_vehicles = intent.shape[0]
     frames = intent.shape[2]
     state = np.empty(ZS_SLOTS)
     feasible = np.empty(frames)
     marginal = np.empty(frames, dtype=np.int8)
+    on = np.zeros(frames, dtype=np.bool_)
+    snap = np.zeros((frames, ZS_SLOTS))
+    seed_out, seed_flags, seed_snap = np.zeros((ZERO_ROWS, frames)), np.zeros(frames, np.int64), \
+        np.zeros((frames, ZS_SLOTS))
+    work = (np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
+            np.zeros((frames + 1, 3)), np.zeros(Q_SLOTS),
+            np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
+            np.zeros((frames, U_SLOTS)), np.zeros((frames, U_SLOTS, Q_SLOTS)),
+            np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
+            np.empty(ZS_SLOTS))
     for v in range(n_vehicles):
-        state[ZS_HINT] = 0
+        state[:] = 0.0
+        state[ZS_REF_STRETCH], state[ZS_REF_TOP] = 1.0, NO_LIMIT
         lim, frm, table, n = limits[v], intent[v], reference[v], table_n[v]
         feasible_steer(frm, lim, dt, feasible, marginal)
         state[ZS_SHADOW] = 0.0
@@ -524,35 +856,27 @@ def integrate_zero_rig(
         _write(out[v], 0, state)
         flags[v, 0] = _state_bits(state[ZS_SPEED], state[ZS_SPEED], state[ZS_STEER],
                                   state[ZS_STEER], lim, dt)
+        on[0] = locked
+        snap[0, :] = state
+        _track(frm, 1, state, locked, lim, table, n, stops[v], run_dir[v], run_rests[v],
+               feasible, marginal, dt, out[v], flags[v], on, snap)
         last_run = int(frm[I_RUN, frames - 1])
         end = stops[v, last_run + 1]
-        settled[v] = frames
-        for j in range(1, frames):
-            sp0, steer0 = state[ZS_SPEED], state[ZS_STEER]
-            if locked:
-                why = _intent_breaks(frm, j, state, lim, table, n, stops[v], run_rests[v],
-                                     feasible, marginal, dt)
-                if why:
-                    locked = False
-                    state[ZS_SHADOW] = 1.0 if why == 1 else 0.0
-            if locked:
-                _copy_intent(frm, j, state, lim[L_WHEELBASE])
+        settled[v] = _settled(out[v], snap, last_run, end)
+        if iterations > 0 and not on[frames - 1]:
+            seed_out[:, :] = out[v]
+            seed_flags[:] = flags[v]
+            seed_snap[:, :] = snap
+            _refine(frm, lim, table, n, stops[v], run_dir[v], run_rests[v], feasible,
+                    marginal, dt, out[v], flags[v], on, snap, work, iterations)
+            refined = _settled(out[v], snap, last_run, end)
+            state[ZS_HINT] = 0
+            if not _ends_as_well(out[v], seed_out, refined, settled[v], table, n, end, state):
+                out[v, :, :] = seed_out
+                flags[v, :] = seed_flags
+                snap[:, :] = seed_snap
             else:
-                _drive_step(frm, j, state, lim, table, n, stops[v], run_dir[v], run_rests[v],
-                            feasible, marginal, dt)
-                if _rejoins(frm, j, state, lim, table, n, feasible, dt):
-                    locked = True
-                    _copy_intent(frm, j, state, lim[L_WHEELBASE])
-            _write(out[v], j, state)
-            flags[v, j] = _state_bits(sp0, state[ZS_SPEED], steer0, state[ZS_STEER], lim, dt)
-            at_rest = (abs(state[ZS_SPEED]) < 1e-9 and int(state[ZS_RUN]) >= last_run
-                       and state[ZS_PROGRESS] >= end - AT_STOP)
-            if not at_rest:
-                settled[v] = frames
-            elif settled[v] == frames:
-                settled[v] = j
-        if frames == 1:
-            settled[v] = 0
+                settled[v] = refined
 
 
 def limit_rows(wheelbase: np.ndarray, max_speed: np.ndarray, max_steer: np.ndarray,
