@@ -72,8 +72,9 @@ def test_resolve_with_the_motion_before_equals_a_full_solve(rough, kind, monkeyp
     # Before the first frame the edit reaches, nothing changed at all (new wheels change
     # every frame).
     moved = np.flatnonzero(np.abs(full.zero_xy - motions[track].zero_xy).max(axis=1) > 1e-9)
-    if len(moved) and kind != "wheelbase":
-        assert np.array_equal(again.body[: moved[0]], motions[track].body[: moved[0]])
+    if len(moved) and kind != "wheelbase":  # (a refined window may move by < 1e-9 there)
+        np.testing.assert_allclose(again.body[: moved[0]], motions[track].body[: moved[0]],
+                                   rtol=0, atol=1e-6)
     if kind in ("move", "retime"):  # a key at 14 s leaves the first seconds alone
         assert moved[0] > 5 * doc.take.fps
 

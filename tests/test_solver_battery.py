@@ -192,3 +192,47 @@ def test_the_swing_envelope_covers_the_need_and_bends_gently():
     second = np.diff(out, 2) / h**2
     assert np.abs(second).max() <= a * (1 + 1e-6) + 1e-9  # no kink where two bumps meet
     assert out[0] == 0.0 and out[-1] == 0.0  # back on the intent at both ends
+
+
+def _tracker_only(s, monkeypatch) -> Motion:
+    """The scenario solved by the stepping tracker alone (no refinement)."""
+    import functools
+
+    import realtime.solver as solver
+    from realtime.solver import zerocache
+
+    monkeypatch.setattr(solver, "zero_rig", functools.partial(zerocache.zero_rig, iterations=0))
+    return solver.solve(s.rig, s.keys)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_refinement_brings_the_car_closer_to_the_intent(solved, name, monkeypatch):
+    """Re-planned stretches are never further from the intent than the tracker's, and on
+    the hairpin, the chicane and the U-turn (where the tracker swings wide) far closer."""
+    s, m = scenario(name), solved[name]
+    plain = _tracker_only(s, monkeypatch)
+    last = s.keys[-1]
+    refined = deviation(m.time, m.zero_xy, m.heading, m.intent_xy, m.intent_heading,
+                        m.limit_flags, last)
+    tracked = deviation(plain.time, plain.zero_xy, plain.heading, plain.intent_xy,
+                        plain.intent_heading, plain.limit_flags, last)
+    assert refined.integral <= tracked.integral * (1 + 1e-9)
+    if name in ("hairpin", "chicane", "u_turn_one_key"):
+        assert refined.integral < 0.5 * tracked.integral
+        assert refined.maximum < tracked.maximum
+
+
+def test_a_remembered_zero_rig_is_the_one_computed():
+    from realtime.solver import zerocache
+
+    s = scenario("chicane")
+    first = solve(s.rig, s.keys)
+    again = solve(s.rig, s.keys)  # its zero rig remembered
+    zerocache.forget()
+    fresh = solve(s.rig, s.keys)
+    for m in (again, fresh):
+        assert np.array_equal(m.zero_xy, first.zero_xy)
+        assert np.array_equal(m.limit_flags, first.limit_flags)
+    # a different rig is another answer
+    slower = solve(replace(s.rig, limits=replace(s.rig.limits, max_steer_rate_deg=30.0)), s.keys)
+    assert not np.array_equal(slower.zero_xy, first.zero_xy)

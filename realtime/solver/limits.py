@@ -747,6 +747,36 @@ def _try_window(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray,
     return True
 
 
+@njit(cache=True, inline="always")
+def _attempt(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray, table: np.ndarray,
+             n: int, stops: np.ndarray, run_dir: np.ndarray, run_rests: np.ndarray,
+             feasible: np.ndarray, marginal: np.ndarray, dt: float, out: np.ndarray,
+             flags: np.ndarray, on: np.ndarray, snap: np.ndarray, work: tuple,
+             iterations: int) -> bool:
+    """:func:`_try_window`, undone where the motion it leaves (the tracker going on from the
+    window's end) does not come to rest at the path's end as well as before."""
+    keep_out, keep_flags, keep_on, keep_snap = work[11:15]
+    keep_out[:, :] = out
+    keep_flags[:] = flags
+    keep_on[:] = on
+    keep_snap[:, :] = snap
+    if not _try_window(frm, a, b, gear, lim, table, n, stops, run_dir, run_rests, feasible,
+                       marginal, dt, out, flags, on, snap, work, iterations):
+        return False
+    last_run = int(frm[I_RUN, frm.shape[1] - 1])
+    end = stops[last_run + 1]
+    state = work[10]
+    state[ZS_HINT] = 0
+    if _ends_as_well(out, keep_out, _settled(out, snap, last_run, end),
+                     _settled(keep_out, keep_snap, last_run, end), table, n, end, state):
+        return True
+    out[:, :] = keep_out
+    flags[:] = keep_flags
+    on[:] = keep_on
+    snap[:, :] = keep_snap
+    return False
+
+
 @njit(cache=True)
 def _refine(frm: np.ndarray, lim: np.ndarray, table: np.ndarray, n: int, stops: np.ndarray,
             run_dir: np.ndarray, run_rests: np.ndarray, feasible: np.ndarray,
@@ -754,8 +784,9 @@ def _refine(frm: np.ndarray, lim: np.ndarray, table: np.ndarray, n: int, stops: 
             on: np.ndarray, snap: np.ndarray, work: tuple, iterations: int) -> None:
     """Every stretch off the intent, in order, re-planned (:mod:`realtime.solver.refine`)
     where that brings the car closer to the intent (and lands it on a stop no worse): the
-    whole stretch first, and where that does not pay, only its part where the intent
-    breaks a limit; the tracker then goes on from the new window's end."""
+    part of the stretch up to TAIL_TIME after the intent last breaks a limit first (so an
+    edit far along the take leaves the motion before it alone), and where that does not
+    pay, the whole stretch; the tracker then goes on from the new window's end."""
     frames = frm.shape[1]
     lead, tail = int(LEAD_TIME / dt), int(TAIL_TIME / dt)
     floor, j = 0, 1
@@ -767,13 +798,13 @@ def _refine(frm: np.ndarray, lim: np.ndarray, table: np.ndarray, n: int, stops: 
         gear = 1.0 if out[Z_SPEED, j] > 0.0 else -1.0
         whole = _stretch_end(out, on, j, frames)
         part = min(_window_end(frm, out, on, lim, j, tail, dt), whole)
-        b = whole
-        if not _try_window(frm, a, whole, gear, lim, table, n, stops, run_dir, run_rests,
-                           feasible, marginal, dt, out, flags, on, snap, work, iterations):
-            if part < whole and _try_window(frm, a, part, gear, lim, table, n, stops, run_dir,
-                                            run_rests, feasible, marginal, dt, out, flags, on,
-                                            snap, work, iterations):
-                b = part
+        b = part
+        if not _attempt(frm, a, part, gear, lim, table, n, stops, run_dir, run_rests,
+                        feasible, marginal, dt, out, flags, on, snap, work, iterations):
+            if part < whole and _attempt(frm, a, whole, gear, lim, table, n, stops, run_dir,
+                                         run_rests, feasible, marginal, dt, out, flags, on,
+                                         snap, work, iterations):
+                b = whole
         floor, j = b, b + 1
 
 
@@ -839,7 +870,8 @@ def integrate_zero_rig(
             np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
             np.zeros((frames, U_SLOTS)), np.zeros((frames, U_SLOTS, Q_SLOTS)),
             np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
-            np.empty(ZS_SLOTS))
+            np.empty(ZS_SLOTS), np.zeros((ZERO_ROWS, frames)), np.zeros(frames, np.int64),
+            np.zeros(frames, dtype=np.bool_), np.zeros((frames, ZS_SLOTS)))
     for v in range(n_vehicles):
         state[:] = 0.0
         state[ZS_REF_STRETCH], state[ZS_REF_TOP] = 1.0, NO_LIMIT
