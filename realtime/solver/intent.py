@@ -213,7 +213,7 @@ def _prepare(keys: np.ndarray, count: int, coast: float, control: np.ndarray,
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _unwrap(previous: float, angle: float) -> float:
     """``angle`` moved by whole turns to within half a turn of ``previous``."""
     return previous + wrap_angle(angle - previous)

@@ -76,7 +76,7 @@ def build_segments(keys: np.ndarray, count: int, control: np.ndarray, direction:
             direction[i] = last
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def evaluate(c: np.ndarray, u: float) -> tuple:
     """Position, first and second derivative of the Bezier with control points c (4, 2)."""
     w = 1.0 - u
@@ -91,7 +91,7 @@ def evaluate(c: np.ndarray, u: float) -> tuple:
     return x, y, dx, dy, ddx, ddy
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def param_at(table: np.ndarray, local_s: float) -> float:
     """Bezier parameter for a distance along one segment, from its arc-length table."""
     n = table.shape[0]
@@ -105,7 +105,7 @@ def param_at(table: np.ndarray, local_s: float) -> float:
     return (lo + frac) / (n - 1)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def pose_on_segment(control: np.ndarray, direction: float, hold: bool, key_heading: float,
                     u: float) -> tuple:
     """Position, vehicle heading and vehicle curvature at parameter u of a segment.

@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def bracket(values: np.ndarray, n: int, x: float) -> int:
     """Index i with ``values[i] <= x < values[i + 1]`` in sorted ``values[:n]``, clipped
     to [0, n - 2], so (i, i + 1) always names an interval to interpolate in."""

@@ -35,7 +35,7 @@ def _step_matrix(w: float, z: float, dt: float) -> np.ndarray:
     return m
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def spring_advance(drive: float, limit: float, ref: float, m: np.ndarray, state: np.ndarray,
                    first: bool) -> float:
     """One frame of one channel: its target ``limit * clip(drive / ref)`` carried by the

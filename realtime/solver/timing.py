@@ -43,7 +43,7 @@ def build_slopes(times: np.ndarray, dist: np.ndarray, direction: np.ndarray,
         slope[i] = max(0.0, min(slope[i], cap))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def hermite(t: float, times: np.ndarray, dist: np.ndarray, slope: np.ndarray,
             count: int) -> tuple:
     """Distance, speed, acceleration and segment at time t; holds outside the keys."""
@@ -72,7 +72,7 @@ def evaluate_timing(t: np.ndarray, times: np.ndarray, dist: np.ndarray,
     return out[:, 0], out[:, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bezier(u: float, p: float, q: float) -> tuple:
     """The unit cubic Bezier 0, p, 1 - q, 1 at u: value, first and second derivative."""
     w = 1.0 - u
@@ -82,7 +82,7 @@ def _bezier(u: float, p: float, q: float) -> tuple:
     return value, first, second
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def eased(t: float, times: np.ndarray, dist: np.ndarray, slope: np.ndarray,
           ease_in: np.ndarray, ease_out: np.ndarray, count: int) -> tuple:
     """:func:`hermite` with the keys' eases (NaN: the plain curve, exactly :func:`hermite`).
