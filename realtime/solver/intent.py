@@ -190,7 +190,9 @@ def _prepare(keys: np.ndarray, count: int, coast: float, control: np.ndarray,
              start: np.ndarray, slope: np.ndarray) -> int:
     """Segments and slopes; appends the virtual run-out key when the track ends moving."""
     for attempt in range(2):
-        build_segments(keys, count, control, direction, length, table_s)
+        # the second time round only the run-out's segment is new (the gears of holds
+        # are set again from the moving segments, as the first time)
+        build_segments(keys, count, control, direction, length, table_s, attempt * (count - 2))
         start[0] = 0.0
         for i in range(count - 1):
             start[i + 1] = start[i] + length[i]
@@ -265,7 +267,7 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
         count = _prepare(kv, counts[v], coast[v], control, direction, length, table_s, start,
                          slope)
         key_distance[v, :count] = start[:count]
-        times = kv[:, K_T]
+        times, ease_in, ease_out = kv[:, K_T], kv[:, K_EASE_IN], kv[:, K_EASE_OUT]
         # Runs between stops.
         n_stops = 0
         for i in range(count):
@@ -283,8 +285,7 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
         run = 0
         prev_heading = kv[0, K_HEADING]
         for f in range(time.shape[0]):
-            s, ds, _, seg_t = eased(time[f], times, start, slope, kv[:, K_EASE_IN],
-                                    kv[:, K_EASE_OUT], count)
+            s, ds, _, seg_t = eased(time[f], times, start, slope, ease_in, ease_out, count)
             while run < n_stops - 2 and time[f] >= times[stop_keys[run + 1]]:
                 run += 1
             # the segment holding distance s (the last one starting at or before s); a hold

@@ -30,12 +30,13 @@ def forward(psi: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def build_segments(keys: np.ndarray, count: int, control: np.ndarray, direction: np.ndarray,
-                   length: np.ndarray, table_s: np.ndarray) -> None:
+                   length: np.ndarray, table_s: np.ndarray, first: int = 0) -> None:
     """Control points (S, 4, 2), directions (S,), lengths (S,) and arc-length tables
     (S, TABLE_SAMPLES) for ``count`` keys; S = count - 1. Holds (equal positions) get
-    zero-length segments and are driven in the gear of the segment before them."""
+    zero-length segments and are driven in the gear of the segment before them.
+    Segments before ``first`` are kept as an earlier call built them (a key appended)."""
     n = TABLE_SAMPLES
-    for i in range(count - 1):
+    for i in range(first, count - 1):
         a, b = keys[i], keys[i + 1]
         d = -1.0 if b[K_REVERSE] > 0.5 else 1.0
         dx, dy = b[K_X] - a[K_X], b[K_Y] - a[K_Y]

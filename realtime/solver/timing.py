@@ -51,7 +51,13 @@ def hermite(t: float, times: np.ndarray, dist: np.ndarray, slope: np.ndarray,
         return dist[0], 0.0, 0.0, 0
     if t > times[count - 1]:
         return dist[count - 1], 0.0, 0.0, count - 2
-    lo = bracket(times, count, t)
+    return _hermite_in(t, bracket(times, count, t), times, dist, slope)
+
+
+@njit(cache=True, inline="always")
+def _hermite_in(t: float, lo: int, times: np.ndarray, dist: np.ndarray,
+                slope: np.ndarray) -> tuple:
+    """:func:`hermite` at a time t within the keys, in the interval from key ``lo``."""
     h = times[lo + 1] - times[lo]
     x = (t - times[lo]) / h
     s0, s1 = dist[lo], dist[lo + 1]
@@ -101,7 +107,7 @@ def eased(t: float, times: np.ndarray, dist: np.ndarray, slope: np.ndarray,
     a, b = ease_out[lo], ease_in[lo + 1]
     h, ds = times[lo + 1] - times[lo], dist[lo + 1] - dist[lo]
     if (math.isnan(a) and math.isnan(b)) or ds <= 0.0:
-        return hermite(t, times, dist, slope, count)
+        return _hermite_in(t, lo, times, dist, slope)
     a = 1.0 / 3.0 if math.isnan(a) else a
     b = 1.0 / 3.0 if math.isnan(b) else b
     if a + b > 1.0:
