@@ -121,27 +121,42 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
         pending[:] = found[2]
         return found[0], found[1]
 
-    pose = _pose(list(rigs), arrays, time, x, y, psi, speed, steer, terrain,
-                 reuse=None if previous is None or terrain is None else reuse)
+    pose, ground = _pose(list(rigs), arrays, time, x, y, psi, speed, steer, terrain,
+                         reuse=None if previous is None or terrain is None else reuse)
     lateness, miss = key_report_kernel(time, progress, x, y, block.key_distance, block.keys,
                                        block.key_input_count)
-    motions = []
-    for i in range(v):
-        report = [KeyReport(k, key.t, float(lateness[i, k]), float(miss[i, k]))
-                  for k, key in enumerate(keys_list[i])]
-        intent_xy = block.frames[i, I_X:I_Y + 1].T
-        motions.append(_motion(names[i], fps, time, pose, i, intent_xy,
-                               block.frames[i, I_HEADING], flags[i], report, pending[i]))
-    # A sum is non-finite if any term is (or, harmlessly, if it overflows): one pass over
-    # the batch, then per vehicle only to name the culprit.
-    if not all(np.isfinite(np.sum(pose[name])) for name in FINITE_FIELDS):
+    motions = [_motion(names[i], fps, time, pose, i, block.frames[i, I_X:I_Y + 1].T,
+                       block.frames[i, I_HEADING], flags[i],
+                       _key_report(keys_list[i], lateness[i], miss[i]), pending[i])
+               for i in range(v)]
+    if not batch_finite(pose, ground):
         for m in motions:
             check_finite(m)
     return motions
 
 
+def _key_report(keys: Keys, lateness: np.ndarray, miss: np.ndarray) -> list[KeyReport]:
+    """One vehicle's reports from its rows (K,) of :func:`key_report_kernel`'s answer."""
+    late, off = lateness.tolist(), miss.tolist()
+    return [KeyReport(k, key.t, late[k], off[k]) for k, key in enumerate(keys)]
+
+
 FINITE_FIELDS = ("chassis", "body", "wheels", "heading", "speed", "accel", "curvature", "steer",
                  "wheel_steer", "wheel_spin", "suspension", "secondary", "zero_xy", "contact")
+# The batch test reads the ground pose in place of the matrices assembled from it
+# (chassis, body, wheels: products of its rotations and of sines and cosines of the finite
+# angles in this list, plus its finite positions), which are finite wherever it is: a
+# third of the bytes to read.
+BATCH_FIELDS = tuple(name for name in FINITE_FIELDS if name not in ("chassis", "body", "wheels"))
+
+
+def batch_finite(pose: dict, ground: GroundPose) -> bool:
+    """Whether every value of a batch's pose (see :func:`_pose`) is finite. A sum is
+    non-finite if any term is (or, harmlessly, if it overflows): one pass over the batch,
+    then :func:`check_finite` per vehicle only to name the culprit."""
+    sources = [pose[name] for name in BATCH_FIELDS]
+    sources += [ground.rotation, ground.position, ground.wheel_center]
+    return all(np.isfinite(np.sum(a)) for a in sources)
 
 
 def check_finite(motion: Motion) -> None:
@@ -277,7 +292,7 @@ def pose_from_trajectory(rig: Rig, time: np.ndarray, x: np.ndarray, y: np.ndarra
     fps = 1.0 / float(np.median(np.diff(time))) if len(time) > 1 else 24.0
     arrays = RigArrays.from_rigs([rig])
     rows = [np.asarray(a, dtype=float)[None] for a in (x, y, psi, speed, steer)]
-    pose = _pose([rig], arrays, time, *rows, terrain)
+    pose, _ = _pose([rig], arrays, time, *rows, terrain)
     xy = np.stack([rows[0][0], rows[1][0]], axis=1)
     return _motion(name or rig.name, fps, time, pose, 0, xy, rows[2][0],
                    np.zeros(len(time), dtype=np.int64), [])
@@ -290,7 +305,7 @@ def pose_from_state(rig: Rig, arrays: RigArrays, time: float, x: float, y: float
     already known (a live vehicle carries its springs from step to step): one frame."""
     rows = [np.array([[v]], dtype=float) for v in (x, y, psi, speed, steer)]
     t = np.array([float(time)])
-    pose = _pose([rig], arrays, t, *rows, terrain, accel=np.array([[float(accel)]]),
+    pose, _ = _pose([rig], arrays, t, *rows, terrain, accel=np.array([[float(accel)]]),
                  angles=np.asarray(angles, dtype=float).reshape(1, 1, 3))
     xy = np.array([[float(x), float(y)]])
     return _motion(name or rig.name, 24.0, t, pose, 0, xy, rows[2][0],
@@ -300,9 +315,10 @@ def pose_from_state(rig: Rig, arrays: RigArrays, time: float, x: float, y: float
 def _pose(rigs: list[Rig], arrays: RigArrays, time: np.ndarray, x: np.ndarray, y: np.ndarray,
           psi: np.ndarray, speed: np.ndarray, steer: np.ndarray, terrain: object | None,
           accel: np.ndarray | None = None, angles: np.ndarray | None = None,
-          reuse=None) -> dict:
+          reuse=None) -> tuple[dict, GroundPose]:
     """Stages 5-7 for (V, F) zero-rig arrays (secondary angles computed unless given;
-    ``reuse(wheel_steer)`` gives the ground answers that stand, see :func:`ground_reuse`)."""
+    ``reuse(wheel_steer)`` gives the ground answers that stand, see :func:`ground_reuse`):
+    the motions' per-frame fields (V, F, ...) by name, and the ground pose."""
     dt = float(time[1] - time[0]) if len(time) > 1 else 1.0 / 24.0
     wheel_steer = ackermann(arrays, steer)
     ground = ground_stage(arrays, x, y, psi, terrain, wheel_yaw=wheel_steer,
@@ -325,7 +341,7 @@ def _pose(rigs: list[Rig], arrays: RigArrays, time: np.ndarray, x: np.ndarray, y
         "wheel_spin": wheel_spin, "suspension": ground.suspension, "secondary": angles,
         "zero_xy": np.stack([x, y], axis=-1), "contact": ground.contact,
         "off_terrain": ground.off_terrain, "wheel_rest": arrays.wheel_rest,
-    }
+    }, ground
 
 
 def _motion(name: str, fps: float, time: np.ndarray, pose: dict, i: int, intent_xy: np.ndarray,

@@ -88,6 +88,45 @@ def check_keys(keys: Sequence[DriverKey], track: int | str) -> None:
     if len(keys) > MAX_KEYS:
         raise KeyInputError(f"track {track}: {len(keys)} keys; at most {MAX_KEYS}")
     previous = None
+    for k in keys:
+        if not _plainly_valid(k, previous):
+            _check_each_key(keys, track)  # the error, naming the key, or the slower pass
+            return
+        previous = k.t
+
+
+_PLAIN = (float, int)  # exactly these types take the quick test (a bool, NumPy scalars: not)
+_GAP = MIN_KEY_GAP - KEY_GAP_ROUNDING
+
+
+def _plainly_valid(k: DriverKey, previous: float | None) -> bool:
+    """A quick test that passes only keys :func:`_check_each_key` accepts: plain numbers,
+    within every range (a range with finite ends holds no NaN or inf)."""
+    t, x, y, heading = k.t, k.x, k.y, k.heading_deg
+    return (type(t) in _PLAIN and type(x) in _PLAIN and type(y) in _PLAIN
+            and type(heading) in _PLAIN
+            and 0.0 <= t <= MAX_KEY_TIME and -MAX_COORD <= x <= MAX_COORD
+            and -MAX_COORD <= y <= MAX_COORD and -1e6 <= heading <= 1e6
+            and (previous is None or t - previous >= _GAP)
+            and _plain_handle(k.tan_in) and _plain_handle(k.tan_out)
+            and _plain_within(k.speed_kmh, 0.0, MAX_SPEED_KMH)
+            and _plain_within(k.ease_in, MIN_EASE, MAX_EASE)
+            and _plain_within(k.ease_out, MIN_EASE, MAX_EASE))
+
+
+def _plain_within(value: float | None, low: float, high: float) -> bool:
+    """An optional field: None, or a plain number in [low, high]."""
+    return value is None or (type(value) in _PLAIN and low <= value <= high)
+
+
+def _plain_handle(value: float | None) -> bool:
+    """An optional handle length: None, or a plain number in (0, MAX_HANDLE]."""
+    return value is None or (type(value) in _PLAIN and 0.0 < value <= MAX_HANDLE)
+
+
+def _check_each_key(keys: Sequence[DriverKey], track: int | str) -> None:
+    """:func:`check_keys` field by field, saying which key and field fail."""
+    previous = None
     for i, k in enumerate(keys):
         where = f"track {track}: key {i}"
         values = {"t": k.t, "x": k.x, "y": k.y, "heading_deg": k.heading_deg,
