@@ -31,6 +31,18 @@ def test_wrap_angle_at_and_past_half_a_turn():
     assert np.array_equal(wrapped, [wrap_angle_kernel(float(x)) for x in a])
 
 
+def test_compiled_wrap_is_the_wrap_bit_for_bit():
+    # The kernels' copy takes a shortcut within half a turn; it must give the same bits.
+    rng = np.random.default_rng(5)
+    edges = [math.pi, -math.pi, np.nextafter(math.pi, 0), np.nextafter(-math.pi, 0),
+             np.nextafter(-math.pi, -4), np.nextafter(math.pi, 4), 0.0, -0.0, 1e-300,
+             2 * math.pi, -2 * math.pi, 1e300, -1e300, math.inf, -math.inf, math.nan]
+    for x in [*edges, *rng.normal(0.0, 2.0, 2000), *rng.uniform(-1e4, 1e4, 200)]:
+        want, got = wrap_angle(float(x)), wrap_angle_kernel(float(x))
+        assert want == got and math.copysign(1, want) == math.copysign(1, got) or (
+            math.isnan(want) and math.isnan(got)), x
+
+
 def test_kmh_is_metres_per_second():
     assert 36.0 * KMH == pytest.approx(10.0)
 

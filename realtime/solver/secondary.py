@@ -55,15 +55,15 @@ def spring_advance(drive: float, limit: float, ref: float, m: np.ndarray, state:
 
 @njit(cache=True)
 def _secondary(accel: np.ndarray, lateral: np.ndarray, limit: np.ndarray, ref: np.ndarray,
-               frequency: np.ndarray, damping: np.ndarray, dt: float) -> np.ndarray:
+               steps: np.ndarray) -> np.ndarray:
     """Pitch, roll, yaw (V, F, 3): each channel's target from its drive (accel, lateral,
-    -lateral), carried by the damped spring and kept within the limit. The spring starts
-    settled on the first frame's target."""
+    -lateral), carried by the damped spring with step matrix ``steps[v]`` (2, 2) and kept
+    within the limit. The spring starts settled on the first frame's target."""
     n_v, n_f = accel.shape
     out = np.empty((n_v, n_f, 3))
     state = np.empty(2)
     for v in range(n_v):
-        m = _step_matrix(2.0 * np.pi * frequency[v], damping[v], dt)
+        m = steps[v]
         for c in range(3):
             for f in range(n_f):
                 drive = accel[v, f] if c == 0 else (lateral[v, f] if c == 1 else -lateral[v, f])
@@ -98,7 +98,15 @@ def secondary_angles(rigs: list[Rig], accel: np.ndarray, lateral: np.ndarray,
         peak = np.stack([np.abs(accel).max(axis=1), np.abs(lateral).max(axis=1)], axis=1)
         peak = np.where(peak > 1e-9, peak, 1.0)[:, [0, 1, 1]]
         ref = np.where(timeline[:, None], peak, ref)
-    freq = np.array([r.secondary.frequency for r in rigs], dtype=float)
-    damp = np.array([r.secondary.damping for r in rigs], dtype=float)
     return _secondary(np.ascontiguousarray(accel, dtype=float),
-                      np.ascontiguousarray(lateral, dtype=float), limit, ref, freq, damp, dt)
+                      np.ascontiguousarray(lateral, dtype=float), limit, ref,
+                      step_matrices(rigs, dt))
+
+
+def step_matrices(rigs: list[Rig], dt: float) -> np.ndarray:
+    """Every rig's spring step matrix (V, 2, 2), each distinct spring worked out once."""
+    springs = np.array([(r.secondary.frequency, r.secondary.damping) for r in rigs],
+                       dtype=float)
+    distinct, which = np.unique(springs, axis=0, return_inverse=True)
+    steps = np.array([_step_matrix(2.0 * np.pi * w, z, dt) for w, z in distinct.tolist()])
+    return steps[which.reshape(-1)]
