@@ -231,7 +231,7 @@ def _flat_kernel(x: np.ndarray, y: np.ndarray, psi: np.ndarray, rest: np.ndarray
                  height: np.ndarray) -> tuple:
     """The zero plane: chassis Rz(psi) at wheel height, wheels at rest, contacts below."""
     n_v, n_f = x.shape
-    rotation = np.zeros((n_v, n_f, 3, 3))
+    rotation = np.empty((n_v, n_f, 3, 3))
     position = np.empty((n_v, n_f, 3))
     wheel = np.empty((n_v, n_f, 4, 3))
     contact = np.empty((n_v, n_f, 4, 3))
@@ -239,7 +239,9 @@ def _flat_kernel(x: np.ndarray, y: np.ndarray, psi: np.ndarray, rest: np.ndarray
         for f in range(n_f):
             c, s = math.cos(psi[v, f]), math.sin(psi[v, f])
             r = rotation[v, f]
-            r[0, 0], r[0, 1], r[1, 0], r[1, 1], r[2, 2] = c, -s, s, c, 1.0
+            r[0, 0], r[0, 1], r[0, 2] = c, -s, 0.0
+            r[1, 0], r[1, 1], r[1, 2] = s, c, 0.0
+            r[2, 0], r[2, 1], r[2, 2] = 0.0, 0.0, 1.0
             position[v, f, 0], position[v, f, 1], position[v, f, 2] = x[v, f], y[v, f], height[v]
             for w in range(4):
                 wx = x[v, f] + c * rest[v, w, 0] - s * rest[v, w, 1]

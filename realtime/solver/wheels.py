@@ -27,11 +27,12 @@ def ackermann(rigs: RigArrays, steer: np.ndarray) -> np.ndarray:
 def _ackermann(steer: np.ndarray, wheelbase: np.ndarray, half: np.ndarray, blend: np.ndarray,
                front: np.ndarray) -> np.ndarray:
     n_v, n_f = steer.shape
-    out = np.zeros((n_v, n_f, 4))
+    out = np.empty((n_v, n_f, 4))
     for v in range(n_v):
         wb = wheelbase[v]
         for f in range(n_f):
             delta = steer[v, f]
+            out[v, f] = 0.0
             if delta == 0.0:
                 continue
             kappa = math.tan(delta) / wb
