@@ -105,8 +105,11 @@ def secondary_angles(rigs: list[Rig], accel: np.ndarray, lateral: np.ndarray,
 
 def step_matrices(rigs: list[Rig], dt: float) -> np.ndarray:
     """Every rig's spring step matrix (V, 2, 2), each distinct spring worked out once."""
-    springs = np.array([(r.secondary.frequency, r.secondary.damping) for r in rigs],
-                       dtype=float)
-    distinct, which = np.unique(springs, axis=0, return_inverse=True)
-    steps = np.array([_step_matrix(2.0 * np.pi * w, z, dt) for w, z in distinct.tolist()])
-    return steps[which.reshape(-1)]
+    distinct: dict[tuple[float, float], np.ndarray] = {}
+    steps = np.empty((len(rigs), 2, 2))
+    for v, rig in enumerate(rigs):
+        spring = (float(rig.secondary.frequency), float(rig.secondary.damping))
+        if spring not in distinct:
+            distinct[spring] = _step_matrix(2.0 * np.pi * spring[0], spring[1], dt)
+        steps[v] = distinct[spring]
+    return steps
