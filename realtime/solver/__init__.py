@@ -306,7 +306,7 @@ def pose_from_state(rig: Rig, arrays: RigArrays, time: float, x: float, y: float
     rows = [np.array([[v]], dtype=float) for v in (x, y, psi, speed, steer)]
     t = np.array([float(time)])
     pose, _ = _pose([rig], arrays, t, *rows, terrain, accel=np.array([[float(accel)]]),
-                 angles=np.asarray(angles, dtype=float).reshape(1, 1, 3))
+                    angles=np.asarray(angles, dtype=float).reshape(1, 1, 3))
     xy = np.array([[float(x), float(y)]])
     return _motion(name or rig.name, 24.0, t, pose, 0, xy, rows[2][0],
                    np.zeros(1, dtype=np.int64), [])

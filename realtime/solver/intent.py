@@ -90,7 +90,9 @@ def check_keys(keys: Sequence[DriverKey], track: int | str) -> None:
     previous = None
     for k in keys:
         if not _plainly_valid(k, previous):
-            _check_each_key(keys, track)  # the error, naming the key, or the slower pass
+            # names the fault, or passes what the quick test cannot vouch for (a bool, a
+            # NumPy scalar)
+            _check_each_key(keys, track)
             return
         previous = k.t
 
