@@ -88,6 +88,47 @@ def check_keys(keys: Sequence[DriverKey], track: int | str) -> None:
     if len(keys) > MAX_KEYS:
         raise KeyInputError(f"track {track}: {len(keys)} keys; at most {MAX_KEYS}")
     previous = None
+    for k in keys:
+        if not _plainly_valid(k, previous):
+            # names the fault, or passes what the quick test cannot vouch for (a bool, a
+            # NumPy scalar)
+            _check_each_key(keys, track)
+            return
+        previous = k.t
+
+
+_PLAIN = (float, int)  # exactly these types take the quick test (a bool, NumPy scalars: not)
+_GAP = MIN_KEY_GAP - KEY_GAP_ROUNDING
+
+
+def _plainly_valid(k: DriverKey, previous: float | None) -> bool:
+    """A quick test that passes only keys :func:`_check_each_key` accepts: plain numbers,
+    within every range (a range with finite ends holds no NaN or inf)."""
+    t, x, y, heading = k.t, k.x, k.y, k.heading_deg
+    return (type(t) in _PLAIN and type(x) in _PLAIN and type(y) in _PLAIN
+            and type(heading) in _PLAIN
+            and 0.0 <= t <= MAX_KEY_TIME and -MAX_COORD <= x <= MAX_COORD
+            and -MAX_COORD <= y <= MAX_COORD and -1e6 <= heading <= 1e6
+            and (previous is None or t - previous >= _GAP)
+            and _plain_handle(k.tan_in) and _plain_handle(k.tan_out)
+            and _plain_within(k.speed_kmh, 0.0, MAX_SPEED_KMH)
+            and _plain_within(k.ease_in, MIN_EASE, MAX_EASE)
+            and _plain_within(k.ease_out, MIN_EASE, MAX_EASE))
+
+
+def _plain_within(value: float | None, low: float, high: float) -> bool:
+    """An optional field: None, or a plain number in [low, high]."""
+    return value is None or (type(value) in _PLAIN and low <= value <= high)
+
+
+def _plain_handle(value: float | None) -> bool:
+    """An optional handle length: None, or a plain number in (0, MAX_HANDLE]."""
+    return value is None or (type(value) in _PLAIN and 0.0 < value <= MAX_HANDLE)
+
+
+def _check_each_key(keys: Sequence[DriverKey], track: int | str) -> None:
+    """:func:`check_keys` field by field, saying which key and field fail."""
+    previous = None
     for i, k in enumerate(keys):
         where = f"track {track}: key {i}"
         values = {"t": k.t, "x": k.x, "y": k.y, "heading_deg": k.heading_deg,
@@ -190,7 +231,9 @@ def _prepare(keys: np.ndarray, count: int, coast: float, control: np.ndarray,
              start: np.ndarray, slope: np.ndarray) -> int:
     """Segments and slopes; appends the virtual run-out key when the track ends moving."""
     for attempt in range(2):
-        build_segments(keys, count, control, direction, length, table_s)
+        # the second time round only the run-out's segment is new (the gears of holds
+        # are set again from the moving segments, as the first time)
+        build_segments(keys, count, control, direction, length, table_s, attempt * (count - 2))
         start[0] = 0.0
         for i in range(count - 1):
             start[i + 1] = start[i] + length[i]
@@ -213,7 +256,7 @@ def _prepare(keys: np.ndarray, count: int, coast: float, control: np.ndarray,
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _unwrap(previous: float, angle: float) -> float:
     """``angle`` moved by whole turns to within half a turn of ``previous``."""
     return previous + wrap_angle(angle - previous)
@@ -265,7 +308,7 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
         count = _prepare(kv, counts[v], coast[v], control, direction, length, table_s, start,
                          slope)
         key_distance[v, :count] = start[:count]
-        times = kv[:, K_T]
+        times, ease_in, ease_out = kv[:, K_T], kv[:, K_EASE_IN], kv[:, K_EASE_OUT]
         # Runs between stops.
         n_stops = 0
         for i in range(count):
@@ -283,8 +326,7 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
         run = 0
         prev_heading = kv[0, K_HEADING]
         for f in range(time.shape[0]):
-            s, ds, _, seg_t = eased(time[f], times, start, slope, kv[:, K_EASE_IN],
-                                    kv[:, K_EASE_OUT], count)
+            s, ds, _, seg_t = eased(time[f], times, start, slope, ease_in, ease_out, count)
             while run < n_stops - 2 and time[f] >= times[stop_keys[run + 1]]:
                 run += 1
             # the segment holding distance s (the last one starting at or before s); a hold

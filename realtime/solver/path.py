@@ -30,12 +30,13 @@ def forward(psi: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def build_segments(keys: np.ndarray, count: int, control: np.ndarray, direction: np.ndarray,
-                   length: np.ndarray, table_s: np.ndarray) -> None:
+                   length: np.ndarray, table_s: np.ndarray, first: int = 0) -> None:
     """Control points (S, 4, 2), directions (S,), lengths (S,) and arc-length tables
     (S, TABLE_SAMPLES) for ``count`` keys; S = count - 1. Holds (equal positions) get
-    zero-length segments and are driven in the gear of the segment before them."""
+    zero-length segments and are driven in the gear of the segment before them.
+    Segments before ``first`` are kept as an earlier call built them (a key appended)."""
     n = TABLE_SAMPLES
-    for i in range(count - 1):
+    for i in range(first, count - 1):
         a, b = keys[i], keys[i + 1]
         d = -1.0 if b[K_REVERSE] > 0.5 else 1.0
         dx, dy = b[K_X] - a[K_X], b[K_Y] - a[K_Y]
@@ -76,7 +77,7 @@ def build_segments(keys: np.ndarray, count: int, control: np.ndarray, direction:
             direction[i] = last
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def evaluate(c: np.ndarray, u: float) -> tuple:
     """Position, first and second derivative of the Bezier with control points c (4, 2)."""
     w = 1.0 - u
@@ -91,7 +92,7 @@ def evaluate(c: np.ndarray, u: float) -> tuple:
     return x, y, dx, dy, ddx, ddy
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def param_at(table: np.ndarray, local_s: float) -> float:
     """Bezier parameter for a distance along one segment, from its arc-length table."""
     n = table.shape[0]
@@ -105,7 +106,7 @@ def param_at(table: np.ndarray, local_s: float) -> float:
     return (lo + frac) / (n - 1)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def pose_on_segment(control: np.ndarray, direction: float, hold: bool, key_heading: float,
                     u: float) -> tuple:
     """Position, vehicle heading and vehicle curvature at parameter u of a segment.

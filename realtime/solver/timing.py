@@ -43,7 +43,7 @@ def build_slopes(times: np.ndarray, dist: np.ndarray, direction: np.ndarray,
         slope[i] = max(0.0, min(slope[i], cap))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def hermite(t: float, times: np.ndarray, dist: np.ndarray, slope: np.ndarray,
             count: int) -> tuple:
     """Distance, speed, acceleration and segment at time t; holds outside the keys."""
@@ -51,7 +51,13 @@ def hermite(t: float, times: np.ndarray, dist: np.ndarray, slope: np.ndarray,
         return dist[0], 0.0, 0.0, 0
     if t > times[count - 1]:
         return dist[count - 1], 0.0, 0.0, count - 2
-    lo = bracket(times, count, t)
+    return _hermite_in(t, bracket(times, count, t), times, dist, slope)
+
+
+@njit(cache=True, inline="always")
+def _hermite_in(t: float, lo: int, times: np.ndarray, dist: np.ndarray,
+                slope: np.ndarray) -> tuple:
+    """:func:`hermite` at a time t within the keys, in the interval from key ``lo``."""
     h = times[lo + 1] - times[lo]
     x = (t - times[lo]) / h
     s0, s1 = dist[lo], dist[lo + 1]
@@ -72,7 +78,7 @@ def evaluate_timing(t: np.ndarray, times: np.ndarray, dist: np.ndarray,
     return out[:, 0], out[:, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bezier(u: float, p: float, q: float) -> tuple:
     """The unit cubic Bezier 0, p, 1 - q, 1 at u: value, first and second derivative."""
     w = 1.0 - u
@@ -82,7 +88,7 @@ def _bezier(u: float, p: float, q: float) -> tuple:
     return value, first, second
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def eased(t: float, times: np.ndarray, dist: np.ndarray, slope: np.ndarray,
           ease_in: np.ndarray, ease_out: np.ndarray, count: int) -> tuple:
     """:func:`hermite` with the keys' eases (NaN: the plain curve, exactly :func:`hermite`).
@@ -101,7 +107,7 @@ def eased(t: float, times: np.ndarray, dist: np.ndarray, slope: np.ndarray,
     a, b = ease_out[lo], ease_in[lo + 1]
     h, ds = times[lo + 1] - times[lo], dist[lo + 1] - dist[lo]
     if (math.isnan(a) and math.isnan(b)) or ds <= 0.0:
-        return hermite(t, times, dist, slope, count)
+        return _hermite_in(t, lo, times, dist, slope)
     a = 1.0 / 3.0 if math.isnan(a) else a
     b = 1.0 / 3.0 if math.isnan(b) else b
     if a + b > 1.0:
