@@ -748,13 +748,24 @@ def _try_window(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray,
 
 
 @njit(cache=True, inline="always")
+def _error_from(frm: np.ndarray, out: np.ndarray, a: int) -> float:
+    """Sum of squared distances from the intent at matched time, frames a on."""
+    total = 0.0
+    for j in range(a, out.shape[1]):
+        dx, dy = out[Z_X, j] - frm[I_X, j], out[Z_Y, j] - frm[I_Y, j]
+        total += dx * dx + dy * dy
+    return total
+
+
+@njit(cache=True, inline="always")
 def _attempt(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray, table: np.ndarray,
              n: int, stops: np.ndarray, run_dir: np.ndarray, run_rests: np.ndarray,
              feasible: np.ndarray, marginal: np.ndarray, dt: float, out: np.ndarray,
              flags: np.ndarray, on: np.ndarray, snap: np.ndarray, work: tuple,
              iterations: int) -> bool:
     """:func:`_try_window`, undone where the motion it leaves (the tracker going on from the
-    window's end) does not come to rest at the path's end as well as before."""
+    window's end) is not closer to the intent from the window on, or does not come to rest
+    at the path's end as well as before."""
     keep_out, keep_flags, keep_on, keep_snap = work[11:15]
     keep_out[:, :] = out
     keep_flags[:] = flags
@@ -767,8 +778,10 @@ def _attempt(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray, tabl
     end = stops[last_run + 1]
     state = work[10]
     state[ZS_HINT] = 0
-    if _ends_as_well(out, keep_out, _settled(out, snap, last_run, end),
-                     _settled(keep_out, keep_snap, last_run, end), table, n, end, state):
+    if (_error_from(frm, out, a) < _error_from(frm, keep_out, a)
+            and _ends_as_well(out, keep_out, _settled(out, snap, last_run, end),
+                              _settled(keep_out, keep_snap, last_run, end), table, n, end,
+                              state)):
         return True
     out[:, :] = keep_out
     flags[:] = keep_flags
