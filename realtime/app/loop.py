@@ -41,6 +41,7 @@ from realtime.app.overlaycache import OverlayCache
 from realtime.app.recordmode import RecordMode
 from realtime.app.simclock import FIXED_DT, SimClock
 from realtime.app.solving import GROUND_BUDGET, finish_pending, solve_tracks
+from realtime.app.trail import LiveTrail
 from realtime.capture.drive import LiveVehicle
 from realtime.capture.journal import journal_path
 from realtime.capture.recording import recovered_take
@@ -51,7 +52,6 @@ from realtime.render.frames import FramePose
 from realtime.render.quality import ScaledView, tier_named
 from realtime.render.sceneview import SceneView
 
-TRAIL_COLOR = (0.35, 1.0, 0.45, 0.95)
 AUTOSAVE_S = 60.0  # wall seconds between autosaves while there is unsaved work
 MESSAGE_S = 4.0
 
@@ -162,6 +162,7 @@ class App:
         self.saved_doc = self.history.doc
         self.shown_doc = self.history.doc
         self.view = SceneView(self.ctx, scene, solve_tracks(self.history.doc, scene.terrain))
+        self.trail = LiveTrail(self.view.renderer, scene.terrain)
         # The 3D view's frame-time governor (tier: None = from the GL renderer string).
         self.scaled = ScaledView(self.ctx, self.view.renderer, target_fps,
                                  tier_named(tier) if tier else None)
@@ -256,7 +257,7 @@ class App:
     def stop_drive(self) -> None:
         self.live = None
         self.state.mode = "play"
-        self.view.renderer.set_lines("live", np.zeros((0, 2, 3)), np.zeros((0, 2, 4)))
+        self.trail.clear()
 
     def set_mode(self, mode: str) -> None:
         if mode == self.state.mode:
@@ -688,15 +689,7 @@ class App:
     def upload(self) -> None:
         self.view.renderer.upload(self.current_pose())
         if self.live is not None:
-            traj = self.live.trajectory()
-            xy = np.stack([traj.x, traj.y], axis=1)[-2400:]
-            # Every 4th sample (30 Hz) and the newest: a quarter of the welding per frame.
-            xy = xy[np.r_[np.arange(0, len(xy) - 1, 4), len(xy) - 1]] if len(xy) else xy
-            if len(xy) > 1:
-                z = self.live_motion.contact[0, 2:4, 2].mean() + 0.1
-                pts = np.c_[xy, np.full(len(xy), z)]
-                segs = np.stack([pts[:-1], pts[1:]], axis=1)
-                self.view.renderer.set_lines("live", segs, np.tile(TRAIL_COLOR, (len(segs), 1)))
+            self.trail.update(self.live)
 
     def draw(self) -> None:
         """Panels first (rebuilt into their texture when due), then the 3D view, whose
@@ -704,15 +697,16 @@ class App:
         size = self.window.framebuffer_size
         if size[0] < 1 or size[1] < 1:
             return
-        panels = None
+        panels, covered = None, 0
         if self.ui is not None:
             from realtime.app.ui import UiView
 
             rate = self.scaled.governor.tier.panel_hz
             self.pending.extend(self.ui.draw(UiView.of(self), self.state.show_ui, size, rate))
             panels = self.ui.layer if self.ui.layer.ready(size) else None
+            covered = self.ui.covered_rows
             self.view.renderer.timer.lap("panels")
-        self.scaled.draw(self.cameras.view(), self.ctx.screen, size, panels)
+        self.scaled.draw(self.cameras.view(), self.ctx.screen, size, panels, covered)
 
     def screenshot(self, path: str | Path) -> str:
         from PIL import Image

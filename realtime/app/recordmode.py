@@ -134,7 +134,7 @@ class RecordMode:
         app.playback.rate = self._rate
         app.state.mode = "play"
         app.view.renderer.set_lines("record", np.zeros((0, 2, 3)), np.zeros((0, 2, 4)))
-        app.view.renderer.set_lines("live", np.zeros((0, 2, 3)), np.zeros((0, 2, 4)))
+        app.trail.clear()
         self._drawn_keys = -1
         doc = app.history.doc
         take = session.stop(doc.take)

@@ -81,7 +81,8 @@ class Timeline:
         io = imgui.get_io()
         imgui.set_next_window_pos((0, io.display_size.y - self.HEIGHT), imgui.Cond_.always)
         imgui.set_next_window_size((io.display_size.x, self.HEIGHT), imgui.Cond_.always)
-        imgui.set_next_window_bg_alpha(0.85)
+        # Opaque (the 3D view is not drawn under it; see Ui.covered_rows).
+        imgui.set_next_window_bg_alpha(1.0)
         flags = imgui.WindowFlags_.no_title_bar | imgui.WindowFlags_.no_resize | \
             imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_saved_settings
         imgui.begin("Timeline", None, flags)

@@ -259,6 +259,7 @@ class Ui:
         self.mouse_on_panel = False
         self.buttons: frozenset[int] = frozenset()
         self.rebuilds = 0  # panel rebuilds so far (each one an imgui frame)
+        self.covered_rows = 0  # window rows at the bottom the panels cover opaquely
         self._settle = 0
         self._frames_since = 0  # frames since the last rebuild
         self._signature: tuple | None = None
@@ -325,7 +326,13 @@ class Ui:
         self._overlay(view, panels)
         imgui.render()
         self.backend._update_textures()  # the font atlas (imgui asks the backend for it)
-        self.layer.draw(imgui.get_draw_data(), size)
+        data = imgui.get_draw_data()
+        self.layer.draw(data, size)
+        # The timeline is opaque below its rounded top edge: the 3D view need not be drawn
+        # under it.
+        opaque = Timeline.HEIGHT - imgui.get_style().window_rounding - 1.0
+        self.covered_rows = int(opaque * size[1] / max(float(data.display_size.y), 1.0)) \
+            if panels else 0
         return out
 
     def _overlay(self, view: UiView, panels: bool) -> None:

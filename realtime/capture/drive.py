@@ -314,6 +314,10 @@ class LiveVehicle:
     def sample_count(self) -> int:
         return self._count
 
+    def positions(self, start: int = 0, step: int = 1) -> np.ndarray:
+        """(M, 2) x, y of samples ``start``, ``start + step``, ... (a copy; no other field)."""
+        return self._buf[max(int(start), 0): self._count: max(int(step), 1), _X:_Y + 1].copy()
+
     def trajectory(self) -> Trajectory:
         """A copy of everything recorded since the start (or the last reset)."""
         b = self._buf[: self._count]

@@ -330,3 +330,33 @@ def line_levels(points: np.ndarray, colors: np.ndarray,
     return LineLevels(vertices, pair.astype("u4"), chunk_of[pair[:, 0]], level_arr,
                       (lo + hi) / 2, np.linalg.norm(hi - lo, axis=1) / 2, errs,
                       len(np.asarray(points).reshape(-1, 2, 3)))
+
+
+def polyline_levels(xyz: np.ndarray, rgba: Sequence[float]) -> LineLevels:
+    """One short polyline of one colour as a single chunk at a single level: no welding
+    or simplification, for a line that changes every frame (the live trail's newest
+    stretch). Repeated points are dropped; a turn sharper than 60 degrees is capped on
+    both sides, as :func:`weld` would end the polyline there."""
+    pts = np.asarray(xyz, float).reshape(-1, 3)
+    if len(pts):
+        pts = pts[np.r_[True, np.any(pts[1:] != pts[:-1], axis=1)]]
+    n = len(pts)
+    errs = np.asarray(LEVEL_ERRORS[:1], float)
+    if n < 2:
+        return LineLevels(np.zeros((0, VERTEX_FLOATS), "f4"), np.zeros((0, 2), "u4"),
+                          np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)),
+                          np.zeros(0), errs, 0)
+    d = pts[1:] - pts[:-1]
+    u = d / np.linalg.norm(d, axis=1, keepdims=True)
+    tangent = np.zeros((n, 3))
+    mid = u[1:] + u[:-1]
+    smooth = np.sum(u[1:] * u[:-1], axis=1) >= JOIN_COS
+    tangent[1:-1] = np.where(smooth[:, None], mid / np.maximum(
+        np.linalg.norm(mid, axis=1, keepdims=True), 1e-300), 0.0)
+    vertices = np.zeros((n, VERTEX_FLOATS), "f4")
+    vertices[:, :3], vertices[:, 3:7], vertices[:, 7:] = pts, rgba, tangent
+    pairs = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1).astype("u4")
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    zeros = np.zeros(n - 1, np.int64)
+    return LineLevels(vertices, pairs, zeros, zeros, ((lo + hi) / 2)[None],
+                      np.array([np.linalg.norm(hi - lo) / 2]), errs, n - 1)

@@ -155,7 +155,7 @@ class PanelLayer:
         ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
         vao = self._vao("panels_over", False)
         self.texture.use(location=0)
-        set_uniforms(vao.program, u_panels=0)
+        set_uniforms(vao.program, u_panels=0, u_rect=(0.0, 0.0, 1.0, 1.0))
         vao.render(moderngl.TRIANGLES, vertices=6)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
         ctx.enable_only(moderngl.NOTHING)

@@ -24,6 +24,8 @@ import moderngl
 
 from realtime.render.shaders import ShaderRegistry, set_uniforms
 
+# What the window shows where neither the 3D view nor a panel draws: the panels' dark grey.
+PANEL_BACKGROUND = (0.06, 0.06, 0.06)
 SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software rasterizer", "swiftshader",
                       "lavapipe", "microsoft basic render", "gdi generic")
 
@@ -154,8 +156,10 @@ class ViewTarget:
         return self.fbo
 
     def present(self, dest: moderngl.Framebuffer, viewport: tuple[int, int, int, int],
-                fxaa: bool) -> None:
-        """Resolve if multisampled, then draw the view scaled into ``viewport`` of ``dest``."""
+                fxaa: bool, hidden_rows: int = 0) -> None:
+        """Resolve if multisampled, then draw the view scaled into ``viewport`` of ``dest``;
+        ``hidden_rows`` at the bottom of the view (not drawn) are left out, and what they
+        would cover of ``viewport`` is cleared instead."""
         if self.texture is None:
             return
         if self._resolve is not None:
@@ -168,10 +172,20 @@ class ViewTarget:
                 held[1].release()
             held = self._vaos[name] = (program, self.ctx.vertex_array(program, []))
         dest.use()
+        x, y, w, h = viewport
+        rect = (0.0, 0.0, 1.0, 1.0)
+        hidden_rows = min(max(int(hidden_rows), 0), self.size[1] - 1)
+        if hidden_rows:
+            # Window rows from the first shown row of the view up; those below get a clear.
+            cut = min(int(round(hidden_rows * h / self.size[1])), h - 1)
+            dest.clear(*PANEL_BACKGROUND, 1.0, viewport=(x, y, w, cut))
+            rect = (0.0, hidden_rows / self.size[1], 1.0, 1.0 - hidden_rows / self.size[1])
+            viewport = (x, y + cut, w, h - cut)
         self.ctx.viewport = viewport
         self.ctx.enable_only(moderngl.NOTHING)
         self.texture.use(location=0)
-        set_uniforms(program, u_image=0, u_texel=(1.0 / self.size[0], 1.0 / self.size[1]))
+        set_uniforms(program, u_image=0, u_texel=(1.0 / self.size[0], 1.0 / self.size[1]),
+                     u_rect=rect)
         # post: one quad (the rectangle a software rasteriser copies fast); FXAA: a triangle.
         held[1].render(moderngl.TRIANGLES, vertices=3 if fxaa else 6)
 
@@ -217,18 +231,24 @@ class ScaledView:
         return self.governor.frame(frame_ms)
 
     def draw(self, view, screen: moderngl.Framebuffer, window_size: tuple[int, int],
-             panels=None) -> None:
+             panels=None, covered_rows: int = 0) -> None:
         """Draw the 3D view at the internal resolution, scale it into the window, then
         composite ``panels`` (a :class:`realtime.render.panels.PanelLayer` holding panels of
         the window's size, or None). The window needs no depth buffer: the view has its own.
+
+        ``covered_rows``: window rows at the bottom that the panels cover opaquely (the
+        timeline); the 3D view is not drawn there (the camera is the same).
         """
         tier = self.governor.tier
         self.window_size = window_size
         self.renderer.apply_tier(tier)
         size = self.governor.size(window_size)
         fbo = self.target.ensure(size, tier.samples)
-        self.renderer.render(view, fbo, size)
-        self.target.present(screen, (0, 0, *window_size), tier.fxaa)
+        # The view's rows wholly under the cover, less one for the bilinear scale-up.
+        hidden = max(int(covered_rows * size[1] // max(window_size[1], 1)) - 1, 0) \
+            if panels is not None and not tier.fxaa else 0
+        self.renderer.render(view, fbo, size, hidden_rows=hidden)
+        self.target.present(screen, (0, 0, *window_size), tier.fxaa, hidden_rows=hidden)
         if panels is not None:
             panels.composite(screen)
         self.renderer.timer.lap("post")

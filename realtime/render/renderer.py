@@ -55,7 +55,7 @@ from realtime.render.meshes import (
     mesh_key,
     terrain_ring,
 )
-from realtime.render.overlays import VERTEX_FLOATS, LineLevels, line_levels
+from realtime.render.overlays import VERTEX_FLOATS, LineLevels, line_levels, polyline_levels
 from realtime.render.profile import PassTimer
 from realtime.render.quality import FULL, Tier
 from realtime.render.shaders import ShaderRegistry, set_uniforms
@@ -64,11 +64,13 @@ PROGRAMS = ("mesh", "depth", "terrain", "terrain_fast", "line", "sky")
 STAT_NAMES = ("vehicle_triangles", "shadow_triangles", "terrain_triangles", "draw_calls",
               "instances", "instances_drawn", "line_segments", "line_chunks",
               "line_chunks_drawn")
-LINE_LAYERS = {"intent": 2.2, "overlay": 1.0, "live": 1.4, "edit": 2.0, "record": 1.8}
+LINE_LAYERS = {"intent": 2.2, "overlay": 1.0, "live": 1.4, "live_tip": 1.4, "edit": 2.0,
+               "record": 1.8}
 BODY_DEFAULT = (0.85, 0.85, 0.85)
 WHEEL_DEFAULT = (0.12, 0.12, 0.13)
 # The most a vehicle level of detail may move a silhouette on screen, in pixels.
 VEHICLE_TOLERANCE_PX = 1.0
+_NO_ROWS = np.zeros((0, INSTANCE_FLOATS), "f4")
 # The most an overlay line's level of detail may move it on screen, in pixels.
 LINE_TOLERANCE_PX = 0.75
 
@@ -162,7 +164,12 @@ class LineLayer:
 
     def set(self, points: np.ndarray, colors: np.ndarray) -> None:
         """``points`` (S, 2, 3) segment ends, ``colors`` (S, 2, 4) or (S, 4) RGBA."""
-        self.levels = line_levels(points, colors)
+        self.set_levels(line_levels(points, colors))
+
+    def set_levels(self, levels: LineLevels) -> None:
+        """Lines already welded and cut into chunks (``overlays.line_levels`` or
+        ``overlays.polyline_levels``)."""
+        self.levels = levels
         data = self.levels.vertices.tobytes()
         if len(data) > self.vbo.size:
             self.vbo.orphan(max(len(data), 2 * self.vbo.size))
@@ -235,6 +242,8 @@ class SceneRenderer:
         self.sky_vao = ctx.vertex_array(self.shaders.get("sky"), [])
         self.terrain: TerrainMesh | None = None
         self.groups: list[_Group] = []
+        self._table: dict | None = None  # every group's instances in one table (set_vehicles)
+        self._uploaded: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.colors = np.zeros((0, 3))
         # Line layers drawn in this order, each with its width in multiples of the base width:
         # the intent path wide underneath, the feasible path and gizmos on top of it.
@@ -367,6 +376,7 @@ class SceneRenderer:
             radius = float(np.linalg.norm(verts - centre, axis=1).max()) if len(verts) else 0.0
             self.groups.append(_Group(levels, errors, np.array(vehicles), np.array(wheels),
                                       centre, radius))
+        self._build_table()
 
     def set_lines(self, layer: str, points: np.ndarray, colors: np.ndarray) -> None:
         """Overlay segments of one layer (``LINE_LAYERS``): (S, 2, 3) and (S, 2, 4) RGBA.
@@ -375,6 +385,11 @@ class SceneRenderer:
         polyline; call again only when the lines change (after a solve), not per frame.
         """
         self.line_layers[layer][0].set(points, colors)
+
+    def set_polyline(self, layer: str, xyz: np.ndarray, rgba: Sequence[float]) -> None:
+        """One polyline of one colour as a layer's only line, without simplification or
+        culling chunks: cheap enough to call every frame for a short line."""
+        self.line_layers[layer][0].set_levels(polyline_levels(xyz, rgba))
 
     def reload_shaders(self) -> list[str]:
         """Hot reload: swap in programs whose files changed and compiled; rebind vertex arrays."""
@@ -397,48 +412,102 @@ class SceneRenderer:
     # -- per frame --------------------------------------------------------------------
 
     def upload(self, pose: FramePose, highlight: np.ndarray | None = None) -> None:
-        """Pack every group's instance rows and bounds from one frame of solver output.
+        """Pack every instance's row and bounds from one frame of solver output.
 
-        The rows reach the GPU in ``render``, once culling and level of detail have
+        All groups' instances are packed at once (one table, each group a slice of it);
+        the rows reach the GPU in ``render``, once culling and level of detail have
         sorted them by pass and level.
         """
+        table = self._table
+        if table is None:
+            return
         if highlight is None:
             highlight = (np.asarray(pose.limit_flags) != 0).astype(float)
+        vehicle, wheel, body = table["vehicle"], table["wheel"], table["body"]
+        mats = np.where(body[:, None, None], np.asarray(pose.body)[vehicle],
+                        np.asarray(pose.wheels)[vehicle, np.maximum(wheel, 0)])
+        k = len(vehicle)
+        data = np.empty((k, INSTANCE_FLOATS), dtype="f4")
+        data[:, :16] = np.swapaxes(mats, -1, -2).reshape(k, 16)
+        data[:, 16:19] = np.where(body[:, None], self.colors[vehicle], 1.0)
+        data[:, 19] = np.where(body, np.asarray(highlight, float)[vehicle], 0.0)
+        centre = np.einsum("kij,kj->ki", mats[:, :3, :3], table["centre"]) + mats[:, :3, 3]
+        radius = table["radius"] * np.linalg.norm(mats[:, :3, :3], axis=1).max(axis=1)
+        self._uploaded = (data, centre, radius)
+        for group, (start, stop) in zip(self.groups, table["slices"], strict=True):
+            group.data = data[start:stop]
+            group.world_centre = centre[start:stop]
+            group.world_radius = radius[start:stop]
+
+    def _build_table(self) -> None:
+        """The instance table of all groups: vehicle, wheel, bounds and level errors per
+        instance (errors padded with infinity, a level no object may choose)."""
+        if not self.groups:
+            self._table = None
+            return
+        depth = max(len(g.errors) for g in self.groups)
+        errors, slices, start = [], [], 0
         for group in self.groups:
             k = len(group.vehicle)
-            data = np.empty((k, INSTANCE_FLOATS), dtype="f4")
-            body = group.wheel < 0
-            mats = np.where(body[:, None, None], pose.body[group.vehicle],
-                            pose.wheels[group.vehicle, np.maximum(group.wheel, 0)])
-            data[:, :16] = np.swapaxes(mats, -1, -2).reshape(k, 16)
-            data[:, 16:19] = np.where(body[:, None], self.colors[group.vehicle], 1.0)
-            data[:, 19] = np.where(body, highlight[group.vehicle], 0.0)
-            group.data = data
-            group.world_centre = mats[:, :3, :3] @ group.centre + mats[:, :3, 3]
-            scale = np.linalg.norm(mats[:, :3, :3], axis=1).max(axis=1)
-            group.world_radius = group.radius * scale
+            row = np.full(depth, np.inf)
+            row[:len(group.errors)] = group.errors
+            errors.append(np.broadcast_to(row, (k, depth)))
+            slices.append((start, start + k))
+            start += k
+        self._table = {
+            "vehicle": np.concatenate([g.vehicle for g in self.groups]).astype(np.int64),
+            "wheel": np.concatenate([g.wheel for g in self.groups]).astype(np.int64),
+            "centre": np.concatenate([np.broadcast_to(g.centre, (len(g.vehicle), 3))
+                                      for g in self.groups]),
+            "radius": np.concatenate([np.full(len(g.vehicle), g.radius) for g in self.groups]),
+            "errors": np.concatenate(errors), "slices": slices}
+        self._table["body"] = self._table["wheel"] < 0
+        self._uploaded = None
 
     def _sort_instances(self, eye: np.ndarray, fov_deg: float, height_px: int,
                         camera_planes: np.ndarray, light_planes: np.ndarray) -> None:
-        """Write each level's instance buffers: culled per pass, level by screen error."""
+        """Write each level's instance buffers: culled per pass, level by screen error.
+
+        Culling and levels are judged for every instance at once; a level's buffer is
+        written only when it has instances or had some the frame before.
+        """
         stats = self.stats
-        for group in self.groups:
-            if group.data is None or not self.draw_vehicles:
+        uploaded = self._uploaded if self.draw_vehicles else None
+        if uploaded is None:
+            for group in self.groups:
                 for level in group.levels:
-                    level.set_instances(np.zeros((0, INSTANCE_FLOATS), "f4"))
-                    level.set_instances(np.zeros((0, INSTANCE_FLOATS), "f4"), shadow=True)
-                continue
-            distance = np.linalg.norm(group.world_centre - eye, axis=1) - group.world_radius
-            ppm = pixels_per_metre(np.maximum(distance, 1e-3), fov_deg, height_px)
-            level_of = select_levels(group.errors, ppm, VEHICLE_TOLERANCE_PX)
-            seen = spheres_visible(camera_planes, group.world_centre, group.world_radius)
-            casts = spheres_visible(light_planes, group.world_centre, group.world_radius)
-            stats["instances"] += len(level_of)
-            stats["instances_drawn"] += int(seen.sum())
+                    if level.count or level.shadow_count:
+                        level.set_instances(_NO_ROWS)
+                        level.set_instances(_NO_ROWS, shadow=True)
+            return
+        data, centre, radius = uploaded
+        distance = np.linalg.norm(centre - eye, axis=1) - radius
+        ppm = pixels_per_metre(np.maximum(distance, 1e-3), fov_deg, height_px)
+        level_of = select_levels(self._table["errors"], ppm, VEHICLE_TOLERANCE_PX).tolist()
+        seen = spheres_visible(camera_planes, centre, radius)
+        casts = spheres_visible(light_planes, centre, radius).tolist()
+        stats["instances"] += len(level_of)
+        stats["instances_drawn"] += int(seen.sum())
+        seen = seen.tolist()
+        for group, (start, stop) in zip(self.groups, self._table["slices"], strict=True):
+            colour: dict[int, list[int]] = {}
+            shadow: dict[int, list[int]] = {}
+            for i in range(start, stop):
+                if seen[i]:
+                    colour.setdefault(level_of[i], []).append(i)
+                if casts[i]:
+                    shadow.setdefault(level_of[i], []).append(i)
             for index, level in enumerate(group.levels):
-                here = level_of == index
-                level.set_instances(group.data[here & seen])
-                level.set_instances(group.data[here & casts], shadow=True)
+                rows = colour.get(index)
+                if rows is not None:
+                    level.set_instances(data[rows])
+                elif level.count:
+                    level.set_instances(_NO_ROWS)
+                rows = shadow.get(index)
+                if rows is not None:
+                    level.set_instances(data[rows], shadow=True)
+                elif level.shadow_count:
+                    level.set_instances(_NO_ROWS, shadow=True)
 
     def light_matrix(self, focus: np.ndarray, radius: float) -> np.ndarray:
         """World -> sun clip matrix covering a sphere around ``focus``, snapped to texels."""
@@ -456,11 +525,18 @@ class SceneRenderer:
         return proj @ view
 
     def render(self, view: View, fbo: moderngl.Framebuffer, size: tuple[int, int],
-               shadow_radius: float | None = None) -> None:
-        """Draw the scene as uploaded into ``fbo`` (viewport ``size``)."""
+               shadow_radius: float | None = None, hidden_rows: int = 0) -> None:
+        """Draw the scene as uploaded into ``fbo`` (viewport ``size``).
+
+        ``hidden_rows``: rows at the bottom of the view that something opaque will cover
+        (the window's timeline). The camera stays the same, but those rows are neither
+        cleared nor shaded, and culling uses the frustum of the rows that show.
+        """
         width, height = size
         aspect = width / height
         view_proj = view.view_proj(aspect)
+        hidden_rows = int(min(max(hidden_rows, 0), height - 1))
+        shown = (0, hidden_rows, width, height - hidden_rows)
         eye, target = np.asarray(view.eye, float), np.asarray(view.target, float)
         if shadow_radius is None:
             shadow_radius = float(np.clip(np.linalg.norm(target - eye) * 1.2, 25.0, 250.0))
@@ -477,7 +553,7 @@ class SceneRenderer:
         )
         ctx = self.ctx
         stats = self.stats = dict.fromkeys(STAT_NAMES, 0)
-        camera_planes = frustum_planes(view_proj)
+        camera_planes = frustum_planes(_rows_crop(hidden_rows / height) @ view_proj)
         # Level of detail judges errors against the height scaled by the tier's detail.
         lod_height = max(int(round(height * self.detail)), 1)
         self._sort_instances(eye, view.fov_deg, lod_height, camera_planes,
@@ -497,9 +573,10 @@ class SceneRenderer:
                 stats["draw_calls"] += drawn > 0
         timer.lap("shadow")
         # 2. colour pass, opaque front to back: vehicles, terrain, then the sky behind all
+        fbo.scissor = shown if hidden_rows else None
         fbo.use()
         ctx.viewport = (0, 0, width, height)
-        fbo.clear(*look.horizon, 1.0, depth=1.0)
+        fbo.clear(*look.horizon, 1.0, depth=1.0, viewport=shown)
         ctx.enable_only(moderngl.DEPTH_TEST)
         self.shadow_map.use(location=0)
         self._set("mesh", **common, u_highlight_color=look.highlight)
@@ -553,6 +630,9 @@ class SceneRenderer:
                 stats["draw_calls"] += 1
         fbo.depth_mask = True
         ctx.enable_only(moderngl.NOTHING)
+        if hidden_rows:
+            fbo.scissor = None
+            fbo.use()
         timer.lap("overlays")
 
     def _set(self, name: str, **values: object) -> None:
@@ -562,6 +642,7 @@ class SceneRenderer:
         for group in self.groups:
             group.release()
         self.groups = []
+        self._table = self._uploaded = None
         if self.terrain is not None:
             self.terrain.release()
         if self.road_texture is not None:
@@ -576,6 +657,17 @@ class SceneRenderer:
         self.shadow_map.release()
         if self._owns_shaders:
             self.shaders.release()
+
+
+def _rows_crop(fraction: float) -> np.ndarray:
+    """Clip-space matrix that maps the rows above the bottom ``fraction`` of the view onto
+    the whole of it: the frustum of the part of the view that shows."""
+    crop = np.eye(4)
+    if fraction > 0:
+        y0 = 2.0 * fraction - 1.0
+        scale = 2.0 / (1.0 - y0)
+        crop[1, 1], crop[1, 3] = scale, -1.0 - scale * y0
+    return crop
 
 
 def _linear(color: tuple[float, float, float]) -> tuple[float, float, float]:

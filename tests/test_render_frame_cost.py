@@ -1,0 +1,144 @@
+"""What makes the window's frames cheap keeps the picture: the live trail kept in two
+layers that meet, a one-polyline layer blended once, and rows under an opaque panel left
+undrawn without changing the rows that show."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from realtime.app.input import Controls
+from realtime.app.trail import LIFT, REBUILD_SAMPLES, STEP, TRAIL_SAMPLES, LiveTrail
+from realtime.capture.drive import LiveVehicle
+from realtime.model.rig import load_rig
+from realtime.model.scene import load_scene
+from realtime.render.camera import View
+from realtime.render.offscreen import OffscreenTarget
+from realtime.render.quality import tier_named
+from realtime.render.renderer import SceneRenderer
+from realtime.render.sceneview import SceneView
+from realtime.solver.scene import solve_scene
+from realtime.terrain import HeightField, Terrain
+from tests.render_scenes import RIGS, straight_scene
+
+W, H = 320, 180
+DT = 1.0 / 120.0
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    return load_scene(straight_scene(tmp_path_factory.mktemp("framecost")))
+
+
+def _hills() -> Terrain:
+    xs = np.arange(-150.0, 151.0, 1.0)
+    gx, gy = np.meshgrid(xs, xs)
+    heights = 0.8 * np.sin(gx / 9.0) * np.cos(gy / 13.0) + 0.02 * gy
+    return Terrain.from_heightfield(HeightField(heights, (xs[0], xs[0]), (1.0, 1.0)))
+
+
+def _vertices(renderer: SceneRenderer, layer: str) -> np.ndarray:
+    return renderer.line_layers[layer][0].levels.vertices[:, :3].astype(float)
+
+
+def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    a, b = line[:-1], line[1:]
+    ab = b - a
+    rel = points[:, None, :] - a[None]
+    t = np.clip(np.sum(rel * ab, axis=2) / np.maximum(np.sum(ab * ab, axis=1), 1e-300), 0, 1)
+    return np.linalg.norm(rel - t[..., None] * ab, axis=2).min(axis=1)
+
+
+def test_the_live_trail_follows_the_car_on_the_ground_in_two_layers_that_meet(gl):
+    terrain = _hills()
+    renderer = SceneRenderer(gl, shadow_size=256)
+    trail = LiveTrail(renderer, terrain)
+    car = LiveVehicle(load_rig(RIGS / "sedan.rig.toml"), (0.0, -100.0, 0.0), terrain=terrain)
+    try:
+        for frame in range(30 * 25):  # 25 s at 30 frames a second, 4 steps a frame
+            steer = 0.4 * np.sin(frame / 40.0)
+            for _ in range(4):
+                car.step(Controls(throttle=0.35, steer=steer), DT)
+            trail.update(car)
+            older, tip = _vertices(renderer, "live"), _vertices(renderer, "live_tip")
+            # The trail ends at the car; the newest stretch is never more than a rebuild
+            # long (none just after a rebuild that ended on the newest sample).
+            end = tip[-1] if len(tip) else older[-1]
+            np.testing.assert_allclose(end[:2], (car.x, car.y), atol=1e-4)
+            assert len(tip) <= REBUILD_SAMPLES // STEP + 2
+            if len(older) and len(tip):  # the two layers meet end to start
+                np.testing.assert_allclose(older[-1], tip[0], atol=1e-4)
+        every = car.positions()
+        line = np.c_[every, terrain.edge_height(every[:, 0], every[:, 1]) + LIFT]
+        points = np.concatenate([older, tip])
+        # On the path the car drove, at the ground under it, reaching back about 20 s.
+        assert _distance_to_polyline(points, line).max() < 0.02
+        np.testing.assert_allclose(points[:, 2] - terrain.edge_height(points[:, 0],
+                                                                      points[:, 1]),
+                                   LIFT, atol=0.02)
+        assert len(every) > TRAIL_SAMPLES + REBUILD_SAMPLES
+        oldest = line[-1 - TRAIL_SAMPLES - REBUILD_SAMPLES: -TRAIL_SAMPLES + STEP, :2]
+        assert np.linalg.norm(oldest - points[0, :2], axis=1).min() < 0.01
+        # Back to the start: the trail starts again from there.
+        car.reset()
+        car.step(Controls(throttle=1.0), DT)
+        trail.update(car)
+        older, tip = _vertices(renderer, "live"), _vertices(renderer, "live_tip")
+        assert len(older) == 0 and np.linalg.norm(tip[0, :2] - (0.0, -100.0)) < 0.01
+        trail.clear()
+        assert all(len(_vertices(renderer, n)) == 0 for n in ("live", "live_tip"))
+    finally:
+        renderer.release()
+
+
+def _draw(gl, sv: SceneView, view: View, hidden_rows: int = 0) -> np.ndarray:
+    target = OffscreenTarget(gl, W, H, samples=0)
+    try:
+        target.fbo.clear(1.0, 0.0, 1.0, 1.0)
+        sv.renderer.upload(sv.frames.pose(30))
+        sv.renderer.render(view, target.fbo, (W, H), hidden_rows=hidden_rows)
+        return target.read()[..., :3].astype(float)  # row 0 is the top of the view
+    finally:
+        target.release()
+
+
+def test_a_one_polyline_layer_is_blended_once_along_its_length(gl, scene):
+    sv = SceneView(gl, scene, solve_scene(scene), shadow_size=256)
+    try:
+        renderer = sv.renderer
+        renderer.draw_vehicles = False
+        for name in renderer.line_layers:
+            renderer.set_lines(name, np.zeros((0, 2, 3)), np.zeros((0, 2, 4)))
+        view = View((0.0, 12.0, 30.0), (0.0, 12.001, 0.0), fov_deg=50.0)
+        bare = _draw(gl, sv, view)
+        y = np.linspace(2.0, 22.0, 161)
+        xyz = np.c_[0.3 * np.sin(y / 3), y, np.full(len(y), 0.1)]
+        renderer.set_polyline("live_tip", xyz, (1.0, 0.0, 1.0, 0.5))
+        lit = _draw(gl, sv, view)
+        px, py = view.project(xyz[20:-20], W, H)[0].T
+        ix, iy = np.floor(px).astype(int), np.floor(py).astype(int)
+        alpha = 1.0 - lit[iy, ix, 1] / np.maximum(bare[iy, ix, 1], 1.0)
+        assert np.all(np.abs(alpha - 0.5) < 0.04), (alpha.min(), alpha.max())
+    finally:
+        sv.release()
+
+
+@pytest.mark.parametrize("tier", ["full", "software"])
+def test_rows_under_an_opaque_panel_are_left_undrawn_and_the_rest_is_unchanged(gl, scene,
+                                                                               tier):
+    sv = SceneView(gl, scene, solve_scene(scene), shadow_size=256)
+    try:
+        sv.renderer.apply_tier(tier_named(tier))
+        view = sv.camera("follow:car", 30, W / H)
+        whole = _draw(gl, sv, view)
+        triangles = sv.renderer.stats["terrain_triangles"]
+        hidden = H // 2
+        part = _draw(gl, sv, view, hidden_rows=hidden)
+        shown = H - hidden
+        assert whole.std() > 8
+        assert np.array_equal(part[:shown], whole[:shown]), "the rows that show changed"
+        # The hidden rows keep what the framebuffer held (magenta): nothing drawn there.
+        assert np.all(part[shown:] == (255.0, 0.0, 255.0))
+        assert sv.renderer.stats["terrain_triangles"] <= triangles
+    finally:
+        sv.release()
