@@ -701,8 +701,9 @@ class App:
         if self.ui is not None:
             from realtime.app.ui import UiView
 
-            rate = self.scaled.governor.tier.panel_hz
-            self.pending.extend(self.ui.draw(UiView.of(self), self.state.show_ui, size, rate))
+            tier = self.scaled.governor.tier
+            self.pending.extend(self.ui.draw(UiView.of(self), self.state.show_ui, size,
+                                             tier.panel_hz, tier.panel_nearest))
             panels = self.ui.layer if self.ui.layer.ready(size) else None
             covered = self.ui.covered_rows
             self.view.renderer.timer.lap("panels")

@@ -292,12 +292,13 @@ class Ui:
                     and self._frames_since >= self.MIN_FRAMES))
 
     def draw(self, view: UiView, panels: bool = True, size: tuple[int, int] | None = None,
-             rate_hz: float = 0.0) -> list[Any]:
+             rate_hz: float = 0.0, nearest: bool = False) -> list[Any]:
         """Rebuild the panels (or only the question and messages when hidden) into the
         layer when due; return the requests of a rebuild (none on other frames).
 
         ``size`` is the window's framebuffer (default: the window's now); ``rate_hz`` the
-        rebuild rate without input (0: every frame).
+        rebuild rate without input (0: every frame); ``nearest``: the layer samples the
+        font atlas unfiltered (the software tier).
         """
         size = tuple(size) if size is not None else tuple(self.window.framebuffer_size)
         now = self.clock()
@@ -327,7 +328,7 @@ class Ui:
         imgui.render()
         self.backend._update_textures()  # the font atlas (imgui asks the backend for it)
         data = imgui.get_draw_data()
-        self.layer.draw(data, size)
+        self.layer.draw(data, size, nearest=nearest)
         # The timeline is opaque below its rounded top edge: the 3D view need not be drawn
         # under it.
         opaque = Timeline.HEIGHT - imgui.get_style().window_rounding - 1.0

@@ -16,6 +16,7 @@ imgui.
 from __future__ import annotations
 
 import ctypes
+import math
 
 import moderngl
 import numpy as np
@@ -43,7 +44,12 @@ class PanelLayer:
         self.ibo = ctx.buffer(reserve=32 * 1024, dynamic=True)
         self._vaos: dict[str, tuple[moderngl.Program, moderngl.VertexArray]] = {}
         self._textures: dict[int, moderngl.Texture] = {}  # imgui's GL texture ids, wrapped
+        self._filter = (moderngl.LINEAR, moderngl.LINEAR)
+        self._filters: dict[int, tuple | None] = {}  # the filter each texture was last given
         self.rects: list[tuple[float, float, float, float]] = []
+        # The rectangles ``composite`` blends (GL pixels, y up): the panels' rects in whole
+        # pixels, overlapping ones merged so that no pixel is blended twice.
+        self.blend_rects: list[tuple[int, int, int, int]] = []
         self.drawn = False  # something was drawn since the last resize
 
     def _vao(self, name: str, buffers: bool) -> moderngl.VertexArray:
@@ -74,12 +80,22 @@ class PanelLayer:
         tex = self._textures.get(glo)
         if tex is None:
             tex = self._textures[glo] = self.ctx.external_texture(glo, (1, 1), 4, 0, "f1")
+            self._filters[glo] = None
+        if self._filters[glo] != self._filter:
+            tex.filter = self._filters[glo] = self._filter
         return tex
 
-    def draw(self, draw_data, size: tuple[int, int]) -> None:
+    def draw(self, draw_data, size: tuple[int, int], nearest: bool = False) -> None:
         """Draw one frame of imgui draw data into the texture (cleared first); ``size`` is
-        the window's framebuffer in pixels (imgui's display size times its scale)."""
+        the window's framebuffer in pixels (imgui's display size times its scale).
+
+        ``nearest`` samples imgui's textures (the font atlas) without filtering: glyphs lie
+        on whole pixels, so text looks the same, and a software rasteriser fills the
+        panels in about two thirds of the time (anti-aliased plot lines lose a little).
+        """
         self._ensure(size)
+        self._filter = (moderngl.NEAREST, moderngl.NEAREST) if nearest else \
+            (moderngl.LINEAR, moderngl.LINEAR)
         ctx = self.ctx
         width, height = self.size
         display = draw_data.display_size
@@ -89,9 +105,9 @@ class PanelLayer:
         ctx.viewport = (0, 0, width, height)
         self.fbo.clear(0.0, 0.0, 0.0, 0.0)
         ctx.enable_only(moderngl.BLEND)
-        # Colour over, and alpha accumulated as coverage: a premultiplied result.
-        ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
-                          moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
+        # Premultiplied over (the shader premultiplies): colour over, alpha accumulated as
+        # coverage, a premultiplied result.
+        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
         vao = self._vao("panels", True)
         set_uniforms(vao.program, u_display=(dw, dh), u_texture=0)
         rects = []
@@ -133,6 +149,8 @@ class PanelLayer:
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
         ctx.enable_only(moderngl.NOTHING)
         self.rects = rects
+        self.blend_rects = _merged([(x0 * sx, y0 * sy, x1 * sx, y1 * sy)
+                                    for x0, y0, x1, y1 in rects], width, height)
         self.drawn = True
 
     def covers(self, x: float, y: float) -> bool:
@@ -145,18 +163,23 @@ class PanelLayer:
         return self.drawn and self.size == (int(size[0]), int(size[1]))
 
     def composite(self, dest: moderngl.Framebuffer) -> None:
-        """Blend the panels onto ``dest`` (premultiplied over), one full-window pass."""
+        """Blend the panels onto ``dest`` (premultiplied over): one textured rectangle per
+        group of overlapping panels (``blend_rects``), none where no panel drew."""
         if self.texture is None or not self.drawn:
             return
         ctx = self.ctx
         dest.use()
-        ctx.viewport = (0, 0, *self.size)
         ctx.enable_only(moderngl.BLEND)
         ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
         vao = self._vao("panels_over", False)
         self.texture.use(location=0)
-        set_uniforms(vao.program, u_panels=0, u_rect=(0.0, 0.0, 1.0, 1.0))
-        vao.render(moderngl.TRIANGLES, vertices=6)
+        width, height = self.size
+        for x, y, w, h in self.blend_rects:  # GL pixels, y up
+            ctx.viewport = (x, y, w, h)
+            set_uniforms(vao.program, u_panels=0,
+                         u_rect=(x / width, y / height, w / width, h / height))
+            vao.render(moderngl.TRIANGLES, vertices=6)
+        ctx.viewport = (0, 0, width, height)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
         ctx.enable_only(moderngl.NOTHING)
 
@@ -175,5 +198,32 @@ class PanelLayer:
             vao.release()
         self._vaos.clear()
         self._textures.clear()  # imgui owns those textures
+        self._filters.clear()
         self.vbo.release()
         self.ibo.release()
+
+
+def _merged(rects: list[tuple[float, float, float, float]], width: int, height: int
+            ) -> list[tuple[int, int, int, int]]:
+    """Rectangles (pixels, y down, x0 y0 x1 y1) grown to whole pixels, overlapping or
+    touching ones merged into their bounds; returned as GL (x, y, w, h) with y up."""
+    boxes = [[max(int(math.floor(x0)) - 1, 0), max(int(math.floor(y0)) - 1, 0),
+              min(int(math.ceil(x1)) + 1, width), min(int(math.ceil(y1)) + 1, height)]
+             for x0, y0, x1, y1 in rects]
+    boxes = [b for b in boxes if b[2] > b[0] and b[3] > b[1]]
+    merged = True
+    while merged:
+        merged = False
+        out: list[list[int]] = []
+        for box in boxes:
+            for other in out:
+                if box[0] <= other[2] and other[0] <= box[2] and box[1] <= other[3] \
+                        and other[1] <= box[3]:
+                    other[:] = [min(box[0], other[0]), min(box[1], other[1]),
+                                max(box[2], other[2]), max(box[3], other[3])]
+                    merged = True
+                    break
+            else:
+                out.append(box)
+        boxes = out
+    return [(x0, height - y1, x1 - x0, y1 - y0) for x0, y0, x1, y1 in boxes]

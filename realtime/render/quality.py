@@ -44,6 +44,9 @@ class Tier:
     # How often the panels are rebuilt without input (Hz); 0 = every frame. Input, a change
     # of mode, selection or message rebuilds them at once (the window's Ui decides).
     panel_hz: float = 0.0
+    # Panels sample the font atlas unfiltered (text on whole pixels looks the same; plot
+    # lines lose a little smoothing): a third off their fill on a software rasteriser.
+    panel_nearest: bool = False
 
 
 TIERS = (
@@ -54,7 +57,7 @@ TIERS = (
     # Panels at 10 Hz: redrawing their text and plots costs a software rasteriser about as
     # much as the 3D view; kept in a texture, they cost one texel fetch per pixel.
     Tier("software", samples=0, fxaa=False, shadow_size=1024, terrain="fast", detail=0.6,
-         panel_hz=10.0),
+         panel_hz=10.0, panel_nearest=True),
 )
 FULL = TIERS[0]
 
