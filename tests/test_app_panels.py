@@ -119,6 +119,7 @@ def test_panels_composite_as_if_drawn_straight_onto_the_view(gl: moderngl.Contex
         assert layer.covers(30, 30) and layer.covers(50, 40) and not layer.covers(4, 44)
         assert layer.ready(size) and not layer.ready((65, 48))
     finally:
+        gl.detect_framebuffer(0).use()  # not the view: a released framebuffer stays bound
         layer.release()
         registry.release()
         view.release()
