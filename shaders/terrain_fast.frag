@@ -20,10 +20,11 @@ in float v_fog;
 
 out vec4 f_color;
 
-float grid_line(vec2 coord, float spacing, float width_px) {
+// ``w``: the world position's screen derivative (fwidth), shared by both grids: the
+// derivative of coord / spacing is w / spacing.
+float grid_line(vec2 coord, vec2 w, float spacing, float width_px) {
     vec2 c = coord / spacing;
-    vec2 w = fwidth(c);
-    vec2 g = abs(fract(c - 0.5) - 0.5) / max(w, vec2(1e-6));
+    vec2 g = abs(fract(c - 0.5) - 0.5) / max(w / spacing, vec2(1e-6));
     return 1.0 - min(min(g.x, g.y) / width_px, 1.0);
 }
 
@@ -34,8 +35,9 @@ void main() {
     albedo = mix(albedo, u_road_edge_linear, edge * step(0.5, v_road));
     vec2 cell = fwidth(v_world.xy);
     float size = max(cell.x, cell.y);
-    float minor = grid_line(v_world.xy, 1.0, 1.0) * (1.0 - smoothstep(0.08, 0.25, size)) * 0.45;
-    float major = grid_line(v_world.xy, 10.0, 1.4) * (1.0 - smoothstep(0.8, 2.5, size));
+    float minor = grid_line(v_world.xy, cell, 1.0, 1.0) * (1.0 - smoothstep(0.08, 0.25, size))
+        * 0.45;
+    float major = grid_line(v_world.xy, cell, 10.0, 1.4) * (1.0 - smoothstep(0.8, 2.5, size));
     float line = max(minor, major) * u_grid_strength * (1.0 - 0.85 * v_road);
     albedo = mix(albedo, u_grid_linear, line);
     float lit = 1.0;

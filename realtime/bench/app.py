@@ -12,8 +12,10 @@ scripted weave, panels and HUD on, on the wall clock, and prints:
 - the process's CPU time per frame (every thread, llvmpipe's included: a machine shared
   with other work inflates it far less than the wall time) and the share of frames that
   rebuilt the panels;
-- a per-pass split, wall and CPU time, from a second run of the same length whose passes
-  each end in ``ctx.finish()`` (so its total is a little above the plain frame time).
+- a per-pass split, mean wall and CPU ms per frame, from a second run of the same length
+  whose passes each end in ``ctx.finish()`` (so its total is a little above the plain
+  frame time); a pass that runs on some frames only (the panels' rebuild) is spread over
+  all of them, so the passes add up to a frame.
 
 The same run then renders the same scene headless (EGL) at full quality (``run.py
 render``'s settings) at each size and prints its median frame time for comparison.
@@ -104,8 +106,8 @@ def window_case(scene, size: tuple[int, int], args: argparse.Namespace) -> dict:
             app.run(args.frames)
             timer.stop()
             timer.enabled = False
-            split = timer.medians()
-            split_cpu = timer.medians(cpu=True) if hasattr(timer, "cpu_frames") else {}
+            split = _means(timer.frames)
+            split_cpu = _means(getattr(timer, "cpu_frames", []))
             state = scaled.describe() if scaled is not None else f"{size[0]}x{size[1]} -"
         finally:
             app.close()
@@ -116,6 +118,17 @@ def window_case(scene, size: tuple[int, int], args: argparse.Namespace) -> dict:
             "p90": frame_ms[int(0.9 * (len(frame_ms) - 1))], "ratio": ratio,
             "state": state, "split": split, "split_cpu": split_cpu, "vehicle": drive,
             "cpu": cpu_ms, "rebuilds": rebuilds / (args.frames + 1)}
+
+
+def _means(frames: list[dict[str, float]]) -> dict[str, float]:
+    """Mean ms per frame of each pass over the timed frames (0 on a frame without it): a
+    pass that runs on some frames only (the panels' rebuild) is spread over all of them,
+    so the passes add up to the cost of a frame."""
+    names: list[str] = []
+    for frame in frames:
+        names += [n for n in frame if n not in names]
+    return {n: statistics.fmean(f.get(n, 0.0) for f in frames) for n in names} if frames \
+        else {}
 
 
 def headless_case(scene, size: tuple[int, int], repeats: int) -> float:
@@ -184,8 +197,8 @@ def run(args: argparse.Namespace) -> int:
               f"{row['cpu']:7.1f} {row['rebuilds']:6.2f} "
               f"{row['ratio']:8.2f}  {row['state']:<40}{head}")
     for key, what in (("split", "wall"), ("split_cpu", "CPU (every thread)")):
-        print(f"per-pass split, median {what} ms (each pass ends in ctx.finish(); 'present' is "
-              "the swap; 'panels' their rebuild when due):")
+        print(f"per-pass split, mean {what} ms per frame (each pass ends in ctx.finish(); "
+              "'present' is the swap; 'panels' their rebuilds, spread over all frames):")
         names = []
         for _, _, row in rows:
             names += [n for n in row[key] if n not in names]

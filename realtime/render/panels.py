@@ -4,8 +4,8 @@ On a software rasteriser the panels (translucent windows full of text and plots)
 about as much as the 3D view, yet most frames they show what they showed a moment ago.
 :class:`PanelLayer` draws a frame of imgui draw data into a window-sized texture with
 premultiplied alpha, only when the panels are rebuilt (the window's ``Ui`` decides
-when), and :meth:`composite` blends it over the window every frame in one textured
-rectangle (on llvmpipe's fast 2D path, about 3 ms at 1280x720). ``rects`` are the
+when), and :meth:`composite` blends it over the window every frame, one textured
+rectangle per group of overlapping panels (on llvmpipe's fast 2D path). ``rects`` are the
 panels' screen rectangles (pixels, y down) as last drawn, for telling whether the mouse
 is over them.
 
