@@ -1,6 +1,6 @@
 """What makes the window's frames cheap keeps the picture: the live trail kept in two
 layers that meet, a one-polyline layer blended once, and rows under an opaque panel left
-undrawn without changing the rows that show."""
+undrawn (only cleared) without changing the rows that show."""
 
 from __future__ import annotations
 
@@ -137,8 +137,9 @@ def test_rows_under_an_opaque_panel_are_left_undrawn_and_the_rest_is_unchanged(g
         shown = H - hidden
         assert whole.std() > 8
         assert np.array_equal(part[:shown], whole[:shown]), "the rows that show changed"
-        # The hidden rows keep what the framebuffer held (magenta): nothing drawn there.
-        assert np.all(part[shown:] == (255.0, 0.0, 255.0))
+        # The hidden rows are only cleared (to the horizon colour): nothing drawn there.
+        horizon = np.round(np.array(sv.renderer.look.horizon) * 255.0)
+        assert np.all(np.abs(part[shown:] - horizon) <= 1.0)
         assert sv.renderer.stats["terrain_triangles"] <= triangles
     finally:
         sv.release()

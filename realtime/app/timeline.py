@@ -81,11 +81,15 @@ class Timeline:
         io = imgui.get_io()
         imgui.set_next_window_pos((0, io.display_size.y - self.HEIGHT), imgui.Cond_.always)
         imgui.set_next_window_size((io.display_size.x, self.HEIGHT), imgui.Cond_.always)
-        # Opaque (the 3D view is not drawn under it; see Ui.covered_rows).
+        # Opaque to its edges, square corners and no border: the 3D view is not drawn
+        # under it (see Ui.covered_rows).
         imgui.set_next_window_bg_alpha(1.0)
         flags = imgui.WindowFlags_.no_title_bar | imgui.WindowFlags_.no_resize | \
             imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_saved_settings
+        imgui.push_style_var(imgui.StyleVar_.window_rounding, 0.0)
+        imgui.push_style_var(imgui.StyleVar_.window_border_size, 0.0)
         imgui.begin("Timeline", None, flags)
+        imgui.pop_style_var(2)
         self._transport(view, out)
         held: tuple[str, int, int] | None = None
         if imgui.begin_table("##timeline", 2, imgui.TableFlags_.resizable):

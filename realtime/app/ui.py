@@ -329,11 +329,9 @@ class Ui:
         self.backend._update_textures()  # the font atlas (imgui asks the backend for it)
         data = imgui.get_draw_data()
         self.layer.draw(data, size, nearest=nearest)
-        # The timeline is opaque below its rounded top edge: the 3D view need not be drawn
-        # under it.
-        opaque = Timeline.HEIGHT - imgui.get_style().window_rounding - 1.0
-        self.covered_rows = int(opaque * size[1] / max(float(data.display_size.y), 1.0)) \
-            if panels else 0
+        # The timeline is opaque to its edges: the 3D view need not be drawn under it.
+        self.covered_rows = int(Timeline.HEIGHT * size[1] / max(float(data.display_size.y),
+                                                                1.0)) if panels else 0
         return out
 
     def _overlay(self, view: UiView, panels: bool) -> None:

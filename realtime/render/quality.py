@@ -24,8 +24,6 @@ import moderngl
 
 from realtime.render.shaders import ShaderRegistry, set_uniforms
 
-# What the window shows where neither the 3D view nor a panel draws: the panels' dark grey.
-PANEL_BACKGROUND = (0.06, 0.06, 0.06)
 SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software rasterizer", "swiftshader",
                       "lavapipe", "microsoft basic render", "gdi generic")
 
@@ -161,8 +159,8 @@ class ViewTarget:
     def present(self, dest: moderngl.Framebuffer, viewport: tuple[int, int, int, int],
                 fxaa: bool, hidden_rows: int = 0) -> None:
         """Resolve if multisampled, then draw the view scaled into ``viewport`` of ``dest``;
-        ``hidden_rows`` at the bottom of the view (not drawn) are left out, and what they
-        would cover of ``viewport`` is cleared instead."""
+        ``hidden_rows`` at the bottom of the view (not drawn) are left out: the window rows
+        they would cover are not drawn either (an opaque panel covers them)."""
         if self.texture is None:
             return
         if self._resolve is not None:
@@ -179,9 +177,10 @@ class ViewTarget:
         rect = (0.0, 0.0, 1.0, 1.0)
         hidden_rows = min(max(int(hidden_rows), 0), self.size[1] - 1)
         if hidden_rows:
-            # Window rows from the first shown row of the view up; those below get a clear.
+            # Window rows from the first shown row of the view up. Those below are left as
+            # they are (the opaque panel composited over them covers them; a partial clear
+            # would make a software rasteriser wait for the frame's work in flight).
             cut = min(int(round(hidden_rows * h / self.size[1])), h - 1)
-            dest.clear(*PANEL_BACKGROUND, 1.0, viewport=(x, y, w, cut))
             rect = (0.0, hidden_rows / self.size[1], 1.0, 1.0 - hidden_rows / self.size[1])
             viewport = (x, y + cut, w, h - cut)
         self.ctx.viewport = viewport

@@ -573,10 +573,15 @@ class SceneRenderer:
                 stats["draw_calls"] += drawn > 0
         timer.lap("shadow")
         # 2. colour pass, opaque front to back: vehicles, terrain, then the sky behind all
-        fbo.scissor = shown if hidden_rows else None
+        fbo.scissor = None
         fbo.use()
         ctx.viewport = (0, 0, width, height)
-        fbo.clear(*look.horizon, 1.0, depth=1.0, viewport=shown)
+        # A whole clear, even with hidden rows: a software rasteriser defers it into the
+        # frame's tiles, while a partial one is drawn (or waits for the work in flight).
+        fbo.clear(*look.horizon, 1.0, depth=1.0)
+        if hidden_rows:
+            fbo.scissor = shown
+            fbo.use()
         ctx.enable_only(moderngl.DEPTH_TEST)
         self.shadow_map.use(location=0)
         self._set("mesh", **common, u_highlight_color=look.highlight)
