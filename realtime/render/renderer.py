@@ -37,6 +37,7 @@ import trimesh
 
 from realtime.render.camera import View, gl_matrix
 from realtime.render.culling import (
+    boxes_visible,
     frustum_planes,
     pixels_per_metre,
     select_levels,
@@ -237,7 +238,7 @@ class SceneRenderer:
         self.terrain_fast_vao: moderngl.VertexArray | None = None
         # The ground beyond the terrain's edge (none on the flat ground): buffers, and a
         # vertex array per terrain program.
-        self.apron: tuple[moderngl.Buffer, moderngl.Buffer, int] | None = None
+        self.apron: tuple[moderngl.Buffer, moderngl.Buffer, list] | None = None
         self.apron_vaos: dict[str, moderngl.VertexArray] = {}
         self.sky_vao = ctx.vertex_array(self.shaders.get("sky"), [])
         self.terrain: TerrainMesh | None = None
@@ -301,13 +302,21 @@ class SceneRenderer:
         self._set_apron(None if terrain is None else terrain_ring(terrain))
 
     def _set_apron(self, ring: list[np.ndarray] | None) -> None:
-        """The ground continuing beyond the terrain's edge, flat at the edge height."""
+        """The ground continuing beyond the terrain's edge, flat at the edge height: one
+        index range per side (its strip and the corner after it), culled on its own."""
         self._release_apron()
         if ring is None:
             return
         rows, faces = apron_rows(ring)
+        counts = [2 * (len(side) - 1) + 2 for side in ring]  # apron_rows' faces per side
+        starts = np.cumsum([0, *counts[:-1]])
+        corners = rows[faces.reshape(-1), :3].reshape(-1, 3, 3)
+        sides = [(int(first) * 3, int(n) * 3,
+                  corners[first:first + n].reshape(-1, 3).min(axis=0),
+                  corners[first:first + n].reshape(-1, 3).max(axis=0))
+                 for first, n in zip(starts, counts, strict=True) if n]
         self.apron = (self.ctx.buffer(rows.tobytes()), self.ctx.buffer(faces.tobytes()),
-                      faces.size)
+                      sides)
 
     def _release_apron(self) -> None:
         for vao in self.apron_vaos.values():
@@ -318,10 +327,12 @@ class SceneRenderer:
             self.apron[1].release()
             self.apron = None
 
-    def _draw_apron(self, program_name: str) -> int:
-        """Draw the ground beyond the edge with a terrain program; returns its triangles."""
+    def _draw_apron(self, program_name: str, planes: np.ndarray | None = None
+                    ) -> tuple[int, int]:
+        """Draw the ground beyond the edge with a terrain program, the sides in the frustum
+        ``planes`` (all if None); returns (triangles, draw calls)."""
         if self.apron is None:
-            return 0
+            return 0, 0
         vao = self.apron_vaos.get(program_name)
         program = self.shaders.get(program_name)
         if vao is None or vao.program is not program:
@@ -331,8 +342,16 @@ class SceneRenderer:
             vao = self.apron_vaos[program_name] = self.ctx.vertex_array(
                 program, [(vbo, "3f 3f", "in_position", "in_normal")], ibo,
                 index_element_size=4)
-        vao.render(moderngl.TRIANGLES, vertices=self.apron[2])
-        return self.apron[2] // 3
+        sides = self.apron[2]
+        seen = np.ones(len(sides), bool) if planes is None else boxes_visible(
+            planes, np.array([lo for _, _, lo, _ in sides]),
+            np.array([hi for _, _, _, hi in sides]))
+        triangles = calls = 0
+        for (first, count, _, _), shown in zip(sides, seen, strict=True):
+            if shown:
+                vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+                triangles, calls = triangles + count // 3, calls + 1
+        return triangles, calls
 
     def _set_road(self, cover: np.ndarray | None, field: object | None) -> None:
         """The road cover texture (heightfield vertex grid; a 1 x 1 zero texture for none)."""
@@ -607,8 +626,9 @@ class SceneRenderer:
                       u_road_color=look.road, u_road_edge_color=look.road_edge)
         triangles, calls = self.terrain.draw(camera_planes, eye, view.fov_deg, lod_height,
                                              vao=vao)
-        apron = self._draw_apron("terrain_fast" if vao is not None else "terrain")
-        triangles, calls = triangles + apron, calls + (apron > 0)
+        apron, apron_calls = self._draw_apron("terrain_fast" if vao is not None else "terrain",
+                                              camera_planes)
+        triangles, calls = triangles + apron, calls + apron_calls
         stats["terrain_triangles"] += triangles
         stats["draw_calls"] += calls
         timer.lap("terrain")
