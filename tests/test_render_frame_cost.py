@@ -4,6 +4,8 @@ undrawn (only cleared) without changing the rows that show."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -142,4 +144,43 @@ def test_rows_under_an_opaque_panel_are_left_undrawn_and_the_rest_is_unchanged(g
         assert np.all(np.abs(part[shown:] - horizon) <= 1.0)
         assert sv.renderer.stats["terrain_triangles"] <= triangles
     finally:
+        sv.release()
+
+
+def test_the_fast_tiers_ground_beyond_the_edge_has_no_cracks_and_keeps_the_edge_height(gl):
+    """The software tier draws the ground beyond the terrain's edge from a simplified
+    outline under an exact band: looking across the edge and along it, the picture is the
+    one the exact apron gives (a crack would show the sky through the ground)."""
+    scene = load_scene(Path(__file__).resolve().parents[1] / "scenes" / "rough")
+    sv = SceneView(gl, scene, solve_scene(scene), shadow_size=256)
+    renderer = sv.renderer
+    target = OffscreenTarget(gl, 480, 270, samples=0)
+    try:
+        renderer.apply_tier(tier_named("software"))
+        x0, y0, x1, y1 = scene.terrain.heightfield.extent
+        fast, full = renderer.apron["fast"], renderer.apron["full"]
+        assert len(fast[2]) == 8 and len(full[2]) == 4  # a near band and the rest, per side
+        for eye, look in (((x1 - 8.0, (y0 + y1) / 2 - 3, 2.5), (x1 + 10.0, (y0 + y1) / 2, 0.0)),
+                          ((x1 - 3.0, y1 - 3.0, 1.5), (x1 + 30.0, y1 + 20.0, -1.0))):
+            z = float(scene.terrain.edge_height(np.array([eye[0]]), np.array([eye[1]]))[0])
+            view = View((eye[0], eye[1], z + eye[2]), (look[0], look[1], z + look[2]),
+                        fov_deg=60.0)
+            images = []
+            for kind in (fast, full):
+                renderer.apron["fast"] = kind
+                for vao in renderer.apron_vaos.values():
+                    vao.release()
+                renderer.apron_vaos.clear()
+                renderer.upload(sv.frames.pose(0))
+                renderer.render(view, target.fbo, (480, 270))
+                images.append(target.read().astype(int))
+            renderer.apron["fast"] = fast
+            # The sky is bluer than green; the ground and its grid are not. A crack is sky
+            # under ground (a silhouette that moves by a pixel has sky above it).
+            sky = [image[..., 2] > image[..., 1] + 4 for image in images]
+            cracks = sky[0][2:] & ~sky[0][:-2] & ~sky[1][2:]
+            assert cracks.sum() <= 2, f"{cracks.sum()} pixels show the sky through the ground"
+            assert np.abs(images[0] - images[1]).max(axis=2).mean() < 0.5
+    finally:
+        target.release()
         sv.release()

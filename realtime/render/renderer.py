@@ -46,6 +46,7 @@ from realtime.render.culling import (
 from realtime.render.frames import FramePose
 from realtime.render.lod import build_levels
 from realtime.render.meshes import (
+    APRON_REACH_M,
     INSTANCE_FLOATS,
     InstancedMesh,
     TerrainMesh,
@@ -56,7 +57,13 @@ from realtime.render.meshes import (
     mesh_key,
     terrain_ring,
 )
-from realtime.render.overlays import VERTEX_FLOATS, LineLevels, line_levels, polyline_levels
+from realtime.render.overlays import (
+    VERTEX_FLOATS,
+    LineLevels,
+    line_levels,
+    polyline_levels,
+    simplify,
+)
 from realtime.render.profile import PassTimer
 from realtime.render.quality import FULL, Tier
 from realtime.render.shaders import ShaderRegistry, set_uniforms
@@ -69,6 +76,10 @@ LINE_LAYERS = {"intent": 2.2, "overlay": 1.0, "live": 1.4, "live_tip": 1.4, "edi
                "record": 1.8}
 BODY_DEFAULT = (0.85, 0.85, 0.85)
 WHEEL_DEFAULT = (0.12, 0.12, 0.13)
+# The fast tier's ground beyond the terrain's edge: exact for a band this wide (metres),
+# then from the outline simplified to this tolerance (metres).
+APRON_NEAR_M = 4.0
+APRON_FAST_TOLERANCE_M = 0.005
 # The most a vehicle level of detail may move a silhouette on screen, in pixels.
 VEHICLE_TOLERANCE_PX = 1.0
 _NO_ROWS = np.zeros((0, INSTANCE_FLOATS), "f4")
@@ -238,7 +249,7 @@ class SceneRenderer:
         self.terrain_fast_vao: moderngl.VertexArray | None = None
         # The ground beyond the terrain's edge (none on the flat ground): buffers, and a
         # vertex array per terrain program.
-        self.apron: tuple[moderngl.Buffer, moderngl.Buffer, list] | None = None
+        self.apron: dict[str, tuple] | None = None  # per terrain shading: buffers, sides
         self.apron_vaos: dict[str, moderngl.VertexArray] = {}
         self.sky_vao = ctx.vertex_array(self.shaders.get("sky"), [])
         self.terrain: TerrainMesh | None = None
@@ -303,28 +314,53 @@ class SceneRenderer:
 
     def _set_apron(self, ring: list[np.ndarray] | None) -> None:
         """The ground continuing beyond the terrain's edge, flat at the edge height: one
-        index range per side (its strip and the corner after it), culled on its own."""
+        index range per side (its strip and the corner after it), culled on its own.
+
+        The fast terrain shading draws a band of ``APRON_NEAR_M`` from every edge vertex
+        (the seam with the terrain exact), over the whole apron drawn from the outline
+        simplified to within ``APRON_FAST_TOLERANCE_M`` and lowered by as much (a few
+        times fewer of its long, thin triangles, which a software rasteriser draws slowly):
+        beyond the band it lies within about a centimetre of the edge height, and under the
+        band it fills any crack between the two.
+        """
         self._release_apron()
         if ring is None:
             return
-        rows, faces = apron_rows(ring)
-        counts = [2 * (len(side) - 1) + 2 for side in ring]  # apron_rows' faces per side
-        starts = np.cumsum([0, *counts[:-1]])
-        corners = rows[faces.reshape(-1), :3].reshape(-1, 3, 3)
-        sides = [(int(first) * 3, int(n) * 3,
-                  corners[first:first + n].reshape(-1, 3).min(axis=0),
-                  corners[first:first + n].reshape(-1, 3).max(axis=0))
-                 for first, n in zip(starts, counts, strict=True) if n]
-        self.apron = (self.ctx.buffer(rows.tobytes()), self.ctx.buffer(faces.tobytes()),
-                      sides)
+        far = []
+        for edge in ring:
+            kept = np.array(edge[simplify(edge, APRON_FAST_TOLERANCE_M)], float)
+            kept[:, 2] -= APRON_FAST_TOLERANCE_M + 0.001  # under the near band
+            far.append(kept)
+        self.apron = {"full": self._apron_buffers([(ring, APRON_REACH_M)]),
+                      "fast": self._apron_buffers([(ring, APRON_NEAR_M),
+                                                   (far, APRON_REACH_M)])}
+
+    def _apron_buffers(self, bands: list[tuple[list[np.ndarray], float]]) -> tuple:
+        """Buffers of apron bands (an outline and its reach) and their sides' ranges."""
+        rows_all, faces_all, sides, base, done = [], [], [], 0, 0
+        for ring, reach in bands:
+            rows, faces = apron_rows(ring, reach)
+            counts = [2 * (len(side) - 1) + 2 for side in ring]  # apron_rows' per side
+            starts = np.cumsum([0, *counts[:-1]])
+            corners = rows[faces.reshape(-1), :3].reshape(-1, 3, 3)
+            sides += [((done + int(first)) * 3, int(n) * 3,
+                       corners[first:first + n].reshape(-1, 3).min(axis=0),
+                       corners[first:first + n].reshape(-1, 3).max(axis=0))
+                      for first, n in zip(starts, counts, strict=True) if n]
+            rows_all.append(rows)
+            faces_all.append(faces + np.uint32(base))
+            base, done = base + len(rows), done + len(faces)
+        rows, faces = np.concatenate(rows_all), np.concatenate(faces_all).astype("u4")
+        return self.ctx.buffer(rows.tobytes()), self.ctx.buffer(faces.tobytes()), sides
 
     def _release_apron(self) -> None:
         for vao in self.apron_vaos.values():
             vao.release()
         self.apron_vaos.clear()
         if self.apron is not None:
-            self.apron[0].release()
-            self.apron[1].release()
+            for vbo, ibo, _ in self.apron.values():
+                vbo.release()
+                ibo.release()
             self.apron = None
 
     def _draw_apron(self, program_name: str, planes: np.ndarray | None = None
@@ -333,16 +369,17 @@ class SceneRenderer:
         ``planes`` (all if None); returns (triangles, draw calls)."""
         if self.apron is None:
             return 0, 0
+        kind = "fast" if program_name == "terrain_fast" else "full"
         vao = self.apron_vaos.get(program_name)
         program = self.shaders.get(program_name)
         if vao is None or vao.program is not program:
             if vao is not None:
                 vao.release()
-            vbo, ibo, _ = self.apron
+            vbo, ibo, _ = self.apron[kind]
             vao = self.apron_vaos[program_name] = self.ctx.vertex_array(
                 program, [(vbo, "3f 3f", "in_position", "in_normal")], ibo,
                 index_element_size=4)
-        sides = self.apron[2]
+        sides = self.apron[kind][2]
         seen = np.ones(len(sides), bool) if planes is None else boxes_visible(
             planes, np.array([lo for _, _, lo, _ in sides]),
             np.array([hi for _, _, _, hi in sides]))
