@@ -259,6 +259,7 @@ class Ui:
         self.mouse_on_panel = False
         self.buttons: frozenset[int] = frozenset()
         self.rebuilds = 0  # panel rebuilds so far (each one an imgui frame)
+        self.covered_rows = 0  # window rows at the bottom the panels cover opaquely
         self._settle = 0
         self._frames_since = 0  # frames since the last rebuild
         self._signature: tuple | None = None
@@ -291,12 +292,13 @@ class Ui:
                     and self._frames_since >= self.MIN_FRAMES))
 
     def draw(self, view: UiView, panels: bool = True, size: tuple[int, int] | None = None,
-             rate_hz: float = 0.0) -> list[Any]:
+             rate_hz: float = 0.0, nearest: bool = False) -> list[Any]:
         """Rebuild the panels (or only the question and messages when hidden) into the
         layer when due; return the requests of a rebuild (none on other frames).
 
         ``size`` is the window's framebuffer (default: the window's now); ``rate_hz`` the
-        rebuild rate without input (0: every frame).
+        rebuild rate without input (0: every frame); ``nearest``: the layer samples the
+        font atlas unfiltered (the software tier).
         """
         size = tuple(size) if size is not None else tuple(self.window.framebuffer_size)
         now = self.clock()
@@ -325,7 +327,11 @@ class Ui:
         self._overlay(view, panels)
         imgui.render()
         self.backend._update_textures()  # the font atlas (imgui asks the backend for it)
-        self.layer.draw(imgui.get_draw_data(), size)
+        data = imgui.get_draw_data()
+        self.layer.draw(data, size, nearest=nearest)
+        # The timeline is opaque to its edges: the 3D view need not be drawn under it.
+        self.covered_rows = int(Timeline.HEIGHT * size[1] / max(float(data.display_size.y),
+                                                                1.0)) if panels else 0
         return out
 
     def _overlay(self, view: UiView, panels: bool) -> None:

@@ -42,6 +42,9 @@ class Tier:
     # How often the panels are rebuilt without input (Hz); 0 = every frame. Input, a change
     # of mode, selection or message rebuilds them at once (the window's Ui decides).
     panel_hz: float = 0.0
+    # Panels sample the font atlas unfiltered (text on whole pixels looks the same; plot
+    # lines lose a little smoothing): a third off their fill on a software rasteriser.
+    panel_nearest: bool = False
 
 
 TIERS = (
@@ -52,7 +55,7 @@ TIERS = (
     # Panels at 10 Hz: redrawing their text and plots costs a software rasteriser about as
     # much as the 3D view; kept in a texture, they cost one texel fetch per pixel.
     Tier("software", samples=0, fxaa=False, shadow_size=1024, terrain="fast", detail=0.6,
-         panel_hz=10.0),
+         panel_hz=10.0, panel_nearest=True),
 )
 FULL = TIERS[0]
 
@@ -154,8 +157,10 @@ class ViewTarget:
         return self.fbo
 
     def present(self, dest: moderngl.Framebuffer, viewport: tuple[int, int, int, int],
-                fxaa: bool) -> None:
-        """Resolve if multisampled, then draw the view scaled into ``viewport`` of ``dest``."""
+                fxaa: bool, hidden_rows: int = 0) -> None:
+        """Resolve if multisampled, then draw the view scaled into ``viewport`` of ``dest``;
+        ``hidden_rows`` at the bottom of the view (not drawn) are left out: the window rows
+        they would cover are not drawn either (an opaque panel covers them)."""
         if self.texture is None:
             return
         if self._resolve is not None:
@@ -168,10 +173,21 @@ class ViewTarget:
                 held[1].release()
             held = self._vaos[name] = (program, self.ctx.vertex_array(program, []))
         dest.use()
+        x, y, w, h = viewport
+        rect = (0.0, 0.0, 1.0, 1.0)
+        hidden_rows = min(max(int(hidden_rows), 0), self.size[1] - 1)
+        if hidden_rows:
+            # Window rows from the first shown row of the view up. Those below are left as
+            # they are (the opaque panel composited over them covers them; a partial clear
+            # would make a software rasteriser wait for the frame's work in flight).
+            cut = min(int(round(hidden_rows * h / self.size[1])), h - 1)
+            rect = (0.0, hidden_rows / self.size[1], 1.0, 1.0 - hidden_rows / self.size[1])
+            viewport = (x, y + cut, w, h - cut)
         self.ctx.viewport = viewport
         self.ctx.enable_only(moderngl.NOTHING)
         self.texture.use(location=0)
-        set_uniforms(program, u_image=0, u_texel=(1.0 / self.size[0], 1.0 / self.size[1]))
+        set_uniforms(program, u_image=0, u_texel=(1.0 / self.size[0], 1.0 / self.size[1]),
+                     u_rect=rect)
         # post: one quad (the rectangle a software rasteriser copies fast); FXAA: a triangle.
         held[1].render(moderngl.TRIANGLES, vertices=3 if fxaa else 6)
 
@@ -217,18 +233,24 @@ class ScaledView:
         return self.governor.frame(frame_ms)
 
     def draw(self, view, screen: moderngl.Framebuffer, window_size: tuple[int, int],
-             panels=None) -> None:
+             panels=None, covered_rows: int = 0) -> None:
         """Draw the 3D view at the internal resolution, scale it into the window, then
         composite ``panels`` (a :class:`realtime.render.panels.PanelLayer` holding panels of
         the window's size, or None). The window needs no depth buffer: the view has its own.
+
+        ``covered_rows``: window rows at the bottom that the panels cover opaquely (the
+        timeline); the 3D view is not drawn there (the camera is the same).
         """
         tier = self.governor.tier
         self.window_size = window_size
         self.renderer.apply_tier(tier)
         size = self.governor.size(window_size)
         fbo = self.target.ensure(size, tier.samples)
-        self.renderer.render(view, fbo, size)
-        self.target.present(screen, (0, 0, *window_size), tier.fxaa)
+        # The view's rows wholly under the cover, less one for the bilinear scale-up.
+        hidden = max(int(covered_rows * size[1] // max(window_size[1], 1)) - 1, 0) \
+            if panels is not None and not tier.fxaa else 0
+        self.renderer.render(view, fbo, size, hidden_rows=hidden)
+        self.target.present(screen, (0, 0, *window_size), tier.fxaa, hidden_rows=hidden)
         if panels is not None:
             panels.composite(screen)
         self.renderer.timer.lap("post")

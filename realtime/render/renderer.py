@@ -37,6 +37,7 @@ import trimesh
 
 from realtime.render.camera import View, gl_matrix
 from realtime.render.culling import (
+    boxes_visible,
     frustum_planes,
     pixels_per_metre,
     select_levels,
@@ -45,6 +46,7 @@ from realtime.render.culling import (
 from realtime.render.frames import FramePose
 from realtime.render.lod import build_levels
 from realtime.render.meshes import (
+    APRON_REACH_M,
     INSTANCE_FLOATS,
     InstancedMesh,
     TerrainMesh,
@@ -55,7 +57,13 @@ from realtime.render.meshes import (
     mesh_key,
     terrain_ring,
 )
-from realtime.render.overlays import VERTEX_FLOATS, LineLevels, line_levels
+from realtime.render.overlays import (
+    VERTEX_FLOATS,
+    LineLevels,
+    line_levels,
+    polyline_levels,
+    simplify,
+)
 from realtime.render.profile import PassTimer
 from realtime.render.quality import FULL, Tier
 from realtime.render.shaders import ShaderRegistry, set_uniforms
@@ -64,11 +72,17 @@ PROGRAMS = ("mesh", "depth", "terrain", "terrain_fast", "line", "sky")
 STAT_NAMES = ("vehicle_triangles", "shadow_triangles", "terrain_triangles", "draw_calls",
               "instances", "instances_drawn", "line_segments", "line_chunks",
               "line_chunks_drawn")
-LINE_LAYERS = {"intent": 2.2, "overlay": 1.0, "live": 1.4, "edit": 2.0, "record": 1.8}
+LINE_LAYERS = {"intent": 2.2, "overlay": 1.0, "live": 1.4, "live_tip": 1.4, "edit": 2.0,
+               "record": 1.8}
 BODY_DEFAULT = (0.85, 0.85, 0.85)
 WHEEL_DEFAULT = (0.12, 0.12, 0.13)
+# The fast tier's ground beyond the terrain's edge: exact for a band this wide (metres),
+# then from the outline simplified to this tolerance (metres).
+APRON_NEAR_M = 4.0
+APRON_FAST_TOLERANCE_M = 0.005
 # The most a vehicle level of detail may move a silhouette on screen, in pixels.
 VEHICLE_TOLERANCE_PX = 1.0
+_NO_ROWS = np.zeros((0, INSTANCE_FLOATS), "f4")
 # The most an overlay line's level of detail may move it on screen, in pixels.
 LINE_TOLERANCE_PX = 0.75
 
@@ -162,7 +176,12 @@ class LineLayer:
 
     def set(self, points: np.ndarray, colors: np.ndarray) -> None:
         """``points`` (S, 2, 3) segment ends, ``colors`` (S, 2, 4) or (S, 4) RGBA."""
-        self.levels = line_levels(points, colors)
+        self.set_levels(line_levels(points, colors))
+
+    def set_levels(self, levels: LineLevels) -> None:
+        """Lines already welded and cut into chunks (``overlays.line_levels`` or
+        ``overlays.polyline_levels``)."""
+        self.levels = levels
         data = self.levels.vertices.tobytes()
         if len(data) > self.vbo.size:
             self.vbo.orphan(max(len(data), 2 * self.vbo.size))
@@ -230,11 +249,13 @@ class SceneRenderer:
         self.terrain_fast_vao: moderngl.VertexArray | None = None
         # The ground beyond the terrain's edge (none on the flat ground): buffers, and a
         # vertex array per terrain program.
-        self.apron: tuple[moderngl.Buffer, moderngl.Buffer, int] | None = None
+        self.apron: dict[str, tuple] | None = None  # per terrain shading: buffers, sides
         self.apron_vaos: dict[str, moderngl.VertexArray] = {}
         self.sky_vao = ctx.vertex_array(self.shaders.get("sky"), [])
         self.terrain: TerrainMesh | None = None
         self.groups: list[_Group] = []
+        self._table: dict | None = None  # every group's instances in one table (set_vehicles)
+        self._uploaded: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.colors = np.zeros((0, 3))
         # Line layers drawn in this order, each with its width in multiples of the base width:
         # the intent path wide underneath, the feasible path and gizmos on top of it.
@@ -292,38 +313,82 @@ class SceneRenderer:
         self._set_apron(None if terrain is None else terrain_ring(terrain))
 
     def _set_apron(self, ring: list[np.ndarray] | None) -> None:
-        """The ground continuing beyond the terrain's edge, flat at the edge height."""
+        """The ground continuing beyond the terrain's edge, flat at the edge height: one
+        index range per side (its strip and the corner after it), culled on its own.
+
+        The fast terrain shading draws a band of ``APRON_NEAR_M`` from every edge vertex
+        (the seam with the terrain exact), over the whole apron drawn from the outline
+        simplified to within ``APRON_FAST_TOLERANCE_M`` and lowered by as much (a few
+        times fewer of its long, thin triangles, which a software rasteriser draws slowly):
+        beyond the band it lies within about a centimetre of the edge height, and under the
+        band it fills any crack between the two.
+        """
         self._release_apron()
         if ring is None:
             return
-        rows, faces = apron_rows(ring)
-        self.apron = (self.ctx.buffer(rows.tobytes()), self.ctx.buffer(faces.tobytes()),
-                      faces.size)
+        far = []
+        for edge in ring:
+            kept = np.array(edge[simplify(edge, APRON_FAST_TOLERANCE_M)], float)
+            kept[:, 2] -= APRON_FAST_TOLERANCE_M + 0.001  # under the near band
+            far.append(kept)
+        self.apron = {"full": self._apron_buffers([(ring, APRON_REACH_M)]),
+                      "fast": self._apron_buffers([(ring, APRON_NEAR_M),
+                                                   (far, APRON_REACH_M)])}
+
+    def _apron_buffers(self, bands: list[tuple[list[np.ndarray], float]]) -> tuple:
+        """Buffers of apron bands (an outline and its reach) and their sides' ranges."""
+        rows_all, faces_all, sides, base, done = [], [], [], 0, 0
+        for ring, reach in bands:
+            rows, faces = apron_rows(ring, reach)
+            counts = [2 * (len(side) - 1) + 2 for side in ring]  # apron_rows' per side
+            starts = np.cumsum([0, *counts[:-1]])
+            corners = rows[faces.reshape(-1), :3].reshape(-1, 3, 3)
+            sides += [((done + int(first)) * 3, int(n) * 3,
+                       corners[first:first + n].reshape(-1, 3).min(axis=0),
+                       corners[first:first + n].reshape(-1, 3).max(axis=0))
+                      for first, n in zip(starts, counts, strict=True) if n]
+            rows_all.append(rows)
+            faces_all.append(faces + np.uint32(base))
+            base, done = base + len(rows), done + len(faces)
+        rows, faces = np.concatenate(rows_all), np.concatenate(faces_all).astype("u4")
+        return self.ctx.buffer(rows.tobytes()), self.ctx.buffer(faces.tobytes()), sides
 
     def _release_apron(self) -> None:
         for vao in self.apron_vaos.values():
             vao.release()
         self.apron_vaos.clear()
         if self.apron is not None:
-            self.apron[0].release()
-            self.apron[1].release()
+            for vbo, ibo, _ in self.apron.values():
+                vbo.release()
+                ibo.release()
             self.apron = None
 
-    def _draw_apron(self, program_name: str) -> int:
-        """Draw the ground beyond the edge with a terrain program; returns its triangles."""
+    def _draw_apron(self, program_name: str, planes: np.ndarray | None = None
+                    ) -> tuple[int, int]:
+        """Draw the ground beyond the edge with a terrain program, the sides in the frustum
+        ``planes`` (all if None); returns (triangles, draw calls)."""
         if self.apron is None:
-            return 0
+            return 0, 0
+        kind = "fast" if program_name == "terrain_fast" else "full"
         vao = self.apron_vaos.get(program_name)
         program = self.shaders.get(program_name)
         if vao is None or vao.program is not program:
             if vao is not None:
                 vao.release()
-            vbo, ibo, _ = self.apron
+            vbo, ibo, _ = self.apron[kind]
             vao = self.apron_vaos[program_name] = self.ctx.vertex_array(
                 program, [(vbo, "3f 3f", "in_position", "in_normal")], ibo,
                 index_element_size=4)
-        vao.render(moderngl.TRIANGLES, vertices=self.apron[2])
-        return self.apron[2] // 3
+        sides = self.apron[kind][2]
+        seen = np.ones(len(sides), bool) if planes is None else boxes_visible(
+            planes, np.array([lo for _, _, lo, _ in sides]),
+            np.array([hi for _, _, _, hi in sides]))
+        triangles = calls = 0
+        for (first, count, _, _), shown in zip(sides, seen, strict=True):
+            if shown:
+                vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+                triangles, calls = triangles + count // 3, calls + 1
+        return triangles, calls
 
     def _set_road(self, cover: np.ndarray | None, field: object | None) -> None:
         """The road cover texture (heightfield vertex grid; a 1 x 1 zero texture for none)."""
@@ -367,6 +432,7 @@ class SceneRenderer:
             radius = float(np.linalg.norm(verts - centre, axis=1).max()) if len(verts) else 0.0
             self.groups.append(_Group(levels, errors, np.array(vehicles), np.array(wheels),
                                       centre, radius))
+        self._build_table()
 
     def set_lines(self, layer: str, points: np.ndarray, colors: np.ndarray) -> None:
         """Overlay segments of one layer (``LINE_LAYERS``): (S, 2, 3) and (S, 2, 4) RGBA.
@@ -375,6 +441,11 @@ class SceneRenderer:
         polyline; call again only when the lines change (after a solve), not per frame.
         """
         self.line_layers[layer][0].set(points, colors)
+
+    def set_polyline(self, layer: str, xyz: np.ndarray, rgba: Sequence[float]) -> None:
+        """One polyline of one colour as a layer's only line, without simplification or
+        culling chunks: cheap enough to call every frame for a short line."""
+        self.line_layers[layer][0].set_levels(polyline_levels(xyz, rgba))
 
     def reload_shaders(self) -> list[str]:
         """Hot reload: swap in programs whose files changed and compiled; rebind vertex arrays."""
@@ -397,48 +468,102 @@ class SceneRenderer:
     # -- per frame --------------------------------------------------------------------
 
     def upload(self, pose: FramePose, highlight: np.ndarray | None = None) -> None:
-        """Pack every group's instance rows and bounds from one frame of solver output.
+        """Pack every instance's row and bounds from one frame of solver output.
 
-        The rows reach the GPU in ``render``, once culling and level of detail have
+        All groups' instances are packed at once (one table, each group a slice of it);
+        the rows reach the GPU in ``render``, once culling and level of detail have
         sorted them by pass and level.
         """
+        table = self._table
+        if table is None:
+            return
         if highlight is None:
             highlight = (np.asarray(pose.limit_flags) != 0).astype(float)
+        vehicle, wheel, body = table["vehicle"], table["wheel"], table["body"]
+        mats = np.where(body[:, None, None], np.asarray(pose.body)[vehicle],
+                        np.asarray(pose.wheels)[vehicle, np.maximum(wheel, 0)])
+        k = len(vehicle)
+        data = np.empty((k, INSTANCE_FLOATS), dtype="f4")
+        data[:, :16] = np.swapaxes(mats, -1, -2).reshape(k, 16)
+        data[:, 16:19] = np.where(body[:, None], self.colors[vehicle], 1.0)
+        data[:, 19] = np.where(body, np.asarray(highlight, float)[vehicle], 0.0)
+        centre = np.einsum("kij,kj->ki", mats[:, :3, :3], table["centre"]) + mats[:, :3, 3]
+        radius = table["radius"] * np.linalg.norm(mats[:, :3, :3], axis=1).max(axis=1)
+        self._uploaded = (data, centre, radius)
+        for group, (start, stop) in zip(self.groups, table["slices"], strict=True):
+            group.data = data[start:stop]
+            group.world_centre = centre[start:stop]
+            group.world_radius = radius[start:stop]
+
+    def _build_table(self) -> None:
+        """The instance table of all groups: vehicle, wheel, bounds and level errors per
+        instance (errors padded with infinity, a level no object may choose)."""
+        if not self.groups:
+            self._table = None
+            return
+        depth = max(len(g.errors) for g in self.groups)
+        errors, slices, start = [], [], 0
         for group in self.groups:
             k = len(group.vehicle)
-            data = np.empty((k, INSTANCE_FLOATS), dtype="f4")
-            body = group.wheel < 0
-            mats = np.where(body[:, None, None], pose.body[group.vehicle],
-                            pose.wheels[group.vehicle, np.maximum(group.wheel, 0)])
-            data[:, :16] = np.swapaxes(mats, -1, -2).reshape(k, 16)
-            data[:, 16:19] = np.where(body[:, None], self.colors[group.vehicle], 1.0)
-            data[:, 19] = np.where(body, highlight[group.vehicle], 0.0)
-            group.data = data
-            group.world_centre = mats[:, :3, :3] @ group.centre + mats[:, :3, 3]
-            scale = np.linalg.norm(mats[:, :3, :3], axis=1).max(axis=1)
-            group.world_radius = group.radius * scale
+            row = np.full(depth, np.inf)
+            row[:len(group.errors)] = group.errors
+            errors.append(np.broadcast_to(row, (k, depth)))
+            slices.append((start, start + k))
+            start += k
+        self._table = {
+            "vehicle": np.concatenate([g.vehicle for g in self.groups]).astype(np.int64),
+            "wheel": np.concatenate([g.wheel for g in self.groups]).astype(np.int64),
+            "centre": np.concatenate([np.broadcast_to(g.centre, (len(g.vehicle), 3))
+                                      for g in self.groups]),
+            "radius": np.concatenate([np.full(len(g.vehicle), g.radius) for g in self.groups]),
+            "errors": np.concatenate(errors), "slices": slices}
+        self._table["body"] = self._table["wheel"] < 0
+        self._uploaded = None
 
     def _sort_instances(self, eye: np.ndarray, fov_deg: float, height_px: int,
                         camera_planes: np.ndarray, light_planes: np.ndarray) -> None:
-        """Write each level's instance buffers: culled per pass, level by screen error."""
+        """Write each level's instance buffers: culled per pass, level by screen error.
+
+        Culling and levels are judged for every instance at once; a level's buffer is
+        written only when it has instances or had some the frame before.
+        """
         stats = self.stats
-        for group in self.groups:
-            if group.data is None or not self.draw_vehicles:
+        uploaded = self._uploaded if self.draw_vehicles else None
+        if uploaded is None:
+            for group in self.groups:
                 for level in group.levels:
-                    level.set_instances(np.zeros((0, INSTANCE_FLOATS), "f4"))
-                    level.set_instances(np.zeros((0, INSTANCE_FLOATS), "f4"), shadow=True)
-                continue
-            distance = np.linalg.norm(group.world_centre - eye, axis=1) - group.world_radius
-            ppm = pixels_per_metre(np.maximum(distance, 1e-3), fov_deg, height_px)
-            level_of = select_levels(group.errors, ppm, VEHICLE_TOLERANCE_PX)
-            seen = spheres_visible(camera_planes, group.world_centre, group.world_radius)
-            casts = spheres_visible(light_planes, group.world_centre, group.world_radius)
-            stats["instances"] += len(level_of)
-            stats["instances_drawn"] += int(seen.sum())
+                    if level.count or level.shadow_count:
+                        level.set_instances(_NO_ROWS)
+                        level.set_instances(_NO_ROWS, shadow=True)
+            return
+        data, centre, radius = uploaded
+        distance = np.linalg.norm(centre - eye, axis=1) - radius
+        ppm = pixels_per_metre(np.maximum(distance, 1e-3), fov_deg, height_px)
+        level_of = select_levels(self._table["errors"], ppm, VEHICLE_TOLERANCE_PX).tolist()
+        seen = spheres_visible(camera_planes, centre, radius)
+        casts = spheres_visible(light_planes, centre, radius).tolist()
+        stats["instances"] += len(level_of)
+        stats["instances_drawn"] += int(seen.sum())
+        seen = seen.tolist()
+        for group, (start, stop) in zip(self.groups, self._table["slices"], strict=True):
+            colour: dict[int, list[int]] = {}
+            shadow: dict[int, list[int]] = {}
+            for i in range(start, stop):
+                if seen[i]:
+                    colour.setdefault(level_of[i], []).append(i)
+                if casts[i]:
+                    shadow.setdefault(level_of[i], []).append(i)
             for index, level in enumerate(group.levels):
-                here = level_of == index
-                level.set_instances(group.data[here & seen])
-                level.set_instances(group.data[here & casts], shadow=True)
+                rows = colour.get(index)
+                if rows is not None:
+                    level.set_instances(data[rows])
+                elif level.count:
+                    level.set_instances(_NO_ROWS)
+                rows = shadow.get(index)
+                if rows is not None:
+                    level.set_instances(data[rows], shadow=True)
+                elif level.shadow_count:
+                    level.set_instances(_NO_ROWS, shadow=True)
 
     def light_matrix(self, focus: np.ndarray, radius: float) -> np.ndarray:
         """World -> sun clip matrix covering a sphere around ``focus``, snapped to texels."""
@@ -456,11 +581,18 @@ class SceneRenderer:
         return proj @ view
 
     def render(self, view: View, fbo: moderngl.Framebuffer, size: tuple[int, int],
-               shadow_radius: float | None = None) -> None:
-        """Draw the scene as uploaded into ``fbo`` (viewport ``size``)."""
+               shadow_radius: float | None = None, hidden_rows: int = 0) -> None:
+        """Draw the scene as uploaded into ``fbo`` (viewport ``size``).
+
+        ``hidden_rows``: rows at the bottom of the view that something opaque will cover
+        (the window's timeline). The camera stays the same, but those rows are neither
+        cleared nor shaded, and culling uses the frustum of the rows that show.
+        """
         width, height = size
         aspect = width / height
         view_proj = view.view_proj(aspect)
+        hidden_rows = int(min(max(hidden_rows, 0), height - 1))
+        shown = (0, hidden_rows, width, height - hidden_rows)
         eye, target = np.asarray(view.eye, float), np.asarray(view.target, float)
         if shadow_radius is None:
             shadow_radius = float(np.clip(np.linalg.norm(target - eye) * 1.2, 25.0, 250.0))
@@ -477,7 +609,7 @@ class SceneRenderer:
         )
         ctx = self.ctx
         stats = self.stats = dict.fromkeys(STAT_NAMES, 0)
-        camera_planes = frustum_planes(view_proj)
+        camera_planes = frustum_planes(_rows_crop(hidden_rows / height) @ view_proj)
         # Level of detail judges errors against the height scaled by the tier's detail.
         lod_height = max(int(round(height * self.detail)), 1)
         self._sort_instances(eye, view.fov_deg, lod_height, camera_planes,
@@ -497,9 +629,15 @@ class SceneRenderer:
                 stats["draw_calls"] += drawn > 0
         timer.lap("shadow")
         # 2. colour pass, opaque front to back: vehicles, terrain, then the sky behind all
+        fbo.scissor = None
         fbo.use()
         ctx.viewport = (0, 0, width, height)
+        # A whole clear, even with hidden rows: a software rasteriser defers it into the
+        # frame's tiles, while a partial one is drawn (or waits for the work in flight).
         fbo.clear(*look.horizon, 1.0, depth=1.0)
+        if hidden_rows:
+            fbo.scissor = shown
+            fbo.use()
         ctx.enable_only(moderngl.DEPTH_TEST)
         self.shadow_map.use(location=0)
         self._set("mesh", **common, u_highlight_color=look.highlight)
@@ -525,8 +663,9 @@ class SceneRenderer:
                       u_road_color=look.road, u_road_edge_color=look.road_edge)
         triangles, calls = self.terrain.draw(camera_planes, eye, view.fov_deg, lod_height,
                                              vao=vao)
-        apron = self._draw_apron("terrain_fast" if vao is not None else "terrain")
-        triangles, calls = triangles + apron, calls + (apron > 0)
+        apron, apron_calls = self._draw_apron("terrain_fast" if vao is not None else "terrain",
+                                              camera_planes)
+        triangles, calls = triangles + apron, calls + apron_calls
         stats["terrain_triangles"] += triangles
         stats["draw_calls"] += calls
         timer.lap("terrain")
@@ -553,6 +692,9 @@ class SceneRenderer:
                 stats["draw_calls"] += 1
         fbo.depth_mask = True
         ctx.enable_only(moderngl.NOTHING)
+        if hidden_rows:
+            fbo.scissor = None
+            fbo.use()
         timer.lap("overlays")
 
     def _set(self, name: str, **values: object) -> None:
@@ -562,6 +704,7 @@ class SceneRenderer:
         for group in self.groups:
             group.release()
         self.groups = []
+        self._table = self._uploaded = None
         if self.terrain is not None:
             self.terrain.release()
         if self.road_texture is not None:
@@ -576,6 +719,17 @@ class SceneRenderer:
         self.shadow_map.release()
         if self._owns_shaders:
             self.shaders.release()
+
+
+def _rows_crop(fraction: float) -> np.ndarray:
+    """Clip-space matrix that maps the rows above the bottom ``fraction`` of the view onto
+    the whole of it: the frustum of the part of the view that shows."""
+    crop = np.eye(4)
+    if fraction > 0:
+        y0 = 2.0 * fraction - 1.0
+        scale = 2.0 / (1.0 - y0)
+        crop[1, 1], crop[1, 3] = scale, -1.0 - scale * y0
+    return crop
 
 
 def _linear(color: tuple[float, float, float]) -> tuple[float, float, float]:
