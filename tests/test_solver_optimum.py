@@ -35,7 +35,10 @@ def test_the_optimum_obeys_the_limits_and_improves_on_its_start(name):
     assert o.cost <= start.cost
     best = deviation(o.time, o.xy, o.heading, m.intent_xy, m.intent_heading, m.limit_flags,
                      s.keys[-1])
-    assert np.isfinite(best.integral)
+    # and the real-time motion is within the 1.5x of it on these two
+    rt = deviation(m.time, m.zero_xy, m.heading, m.intent_xy, m.intent_heading, m.limit_flags,
+                   s.keys[-1])
+    assert rt.integral <= 1.5 * best.integral
 
 
 def test_on_feasible_keys_the_optimum_is_the_intent():

@@ -758,14 +758,32 @@ def _error_from(frm: np.ndarray, out: np.ndarray, a: int) -> float:
 
 
 @njit(cache=True, inline="always")
+def _within_limits(out: np.ndarray, a: int, lim: np.ndarray, dt: float) -> bool:
+    """Every frame from a on keeps every limit (a last guard on what a window leaves)."""
+    tol = 1e-9
+    for j in range(max(a, 1), out.shape[1]):
+        v0, v1 = out[Z_SPEED, j - 1], out[Z_SPEED, j]
+        s0, s1 = out[Z_STEER, j - 1], out[Z_STEER, j]
+        if abs(s1) > lim[L_MAX_STEER] + tol or abs(s1 - s0) > lim[L_MAX_STEER_RATE] * dt + tol:
+            return False
+        if abs(v1) > lim[L_MAX_SPEED] + tol:
+            return False
+        if v0 * v1 >= 0.0:
+            change = abs(v1) - abs(v0)
+            if change > lim[L_MAX_ACCEL] * dt + tol or -change > lim[L_MAX_BRAKE] * dt + tol:
+                return False
+    return True
+
+
+@njit(cache=True, inline="always")
 def _attempt(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray, table: np.ndarray,
              n: int, stops: np.ndarray, run_dir: np.ndarray, run_rests: np.ndarray,
              feasible: np.ndarray, marginal: np.ndarray, dt: float, out: np.ndarray,
              flags: np.ndarray, on: np.ndarray, snap: np.ndarray, work: tuple,
              iterations: int) -> bool:
     """:func:`_try_window`, undone where the motion it leaves (the tracker going on from the
-    window's end) is not closer to the intent from the window on, or does not come to rest
-    at the path's end as well as before."""
+    window's end) is not closer to the intent from the window on, breaks a limit, or does
+    not come to rest at the path's end as well as before."""
     keep_out, keep_flags, keep_on, keep_snap = work[11:15]
     keep_out[:, :] = out
     keep_flags[:] = flags
@@ -779,6 +797,7 @@ def _attempt(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray, tabl
     state = work[10]
     state[ZS_HINT] = 0
     if (_error_from(frm, out, a) < _error_from(frm, keep_out, a)
+            and _within_limits(out, a, lim, dt)
             and _ends_as_well(out, keep_out, _settled(out, snap, last_run, end),
                               _settled(keep_out, keep_snap, last_run, end), table, n, end,
                               state)):
