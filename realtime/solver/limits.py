@@ -20,6 +20,11 @@ off the intent is a chain of small steps:
 - the arc step (:func:`~realtime.solver.kinematics.advance`), then ``_rejoins``: once
   within a millimetre, a hundredth of a degree and 2 cm/s of a feasible intent, copy it.
 
+The tracker cannot see what a choice costs later, so its motion is then refined
+(``_refine``): each stretch where it leaves the intent is re-planned as the feasible
+motion closest to the intent (:mod:`realtime.solver.refine`), kept only where that is
+closer, within every limit and lands no worse.
+
 Flags come from the state (:func:`_state_bits`): a limit is flagged on a frame only when
 the vehicle's speed, steering angle, steering rate, acceleration or braking is at it.
 

@@ -23,9 +23,11 @@ make, with no lateral slip.
 The method is iterative LQR (Gauss-Newton differential dynamic programming) with box
 constraints on the controls solved exactly per step (a 2-D box QP), as in Tassa, Mansard
 and Todorov, "Control-limited differential dynamic programming" (ICRA 2014): a backward
-pass of local quadratic models, then a forward pass along the exact dynamics with a
-backtracking line search, accepted only where the cost falls. So the result is never
-worse than the tracker's motion it starts from.
+pass of local quadratic models, then a forward pass along the exact dynamics that tries
+every step of a short line search and keeps the best, only where the cost falls. The rate
+limits are penalties in the first passes (the active set then moves freely, so the steps
+are long) and hard bounds in the last. So the result is never worse than the tracker's
+motion it starts from.
 """
 
 from __future__ import annotations
