@@ -236,3 +236,18 @@ def test_a_remembered_zero_rig_is_the_one_computed():
     # a different rig is another answer
     slower = solve(replace(s.rig, limits=replace(s.rig.limits, max_steer_rate_deg=30.0)), s.keys)
     assert not np.array_equal(slower.zero_xy, first.zero_xy)
+
+
+def test_a_stop_with_no_room_is_reported_as_missed():
+    """A U-turn 2 m wide that ends at rest: the city car cannot land there without
+    reversing, so it comes to rest off the key, and the key report gives that miss."""
+    from realtime.bench.limits_cases import CITY
+
+    keys = (K(0.0, 0.0, -10.0, 0.0, speed_kmh=15), K(3.0, 0.0, 0.0, 0.0),
+            K(5.0, -2.0, 0.0, 180.0))
+    m = solve(CITY, keys)
+    assert abs(m.speed[-1]) < 1e-9
+    off = float(np.hypot(*(m.zero_xy[-1] - (keys[-1].x, keys[-1].y))))
+    report = m.key_report[-1]
+    assert off > 0.05
+    assert report.miss > 0.05 and report.miss == pytest.approx(off, abs=0.01)
