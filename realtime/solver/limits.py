@@ -584,14 +584,11 @@ def _intent_breaks_limits(frm: np.ndarray, j: int, lim: np.ndarray, dt: float) -
 
 
 @njit(cache=True, inline="always")
-def _window_end(frm: np.ndarray, out: np.ndarray, on: np.ndarray, lim: np.ndarray, j0: int,
-                tail: int, dt: float) -> int:
-    """The window's last frame: where the tracker is back on the intent or at rest (the
-    frame before a change of gear between frames), or the last frame; but no later than
-    ``tail`` frames after the intent last broke a limit (from there the intent is
-    feasible, and the refined motion hands back to the tracker on it)."""
-    frames = out.shape[1]
-    gear = out[Z_SPEED, j0]
+def _quiet_end(frm: np.ndarray, lim: np.ndarray, j0: int, tail: int, dt: float) -> int:
+    """The first frame from j0 that is ``tail`` frames past the intent's last break of a
+    limit (from there the intent is feasible, and a refined motion can hand back to the
+    tracker on it), or the last frame."""
+    frames = frm.shape[1]
     b, bad = j0, j0
     while b < frames - 1:
         if _intent_breaks_limits(frm, b, lim, dt):
@@ -599,10 +596,6 @@ def _window_end(frm: np.ndarray, out: np.ndarray, on: np.ndarray, lim: np.ndarra
         if b > bad + tail:
             return b
         b += 1
-        if on[b] or not _moving(out, b):
-            return b
-        if out[Z_SPEED, b] * gear < 0.0:
-            return b - 1
     return b
 
 
@@ -724,11 +717,12 @@ def _try_window(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray,
                 table: np.ndarray, n: int, stops: np.ndarray, run_dir: np.ndarray,
                 run_rests: np.ndarray, feasible: np.ndarray, marginal: np.ndarray, dt: float,
                 out: np.ndarray, flags: np.ndarray, on: np.ndarray, snap: np.ndarray,
-                work: tuple, iterations: int) -> bool:
-    """Re-plan frames a..b; keep the result (and track on from b) where it costs less than
-    the tracker's motion and, where the window ends at a stop, lands there no worse."""
-    zs, us, q, target = work[:4]
-    state = work[10]
+                window: tuple, scratch: tuple, state: np.ndarray, iterations: int) -> bool:
+    """Re-plan frames a..b (``window``: the refinement's states, controls, intent and
+    target; ``scratch``: :func:`~realtime.solver.refine.optimise`'s work arrays); keep
+    the result (and track on from b) where it costs less than the tracker's motion and,
+    where the window ends at a stop, lands there no worse."""
+    zs, us, q, target = window
     steps = b - a
     _load_window(frm, out, a, b, lim[L_WHEELBASE], zs, us, q)
     state[ZS_HINT] = 0
@@ -737,7 +731,7 @@ def _try_window(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray,
     weight = STOP_WEIGHT if stop else REJOIN_WEIGHT
     if _largest_error(zs, q, steps) <= SKIP_ERROR:
         return False  # as close as a capture's tolerance already: left as it is
-    before, after, _ = optimise(zs, us, steps, q, target, weight, gear, lim, dt, work[4:10],
+    before, after, _ = optimise(zs, us, steps, q, target, weight, gear, lim, dt, scratch,
                                 iterations, HARD_ITERATIONS)
     if stop and after < before:
         after = _come_to_rest(zs, us, steps, gear, lim, dt, q, target, weight)
@@ -784,22 +778,21 @@ def _within_limits(out: np.ndarray, a: int, lim: np.ndarray, dt: float) -> bool:
 def _attempt(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray, table: np.ndarray,
              n: int, stops: np.ndarray, run_dir: np.ndarray, run_rests: np.ndarray,
              feasible: np.ndarray, marginal: np.ndarray, dt: float, out: np.ndarray,
-             flags: np.ndarray, on: np.ndarray, snap: np.ndarray, work: tuple,
-             iterations: int) -> bool:
+             flags: np.ndarray, on: np.ndarray, snap: np.ndarray, window: tuple,
+             scratch: tuple, keep: tuple, state: np.ndarray, iterations: int) -> bool:
     """:func:`_try_window`, undone where the motion it leaves (the tracker going on from the
     window's end) is not closer to the intent from the window on, breaks a limit, or does
     not come to rest at the path's end as well as before."""
-    keep_out, keep_flags, keep_on, keep_snap = work[11:15]
+    keep_out, keep_flags, keep_on, keep_snap = keep
     keep_out[:, :] = out
     keep_flags[:] = flags
     keep_on[:] = on
     keep_snap[:, :] = snap
     if not _try_window(frm, a, b, gear, lim, table, n, stops, run_dir, run_rests, feasible,
-                       marginal, dt, out, flags, on, snap, work, iterations):
+                       marginal, dt, out, flags, on, snap, window, scratch, state, iterations):
         return False
     last_run = int(frm[I_RUN, frm.shape[1] - 1])
     end = stops[last_run + 1]
-    state = work[10]
     state[ZS_HINT] = 0
     if (_error_from(frm, out, a) < _error_from(frm, keep_out, a)
             and _within_limits(out, a, lim, dt)
@@ -818,7 +811,8 @@ def _attempt(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray, tabl
 def _refine(frm: np.ndarray, lim: np.ndarray, table: np.ndarray, n: int, stops: np.ndarray,
             run_dir: np.ndarray, run_rests: np.ndarray, feasible: np.ndarray,
             marginal: np.ndarray, dt: float, out: np.ndarray, flags: np.ndarray,
-            on: np.ndarray, snap: np.ndarray, work: tuple, iterations: int) -> None:
+            on: np.ndarray, snap: np.ndarray, window: tuple, scratch: tuple, keep: tuple,
+            state: np.ndarray, iterations: int) -> None:
     """Every stretch off the intent, in order, re-planned (:mod:`realtime.solver.refine`)
     where that brings the car closer to the intent (and lands it on a stop no worse): the
     part of the stretch up to TAIL_TIME after the intent last breaks a limit first (so an
@@ -834,13 +828,14 @@ def _refine(frm: np.ndarray, lim: np.ndarray, table: np.ndarray, n: int, stops: 
         a = _window_start(out, on, j, floor, lead)
         gear = 1.0 if out[Z_SPEED, j] > 0.0 else -1.0
         whole = _stretch_end(out, on, j, frames)
-        part = min(_window_end(frm, out, on, lim, j, tail, dt), whole)
+        part = min(_quiet_end(frm, lim, j, tail, dt), whole)
         b = part
         if not _attempt(frm, a, part, gear, lim, table, n, stops, run_dir, run_rests,
-                        feasible, marginal, dt, out, flags, on, snap, work, iterations):
+                        feasible, marginal, dt, out, flags, on, snap, window, scratch, keep,
+                        state, iterations):
             if part < whole and _attempt(frm, a, whole, gear, lim, table, n, stops, run_dir,
                                          run_rests, feasible, marginal, dt, out, flags, on,
-                                         snap, work, iterations):
+                                         snap, window, scratch, keep, state, iterations):
                 b = whole
         floor, j = b, b + 1
 
@@ -900,15 +895,14 @@ def integrate_zero_rig(
     marginal = np.empty(frames, dtype=np.int8)
     on = np.zeros(frames, dtype=np.bool_)
     snap = np.zeros((frames, ZS_SLOTS))
-    seed_out, seed_flags, seed_snap = np.zeros((ZERO_ROWS, frames)), np.zeros(frames, np.int64), \
-        np.zeros((frames, ZS_SLOTS))
-    work = (np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
-            np.zeros((frames + 1, 3)), np.zeros(Q_SLOTS),
-            np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
-            np.zeros((frames, U_SLOTS)), np.zeros((frames, U_SLOTS, Q_SLOTS)),
-            np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
-            np.empty(ZS_SLOTS), np.zeros((ZERO_ROWS, frames)), np.zeros(frames, np.int64),
+    window = (np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
+              np.zeros((frames + 1, 3)), np.zeros(Q_SLOTS))
+    scratch = (np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
+               np.zeros((frames, U_SLOTS)), np.zeros((frames, U_SLOTS, Q_SLOTS)),
+               np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)))
+    keep = (np.zeros((ZERO_ROWS, frames)), np.zeros(frames, np.int64),
             np.zeros(frames, dtype=np.bool_), np.zeros((frames, ZS_SLOTS)))
+    refine_state = np.empty(ZS_SLOTS)
     for v in range(n_vehicles):
         state[:] = 0.0
         state[ZS_REF_STRETCH], state[ZS_REF_TOP] = 1.0, NO_LIMIT
@@ -933,19 +927,12 @@ def integrate_zero_rig(
         end = stops[v, last_run + 1]
         settled[v] = _settled(out[v], snap, last_run, end)
         if iterations > 0 and not on[frames - 1]:
-            seed_out[:, :] = out[v]
-            seed_flags[:] = flags[v]
-            seed_snap[:, :] = snap
+            # (every window _refine keeps lands no worse than the motion before it, so the
+            # whole lands no worse than the tracker's)
             _refine(frm, lim, table, n, stops[v], run_dir[v], run_rests[v], feasible,
-                    marginal, dt, out[v], flags[v], on, snap, work, iterations)
-            refined = _settled(out[v], snap, last_run, end)
-            state[ZS_HINT] = 0
-            if not _ends_as_well(out[v], seed_out, refined, settled[v], table, n, end, state):
-                out[v, :, :] = seed_out
-                flags[v, :] = seed_flags
-                snap[:, :] = seed_snap
-            else:
-                settled[v] = refined
+                    marginal, dt, out[v], flags[v], on, snap, window, scratch, keep,
+                    refine_state, iterations)
+            settled[v] = _settled(out[v], snap, last_run, end)
 
 
 def limit_rows(wheelbase: np.ndarray, max_speed: np.ndarray, max_steer: np.ndarray,
