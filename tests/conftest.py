@@ -5,6 +5,8 @@ Only this file creates a GL context for the test session (moderngl's own test la
 ``gl`` gives the session context, reset to the default GL state before and after each
 test, and fails a test that leaves a GL error behind.
 ``xvfb`` starts Xvfb on a free display number and gives its ``DISPLAY`` name.
+Every test is checked for leaving the shipped scenes (``scenes/``) as they were: a test
+that saves must save copies.
 """
 
 from __future__ import annotations
@@ -20,6 +22,24 @@ import moderngl
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+SHIPPED = REPO / "scenes"
+
+
+def _shipped_files() -> dict[Path, tuple[int, int]]:
+    return {p: (p.stat().st_mtime_ns, p.stat().st_size) for p in SHIPPED.rglob("*")
+            if p.is_file()}
+
+
+@pytest.fixture(autouse=True)
+def shipped_scenes_unchanged() -> Iterator[None]:
+    """Fail a test that wrote, added or removed a file of the shipped scenes."""
+    before = _shipped_files()
+    yield
+    after = _shipped_files()
+    changed = sorted(str(p.relative_to(REPO)) for p in before.keys() | after.keys()
+                     if before.get(p) != after.get(p))
+    assert not changed, (f"the shipped scene files {changed} changed during this test (or one "
+                         "running beside it); tests that save must work on copies")
 
 
 @pytest.fixture(scope="session")

@@ -68,7 +68,7 @@ def test_record_a_take_in_the_window(xvfb, tmp_path):
 def test_adding_a_vehicle_is_one_undoable_edit(tmp_path):
     from realtime.app import edit
 
-    scene = load_scene(straight_scene(tmp_path / "scene"))
+    scene = load_scene(straight_scene(tmp_path / "scene", own_rig=True))  # the save writes it
     doc = edit.Document(scene.take, tuple(t.rig for t in scene.tracks),
                         tuple(str(t.rig_path) for t in scene.tracks))
     history = edit.History(doc)
@@ -83,3 +83,4 @@ def test_adding_a_vehicle_is_one_undoable_edit(tmp_path):
     history.redo()
     edit.save_document(history.doc, scene.take_path)
     assert load_take(scene.take_path).tracks[1] == added
+    assert scene.tracks[0].rig_path.parent == scene.take_path.parent
