@@ -5,6 +5,7 @@ a new take beside the old one, and it solves back to the drive."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from realtime.capture.fitreport import fit_report
 from realtime.capture.journal import journal_path
@@ -84,3 +85,37 @@ def test_adding_a_vehicle_is_one_undoable_edit(tmp_path):
     edit.save_document(history.doc, scene.take_path)
     assert load_take(scene.take_path).tracks[1] == added
     assert scene.tracks[0].rig_path.parent == scene.take_path.parent
+
+
+def test_the_run_report_keeps_the_drive_samples_of_the_newest_recordings_only():
+    import json
+
+    from realtime.app.input import ControlScript
+    from realtime.app.recordmode import DRIVE_CHANNELS, RecordingLog
+    from realtime.capture.drive import LiveVehicle
+    from realtime.model.rig import load_rig
+    from tests.render_scenes import RIGS
+
+    rig = load_rig(RIGS / "sedan.rig.toml")
+    log = RecordingLog(kept=2)
+    sizes = []
+    drives = []
+    for take in range(2, 12):  # ten recordings of 5 s each
+        car = LiveVehicle(rig, (0.0, 0.0, 0.0))
+        script = ControlScript.parse("0:throttle=1; 2:throttle=0.4,steer=0.5")
+        for i in range(600):
+            car.step(script.at(i / 120.0), 1.0 / 120.0)
+        drives.append(car.trajectory())
+        log.add("car", take, 7, drives[-1])
+        sizes.append(len(json.dumps(log.entries, indent=1)))
+    assert [e["take"] for e in log.entries] == list(range(2, 12))  # every recording listed
+    assert ["drive" in e for e in log.entries] == [False] * 8 + [True] * 2
+    for entry, drive in zip(log.entries, drives, strict=True):
+        assert entry["samples"] == len(drive.time) > 500
+        assert entry["seconds"] == pytest.approx(drive.time[-1] - drive.time[0])
+        assert entry["distance"] > 10.0  # it drove
+    newest = log.entries[-1]["drive"]
+    assert set(newest) == set(DRIVE_CHANNELS)
+    assert newest["x"] == drives[-1].x.tolist()
+    # The report stops growing by a drive's samples once the newest two are held.
+    assert sizes[-1] - sizes[2] < 0.02 * sizes[1]

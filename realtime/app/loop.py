@@ -114,7 +114,8 @@ class RunResult:
     playing: bool = True
     undo: str | None = None
     key_report: list[dict] = field(default_factory=list)
-    recordings: list[dict] = field(default_factory=list)  # each recording: track, take, drive
+    # each recording: track, take, keys, summary; the newest few with their drive samples
+    recordings: list[dict] = field(default_factory=list)
 
 
 @dataclass
@@ -788,7 +789,7 @@ class App:
                          undo=self.history.undo_label, key_report=report,
                          view=self.scaled.describe(), start_tier=self.scaled.start_tier,
                          sim_ratio=self.sim_clock.ratio,
-                         recordings=self.recorder.finished)
+                         recordings=self.recorder.log.entries)
 
     def _count_fps(self, frame_dt: float) -> None:
         times = self.state.frame_ms

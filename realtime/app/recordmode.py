@@ -25,8 +25,35 @@ from realtime.render import overlays
 
 if TYPE_CHECKING:
     from realtime.app.loop import App
+    from realtime.capture.drive import Trajectory
 
 KEY_TINT = (1.0, 0.25, 0.25, 0.95)  # keys fitted while recording
+DRIVES_KEPT = 2  # the newest recordings whose drive samples the run report keeps
+DRIVE_CHANNELS = ("time", "x", "y", "psi", "speed", "steer", "limit_flags")
+
+
+class RecordingLog:
+    """What each recording of a run drove and became, for the run report (``--report``).
+
+    Every recording keeps its summary (track, take, keys, samples, seconds, distance); only
+    the newest ``kept`` keep their drive samples as well (about 13 KB a second of driving
+    each), so a long session's report stays small.
+    """
+
+    def __init__(self, kept: int = DRIVES_KEPT) -> None:
+        self.kept = kept
+        self.entries: list[dict] = []
+
+    def add(self, track: str, take: int, keys: int, drive: Trajectory) -> None:
+        samples = len(drive.time)
+        self.entries.append({
+            "track": track, "take": take, "keys": keys, "samples": samples,
+            "seconds": float(drive.time[-1] - drive.time[0]) if samples else 0.0,
+            "distance": float(np.hypot(np.diff(drive.x), np.diff(drive.y)).sum()),
+            "drive": {name: getattr(drive, name).tolist() for name in DRIVE_CHANNELS},
+        })
+        for entry in self.entries[:max(len(self.entries) - self.kept, 0)]:
+            entry.pop("drive", None)
 
 
 class RecordMode:
@@ -40,7 +67,7 @@ class RecordMode:
         self.track_index = 0
         self._rate = 1.0  # the playback rate before recording (slow motion changes it)
         self._drawn_keys = -1
-        self.finished: list[dict] = []  # what each recording drove and became (run report)
+        self.log = RecordingLog()  # what each recording drove and became (run report)
 
     @property
     def active(self) -> bool:
@@ -145,12 +172,7 @@ class RecordMode:
         after = take.tracks[i]
         cmd = edit.ReplaceTrack(i, doc.tracks[i], after,
                                 label=f"record take {after.active_take} of {after.name}")
-        traj = session_car.trajectory()
-        self.finished.append({
-            "track": after.name, "take": after.active_take, "keys": len(after.keys),
-            "drive": {name: getattr(traj, name).tolist()
-                      for name in ("time", "x", "y", "psi", "speed", "steer", "limit_flags")},
-        })
+        self.log.add(after.name, after.active_take, len(after.keys), session_car.trajectory())
         if app.do_edit(cmd) and app.save():
             session.saved()
             app.say(f"{after.name}: take {after.active_take} recorded, "
