@@ -1,18 +1,13 @@
 """The program as a user drives it: real X mouse and key events (xdotool) on the real window.
 
 Each test starts the window program on a small scene under a private Xvfb server, moves
-the mouse and presses keys with xdotool (XTEST, the same path as a real keyboard), lets
-the program quit through its own keys, and reads what it saved and reported.
+the mouse and presses keys with xdotool (XTEST, the same path as a real keyboard), each
+one waited for until the program has taken it in (:mod:`tests.app_session`), lets the
+program quit through its own keys, and reads what it saved and reported.
 """
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -23,41 +18,8 @@ from realtime.app.solving import solve_tracks
 from realtime.model.scene import load_scene
 from realtime.model.take import load_take
 from realtime.render.camera import View
-from tests.render_scenes import REPO, STRAIGHT, TOP_CAMERA, straight_scene, write_scene
-
-SIZE = (800, 600)
-STEP_S = 2.5  # between events: several frames of the software-rendered window
-
-
-def session(display: str, scene: Path, steps: list[list[str]], extra: list[str],
-            report: Path, after: Callable[[str, int], None] | None = None) -> dict:
-    """Run the program, play ``steps`` (xdotool argument lists), then ``after(display,
-    window)`` if given (for example closing the window), and wait for it to quit."""
-    env = {k: v for k, v in os.environ.items() if k != "WAYLAND_DISPLAY"}
-    env.update(DISPLAY=display, PYTHONPATH=str(REPO))
-    app = subprocess.Popen([sys.executable, str(REPO / "run.py"), str(scene), "--size",
-                            f"{SIZE[0]}x{SIZE[1]}", "--report", str(report), *extra],
-                           cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True)
-    try:
-        found = subprocess.run(["xdotool", "search", "--sync", "--onlyvisible", "--name",
-                                "realtime - "], env=env, capture_output=True, text=True,
-                               timeout=180)
-        window = found.stdout.split()[0]
-        time.sleep(3 * STEP_S)  # the first frames (solve, shaders, panels) come slowly
-        for step in steps:
-            args = [a.replace("WINDOW", window) for a in step]
-            subprocess.run(["xdotool", *args], env=env, check=True, timeout=30)
-            time.sleep(STEP_S)
-        if after is not None:
-            after(display, int(window))
-        out, err = app.communicate(timeout=180)
-    finally:
-        if app.poll() is None:
-            app.kill()
-            app.wait()
-    assert app.returncode == 0, err
-    return json.loads(report.read_text())
+from tests.app_session import SIZE, session
+from tests.render_scenes import STRAIGHT, TOP_CAMERA, straight_scene, write_scene
 
 
 def key_pixel(scene: Path, track: int, key: int, camera: str,

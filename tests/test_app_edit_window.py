@@ -19,8 +19,8 @@ from realtime.app.solving import solve_tracks
 from realtime.model.scene import load_scene
 from realtime.model.take import load_take
 from realtime.render.camera import View
+from tests.app_session import SIZE, session
 from tests.render_scenes import TOP_CAMERA, write_scene
-from tests.test_app_edit_session import SIZE, session
 
 S_CURVE = [{"t": 0.0, "x": 0.0, "y": 0.0, "heading_deg": 0.0},
            {"t": 4.0, "x": -8.0, "y": 24.0, "heading_deg": 0.0}]

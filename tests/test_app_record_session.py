@@ -12,8 +12,8 @@ from realtime.capture.journal import journal_path
 from realtime.capture.keyfit import FitSettings, Samples
 from realtime.model.scene import load_scene
 from realtime.model.take import load_take
+from tests.app_session import session
 from tests.render_scenes import STRAIGHT, straight_scene
-from tests.test_app_edit_session import session
 
 
 def test_record_a_take_in_the_window(xvfb, tmp_path):
@@ -21,7 +21,7 @@ def test_record_a_take_in_the_window(xvfb, tmp_path):
     steps = [
         ["key", "space", "Home"],  # pause at the start of the take
         ["key", "shift+r"],  # arm there: a 3 s count-down (the take waits at its start)
-        ["sleep", "2"],
+        ["sleep", "3.5"],  # the count-down is over: the held keys drive
         ["keydown", "w"],
         ["sleep", "3"],
         ["keydown", "a"],
@@ -33,7 +33,7 @@ def test_record_a_take_in_the_window(xvfb, tmp_path):
         ["key", "shift+n"],  # a second vehicle beside the first, selected
         ["key", "space", "Home"],
         ["key", "shift+r"],  # record it while the first plays its new take
-        ["sleep", "2"],
+        ["sleep", "3.5"],
         ["keydown", "w"],
         ["sleep", "3"],
         ["keyup", "w"],

@@ -6,6 +6,7 @@ frame, not one per frame for a minute afterwards). It also decides what the pane
 (imgui) see: mouse events always, key presses only while a panel's text field has the
 keyboard. So a hotkey never moves imgui's focus (Tab!) and a focused field keeps its keys.
 Key releases and modifier keys always reach imgui, so it never sees a key stuck down.
+:class:`InputCounts` counts what arrived, for the frame trace (:mod:`realtime.app.trace`).
 """
 
 from __future__ import annotations
@@ -54,6 +55,16 @@ class Mouse:
     over_ui: bool = False  # the panels want this mouse (it is over one of them)
 
 
+@dataclass
+class InputCounts:
+    """Window events received so far: every key press, repeat and release (modifiers
+    included), every mouse button press and release, every wheel step."""
+
+    keys: int = 0
+    buttons: int = 0
+    scrolls: int = 0
+
+
 @dataclass(frozen=True)
 class FrameEvents:
     """Everything the window reported since the last frame."""
@@ -92,6 +103,7 @@ class EventQueue:
         self._clicks: list[Click] = []
         self._scroll = 0.0
         self._close = False
+        self.counts = InputCounts()
         glfw.set_key_callback(window, self._on_key)
         glfw.set_char_callback(window, self._on_char)
         glfw.set_cursor_pos_callback(window, self._on_cursor)
@@ -107,6 +119,7 @@ class EventQueue:
     # -- glfw callbacks ------------------------------------------------------------------
 
     def _on_key(self, window: Any, key: int, scancode: int, action: int, mods: int) -> None:
+        self.counts.keys += 1
         to_ui = self.sink is not None and (
             action == glfw.RELEASE or key in MODIFIER_KEYS or self.text_focus())
         if to_ui:
@@ -123,12 +136,14 @@ class EventQueue:
             self.sink.mouse_callback(window, x, y)
 
     def _on_button(self, window: Any, button: int, action: int, mods: int) -> None:
+        self.counts.buttons += 1
         if self.sink is not None:
             self.sink.mouse_button_callback(window, button, action, mods)
         x, y = glfw.get_cursor_pos(window)
         self._clicks.append(Click(button, action == glfw.PRESS, float(x), float(y), mods))
 
     def _on_scroll(self, window: Any, dx: float, dy: float) -> None:
+        self.counts.scrolls += 1
         if self.sink is not None:
             self.sink.scroll_callback(window, dx, dy)
         self._scroll += dy

@@ -41,6 +41,7 @@ from realtime.app.overlaycache import OverlayCache
 from realtime.app.recordmode import RecordMode
 from realtime.app.simclock import FIXED_DT, SimClock
 from realtime.app.solving import GROUND_BUDGET, finish_pending, solve_tracks
+from realtime.app.trace import FrameTrace
 from realtime.app.trail import LiveTrail
 from realtime.capture.drive import LiveVehicle
 from realtime.capture.journal import journal_path
@@ -152,8 +153,9 @@ class App:
                  drive: str | None = None, ui: bool = True,
                  clock: Callable[[], float] | None = None,
                  actions: ActionTable | None = None, target_fps: float | None = None,
-                 tier: str | None = None) -> None:
+                 tier: str | None = None, trace: FrameTrace | None = None) -> None:
         self.window = window
+        self.trace = trace  # the caller's, closed by it
         self.ctx = window.ctx
         self.scene = scene
         self.actions = actions or ActionTable.default()
@@ -757,6 +759,8 @@ class App:
             timer.lap("upload")
             self.draw()
             drawn += 1
+            if self.trace is not None:
+                self.trace.frame(drawn, self.events.counts, frame.mouse, self.state.mode)
             self._count_fps(frame_dt)
             if screenshot_every is not None and drawn % screenshot_every[0] == 0:
                 self.screenshot(Path(screenshot_every[1]) / f"frame_{drawn:05d}.png")

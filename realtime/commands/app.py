@@ -39,6 +39,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="advance exactly S seconds per displayed frame (repeatable runs)")
     parser.add_argument("--report", default=None, metavar="JSON",
                         help="write a JSON summary of the run (frames, live vehicle state)")
+    parser.add_argument("--trace", default=None, metavar="FILE",
+                        help="write one line per drawn frame: frames drawn, input events "
+                        "taken in, the mouse (for tools and tests driving the window)")
     parser.add_argument("--no-ui", action="store_true",
                         help="no panels or HUD (every hotkey still works)")
     parser.add_argument("--camera", default=None, metavar="NAME",
@@ -86,9 +89,14 @@ def run(args: argparse.Namespace) -> int:
     print(f"playing {scene.name}: {len(scene.tracks)} vehicles, {scene.frame_count} frames at "
           f"{scene.fps:g} fps (Space pauses, Enter drives, E edits keys, Esc quits)",
           flush=True)
+    trace = None
     try:
+        if args.trace is not None:
+            from realtime.app.trace import FrameTrace
+
+            trace = FrameTrace(args.trace)
         app = App(window, scene, script=script, drive=args.drive, ui=not args.no_ui,
-                  actions=actions, target_fps=args.target_fps, tier=args.tier)
+                  actions=actions, target_fps=args.target_fps, tier=args.tier, trace=trace)
         if args.camera is not None:
             app.cameras.choose(args.camera)
         try:
@@ -96,6 +104,8 @@ def run(args: argparse.Namespace) -> int:
         finally:
             app.close()
     finally:
+        if trace is not None:
+            trace.close()
         window.close()
     if result.screenshot:
         print(f"screenshot: {result.screenshot}")
