@@ -61,8 +61,6 @@ class Action(StrEnum):
     RECORD = "record"  # fires once on press: arm / stop a recording
 
 
-TOGGLE_ACTIONS = (Action.REVERSE_GEAR, Action.RESET, Action.RECORD)
-
 DEFAULT_KEYS: Mapping[Action, tuple[int, ...]] = {
     Action.THROTTLE: (glfw.KEY_UP, glfw.KEY_W),
     Action.BRAKE: (glfw.KEY_DOWN, glfw.KEY_S),

@@ -12,11 +12,11 @@ resolution. Panels draw from a read-only view of the state and
 return requests; they never reach into the app.
 
 Modes: ``play`` (the take plays; scrub, loop), ``drive`` (the selected vehicle is driven
-live while the others play), ``record`` (reserved for live recording, which will reuse
-drive and hand its result to the history as a ReplaceTrack), ``edit`` (keys are picked,
-dragged and retimed; every change is an undoable command and re-solves only the edited
-vehicle). Esc leaves the current mode first; in play mode it quits, asking first when
-there is unsaved work.
+live while the others play), ``record`` (a live drive becomes the track's next take, one
+undoable ReplaceTrack: :mod:`realtime.app.recordmode`), ``edit`` (keys are picked, dragged
+and retimed; every change is an undoable command and re-solves only the edited vehicle).
+Esc leaves the current mode first; in play mode it quits, asking first when there is
+unsaved work.
 
 The loop never computes motion itself: tracks come from the solver
 (:mod:`realtime.app.solving`), the live car from :class:`realtime.capture.drive.LiveVehicle`.

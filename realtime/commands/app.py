@@ -110,7 +110,9 @@ def run(args: argparse.Namespace) -> int:
     if result.screenshot:
         print(f"screenshot: {result.screenshot}")
     if args.report:
-        Path(args.report).write_text(json.dumps(result.__dict__, indent=1), encoding="utf-8")
+        from realtime.model.atomic import write_atomic
+
+        write_atomic(args.report, json.dumps(result.__dict__, indent=1))
     if result.dirty:
         print("quit without saving the changes", flush=True)
     return 0

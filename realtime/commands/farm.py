@@ -16,6 +16,7 @@ from pathlib import Path
 from realtime.errors import RealtimeError
 from realtime.farm.job import MANAGERS, Job, Submission, load_job
 from realtime.farm.plan import KINDS, make_plan
+from realtime.model.atomic import write_atomic
 
 
 def _plan_arguments(p: argparse.ArgumentParser, out_required: bool) -> None:
@@ -120,7 +121,7 @@ def run_submit(args: argparse.Namespace) -> int:
 
         job_id, path = slurm.submit(job, args.dry_run, args.sbatch_arg)
         if emit is not None:
-            emit.write_text(path.read_text(encoding="utf-8"), encoding="utf-8")
+            write_atomic(emit, path.read_text(encoding="utf-8"))
         job.files["script"] = str(path)
     elif args.manager == "opencue":
         from realtime.farm import opencue

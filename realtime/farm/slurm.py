@@ -21,7 +21,6 @@ from realtime.errors import RealtimeError
 from realtime.farm.job import Job, farm_dir
 from realtime.farm.plan import FarmPlan
 
-DONE = "COMPLETED"
 ACTIVE = {"PENDING", "RUNNING", "CONFIGURING", "COMPLETING", "REQUEUED", "RESIZING",
           "SUSPENDED", "STAGE_OUT", "SIGNALING", "REQUEUE_HOLD", "REQUEUE_FED"}
 

@@ -59,11 +59,6 @@ class Window:
         width, height = glfw.get_framebuffer_size(self.handle)
         return int(width), int(height)
 
-    def should_close(self) -> bool:
-        import glfw
-
-        return bool(glfw.window_should_close(self.handle))
-
     def swap(self) -> None:
         import glfw
 

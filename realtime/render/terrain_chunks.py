@@ -82,8 +82,8 @@ def _coarse_heights(heights: np.ndarray, rows: np.ndarray, cols: np.ndarray,
                     h00 + t * (h01 - h00) + s * (h11 - h01))
 
 
-def _grid_faces(nr: int, nc: int, base: np.ndarray) -> np.ndarray:
-    """Faces of an nr x nc block of samples whose vertex ids are ``base`` (nr, nc)."""
+def _grid_faces(base: np.ndarray) -> np.ndarray:
+    """Faces of a block of samples whose vertex ids are ``base`` (rows, columns)."""
     v00, v10 = base[:-1, :-1].ravel(), base[:-1, 1:].ravel()
     v01, v11 = base[1:, :-1].ravel(), base[1:, 1:].ravel()
     faces = np.empty((2 * len(v00), 3), dtype=np.int64)
@@ -129,7 +129,7 @@ def chunk_heightfield(vertices: np.ndarray, shape: tuple[int, int],
             ra = np.searchsorted(rows, [r0, r1])
             ca = np.searchsorted(cols, [c0, c1])
             base = level_base[level][ra[0]:ra[1] + 1, ca[0]:ca[1] + 1]
-            chunk_faces[level][c] = _grid_faces(*base.shape, base)
+            chunk_faces[level][c] = _grid_faces(base)
             if level:
                 coarse = _coarse_heights(heights, rows, cols, ii.ravel(), jj.ravel())
                 errors[c, level] = float(np.max(np.abs(coarse - heights[ii, jj].ravel())))

@@ -252,7 +252,7 @@ def _fill_frame(want, found, n, count, qsum, rest, fallback, q):
         q[w] = want[w, 2] - rest[w, 2]
     for w in range(4):
         if not found[n, w]:
-            if count == 3:
+            if count == 3:  # the plane: both neighbours less the diagonal wheel (FL-RR, FR-RL)
                 fill = qsum - 2.0 * q[3 - w]
             elif count > 0:
                 fill = qsum / count
@@ -295,6 +295,7 @@ def _fit_frame(want, x, y, hx, hy, rest, travel, position, rotation, suspension,
         q[w, 0] = want[w, 0]
         q[w, 1] = want[w, 1]
         q[w, 2] = want[w, 2] - rest[w, 2]
+    # The net's diagonals (wheel order FL, FR, RL, RR): RL to FR and RR to FL.
     a0, a1, a2 = q[1, 0] - q[2, 0], q[1, 1] - q[2, 1], q[1, 2] - q[2, 2]
     b0, b1, b2 = q[0, 0] - q[3, 0], q[0, 1] - q[3, 1], q[0, 2] - q[3, 2]
     nx, ny, nz = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
@@ -316,7 +317,7 @@ def _fit_frame(want, x, y, hx, hy, rest, travel, position, rotation, suspension,
         along_sum += suspension[w]
     z = (along_sum / 4.0 - x * nx - y * ny) / nz
     level = x * nx + y * ny + z * nz
-    top = -1e300
+    top = -math.inf
     for w in range(4):
         suspension[w] -= level
         top = max(top, suspension[w])

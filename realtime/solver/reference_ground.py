@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from realtime.solver.ground import GroundPose, GroundStats, edge_plane, frame_geometry
+from realtime.solver.layout import B_ACROSS, B_ALONG, B_CONTACT_Z, B_HEIGHT, BEST_SLOTS
 from realtime.solver.rigarrays import RigArrays
 from realtime.terrain import Terrain
 
@@ -112,10 +113,11 @@ class _ContactFinder:
         """Centre heights (k, 4), found mask and contact points (k, 4, 3) for ``rows``."""
         fx, fy, r, hw = self.fx[rows], self.fy[rows], self.r[rows], self.hw[rows]
         best = self._brute(wx, wy, fx, fy, r, hw)
-        ok = np.isfinite(best[..., 0])
-        d, u = best[..., 1], best[..., 2]
-        cpt = np.stack([wx + d * fx + u * fy, wy + d * fy - u * fx, best[..., 3]], axis=-1)
-        return np.where(ok, best[..., 0], 0.0), ok, cpt
+        ok = np.isfinite(best[..., B_HEIGHT])
+        d, u = best[..., B_ALONG], best[..., B_ACROSS]
+        cpt = np.stack([wx + d * fx + u * fy, wy + d * fy - u * fx, best[..., B_CONTACT_Z]],
+                       axis=-1)
+        return np.where(ok, best[..., B_HEIGHT], 0.0), ok, cpt
 
     def _brute(self, wx, wy, fx, fy, r, hw) -> np.ndarray:
         d, u = _pattern(*self.samples, r, hw, 1.0)
@@ -127,8 +129,10 @@ class _ContactFinder:
         value = np.where(hits.hit.reshape(sx.shape),
                          h + np.sqrt(np.maximum(r[..., None] ** 2 - d**2, 0.0)), -np.inf)
         k = np.argmax(value, axis=-1)[..., None]
-        pick = [np.take_along_axis(a, k, -1)[..., 0] for a in (value, d, u, h)]
-        return np.stack(pick, axis=-1)
+        best = np.empty((*value.shape[:-1], BEST_SLOTS))
+        for slot, a in ((B_HEIGHT, value), (B_ALONG, d), (B_ACROSS, u), (B_CONTACT_Z, h)):
+            best[..., slot] = np.take_along_axis(a, k, -1)[..., 0]
+        return best
 
 
 class _AdaptiveFinder(_ContactFinder):

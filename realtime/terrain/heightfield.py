@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from realtime.errors import FileFormatError
+from realtime.model.atomic import atomic_files
 from realtime.model.bounds import MAX_COORD, MAX_GRID_SAMPLES, MAX_GRID_SIDE, MAX_HEIGHT
 
 HEIGHTFIELD_FORMAT = 1
@@ -204,15 +205,13 @@ def load_npz(path: Path) -> HeightField:
 
 
 def save_npz(path: str | Path, field: HeightField) -> None:
-    """Write a heightfield (float32 heights, road cover as 8 bits, compressed)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp.npz")
+    """Write a heightfield (float32 heights, road cover as 8 bits, compressed), atomically."""
     extra = {} if field.road is None else {
         "road": np.round(np.clip(field.road, 0.0, 1.0) * 255.0).astype(np.uint8)}
-    np.savez_compressed(tmp, heights=field.heights.astype(np.float32),
-                        origin=np.array(field.origin), spacing=np.array(field.spacing),
-                        format=np.array(HEIGHTFIELD_FORMAT), **extra)
-    tmp.replace(path)
+    with atomic_files(path) as (tmp,):  # keeps the .npz suffix: numpy adds none
+        np.savez_compressed(tmp, heights=field.heights.astype(np.float32),
+                            origin=np.array(field.origin), spacing=np.array(field.spacing),
+                            format=np.array(HEIGHTFIELD_FORMAT), **extra)
 
 
 def load_png(path: Path, spacing: float, height_scale: float) -> HeightField:
