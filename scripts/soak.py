@@ -121,26 +121,22 @@ class Driver:
 
         app = self.app
         take_path = app.scene.take_path
-        before = len(app.recorder.finished)
+        before = len(app.recorder.log.entries)
         self.run(n - 1, Request(Act.SET_MODE, "play"), Request(Act.SELECT_VEHICLE, vehicle),
                  Request(Act.RECORD))
         if app.state.mode != "record" or app.recorder.session is None:
             self.failures.append(f"record: not recording after arming (mode {app.state.mode})")
         self.run(1, Request(Act.RECORD))
-        if len(app.recorder.finished) != before + 1:
+        if len(app.recorder.log.entries) != before + 1:
             self.failures.append("record: the recording did not become a take (count-down "
                                  "longer than the chunk?)")
             return
-        done = app.recorder.finished[-1]
+        done = app.recorder.log.entries[-1]
         saved = load_take(take_path).track(done["track"])
         if saved.active_take != done["take"] or journal_path(take_path).exists():
             self.failures.append(f"record: take {done['take']} of {done['track']} not saved "
                                  "or its journal left behind")
-        self.recordings += 1
-        # The app's run report keeps every recording's drive samples for the window tests
-        # (about 180 KB per 14 s recording, growing with recordings, not frames); the soak
-        # drops them so that only what the program itself keeps is measured.
-        done["drive"] = None
+        self.recordings += 1  # the run report keeps the newest two drives' samples only
 
     def edit(self, n: int, vehicle: int) -> None:
         """One edit cycle; the take on disk ends with one more key on the vehicle."""
