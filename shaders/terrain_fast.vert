@@ -20,6 +20,8 @@ out vec3 v_ambient;
 out float v_sun;
 out vec3 v_shadow;
 out float v_fog;
+// The same depth in terrain_sunlit, which draws these triangles again where this one did.
+invariant gl_Position;
 
 void main() {
     vec3 n = normalize(in_normal);

@@ -184,3 +184,40 @@ def test_the_fast_tiers_ground_beyond_the_edge_has_no_cracks_and_keeps_the_edge_
     finally:
         target.release()
         sv.release()
+
+
+def test_the_software_tier_taps_the_shadow_map_only_under_shadows_and_looks_the_same(gl):
+    """The software tier draws the terrain without the shadow tap but for the cells the
+    vehicles' shadows can reach, drawn first with it: the picture is the one the tap
+    everywhere gives, and the shadows in it come from those cells."""
+    scene = load_scene(Path(__file__).resolve().parents[1] / "scenes" / "default")
+    sv = SceneView(gl, scene, solve_scene(scene), shadow_size=1024)
+    renderer = sv.renderer
+    target = OffscreenTarget(gl, W, H, samples=0)
+    try:
+        renderer.apply_tier(tier_named("software"))
+        for frame in (40, 200):
+            view = sv.camera(f"follow:{scene.tracks[0].name}", frame, W / H)
+            images = {}
+            for name, patches in (("tap everywhere", False), ("patches", True),
+                                  ("no patch", True)):
+                renderer.shadow_patches = patches
+                if name == "no patch":  # the same draw with no cell taken for a shadow
+                    renderer.shadow_rects = lambda radius: np.zeros((0, 4))
+                renderer.upload(sv.frames.pose(frame))
+                renderer.render(view, target.fbo, (W, H))
+                images[name] = target.read().astype(int)
+                if name == "patches":
+                    patched = renderer.stats["terrain_shadow_triangles"]
+                    assert 0 < patched < 0.2 * renderer.stats["terrain_triangles"]
+                renderer.__dict__.pop("shadow_rects", None)
+            same = np.abs(images["patches"] - images["tap everywhere"]).max(axis=2)
+            # Ties in depth along chunk seams may resolve the other way: a pixel or two.
+            assert (same > 0).sum() <= 3 and same.max() <= 3
+            shadow = images["no patch"].sum(axis=2) - images["patches"].sum(axis=2)
+            assert (shadow > 30).sum() > 50, "no vehicle shadow on the ground"
+            assert (shadow < -3).sum() == 0  # a shadow only darkens
+    finally:
+        renderer.shadow_patches = True
+        target.release()
+        sv.release()

@@ -188,3 +188,45 @@ def test_mesh_terrain_chunks_hold_every_face_once():
     assert len(got) == len(want)
     assert {tuple(f) for f in got} == {tuple(f) for f in want}
     assert chunks.count.sum() == chunks.indices.size
+
+
+def test_cells_under_a_rectangle_are_their_chunks_triangles_that_meet_it(gl):
+    """The cells the software tier draws again with the shadow tap: every triangle of the
+    drawn chunks, at their levels, whose cell meets the rectangle, each once, no skirt."""
+    from realtime.render.meshes import TerrainMesh
+    from realtime.render.shaders import ShaderRegistry
+
+    field = _field(80, 100)
+    verts, faces = field.mesh_arrays()
+    shaders = ShaderRegistry(gl)
+    mesh = TerrainMesh(gl, verts, faces, shaders.get("terrain"), grid_shape=field.shape)
+    try:
+        chunks = mesh.chunks
+        ids = np.arange(chunks.chunk_count)[::-1][: chunks.chunk_count - 1]  # one not drawn
+        levels = ids % chunks.level_count
+        x0, y0 = field.extent[:2]
+        rects = np.array([[x0 + 3.3, y0 + 5.1, x0 + 21.2, y0 + 34.7],
+                          [x0 + 15.0, y0 + 30.0, x0 + 40.0, y0 + 52.0]])  # overlapping
+        got = mesh.cell_indices(ids, levels, rects).reshape(-1, 3)
+        want = set()
+        for c, level in zip(ids, levels, strict=True):
+            tri = chunks.indices[chunks.first[c, level]:][:chunks.count[c, level]].reshape(-1, 3)
+            pts = chunks.rows[tri, :3].astype(float)
+            lo, hi = pts.min(axis=1), pts.max(axis=1)
+            flat = (hi[:, 0] - lo[:, 0] > 1e-6) & (hi[:, 1] - lo[:, 1] > 1e-6)  # no skirt
+            meets = np.zeros(len(tri), bool)
+            for rx0, ry0, rx1, ry1 in rects:
+                meets |= (lo[:, 0] <= rx1) & (hi[:, 0] >= rx0) & (lo[:, 1] <= ry1) \
+                    & (hi[:, 1] >= ry0)
+            want |= {tuple(t) for t in tri[flat & meets]}
+        assert len(got) == len({tuple(t) for t in got}), "a cell drawn twice"
+        assert {tuple(t) for t in got} == want and len(want) > 100
+        # A terrain that is not a grid has no cells to pick.
+        rows = np.c_[verts, np.zeros_like(verts)]
+        other = TerrainMesh(gl, rows[:, :3], faces, shaders.get("terrain"))
+        assert other.cell_indices(np.arange(other.chunks.chunk_count),
+                                  np.zeros(other.chunks.chunk_count, int), rects) is None
+        other.release()
+    finally:
+        mesh.release()
+        shaders.release()

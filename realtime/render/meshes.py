@@ -277,14 +277,16 @@ class TerrainMesh:
         self.ibo = ctx.buffer(self.chunks.indices.tobytes())
         self.index_count = self.chunks.indices.size
         self.bounds = (np.asarray(vertices).min(axis=0), np.asarray(vertices).max(axis=0))
-        # Level error in units of the on-screen tolerance: height error and cell size.
-        self._level_error = np.maximum(self.chunks.errors / HEIGHT_TOLERANCE_PX,
-                                       self.chunks.spacing[None, :] / CELL_MAX_PX)
+        self._level_errors: dict[tuple[float, float], np.ndarray] = {}  # ``level_error``
         self.vao = self._vao(program)
+        # Indices gathered per frame (``draw_indices``) and a vertex array on them.
+        self.patch_ibo = ctx.buffer(reserve=64 * 1024, dynamic=True)
+        self._patch_vao: tuple[moderngl.Program, moderngl.VertexArray] | None = None
 
-    def _vao(self, program: moderngl.Program) -> moderngl.VertexArray:
+    def _vao(self, program: moderngl.Program,
+             ibo: moderngl.Buffer | None = None) -> moderngl.VertexArray:
         return self.ctx.vertex_array(
-            program, [(self.vbo, "3f 3f", "in_position", "in_normal")], self.ibo,
+            program, [(self.vbo, "3f 3f", "in_position", "in_normal")], ibo or self.ibo,
             index_element_size=4,
         )
 
@@ -292,9 +294,23 @@ class TerrainMesh:
         self.vao.release()
         self.vao = self._vao(program)
 
+    def level_error(self, cell_px: float = CELL_MAX_PX,
+                    height_px: float = HEIGHT_TOLERANCE_PX) -> np.ndarray:
+        """(C, L) each chunk's error at each level in units of the on-screen tolerance: its
+        height error over ``height_px``, its grid cell over ``cell_px``."""
+        key = (float(cell_px), float(height_px))
+        held = self._level_errors.get(key)
+        if held is None:
+            held = self._level_errors[key] = np.maximum(
+                self.chunks.errors / height_px, self.chunks.spacing[None, :] / cell_px)
+        return held
+
     def select(self, planes: np.ndarray | None = None, eye: np.ndarray | None = None,
-               fov_deg: float = 50.0, height_px: int = 720) -> tuple[np.ndarray, np.ndarray]:
-        """Visible chunk ids (V,) and their levels (V,) for a camera (all, finest, if None)."""
+               fov_deg: float = 50.0, height_px: int = 720, cell_px: float = CELL_MAX_PX,
+               error_px: float = HEIGHT_TOLERANCE_PX) -> tuple[np.ndarray, np.ndarray]:
+        """Visible chunk ids (V,) and their levels (V,) for a camera (all, finest, if None);
+        ``cell_px``: the most a grid cell may span on screen, ``error_px`` the most a level
+        may move the surface there."""
         chunks = self.chunks
         ids = np.arange(chunks.chunk_count)
         if planes is not None:
@@ -304,7 +320,7 @@ class TerrainMesh:
         nearest = np.clip(np.asarray(eye, float), chunks.lo[ids], chunks.hi[ids])
         distance = np.linalg.norm(nearest - np.asarray(eye, float), axis=1)
         ppm = pixels_per_metre(distance, fov_deg, height_px)
-        return ids, select_levels(self._level_error[ids], ppm, 1.0)
+        return ids, select_levels(self.level_error(cell_px, error_px)[ids], ppm, 1.0)
 
     def ranges(self, ids: np.ndarray, levels: np.ndarray) -> list[tuple[int, int]]:
         """Index ranges (first, count) for chunks at levels, touching ranges merged."""
@@ -319,20 +335,64 @@ class TerrainMesh:
                 merged.append([f, n])
         return [(f, n) for f, n in merged]
 
+    def cell_indices(self, ids: np.ndarray, levels: np.ndarray,
+                     rects: np.ndarray) -> np.ndarray | None:
+        """The triangles' indices (flat) of the cells that meet any of ``rects`` (R, 4: x0,
+        y0, x1, y1), among chunks ``ids`` drawn at ``levels``: each cell once, at its chunk's
+        level, so drawn again it covers exactly what its chunk drew there. None for a
+        terrain that is not a grid."""
+        grid = self.chunks.grid
+        if grid is None:
+            return None
+        drawn = np.full(self.chunks.chunk_count, -1, np.int64)
+        drawn[ids] = levels
+        firsts = []
+        for level in np.unique(levels).tolist():
+            for rect in rects:
+                first, chunk = grid.cells_in(level, rect)
+                firsts.append(first[drawn[chunk] == level])
+        if not firsts:
+            return np.zeros(0, np.uint32)
+        first = np.unique(np.concatenate(firsts))
+        return self.chunks.indices[(first[:, None] + np.arange(6)).ravel()]
+
     def draw(self, planes: np.ndarray | None = None, eye: np.ndarray | None = None,
              fov_deg: float = 50.0, height_px: int = 720,
              vao: moderngl.VertexArray | None = None) -> tuple[int, int]:
         """Draw what the camera sees (through ``vao``, another program on this mesh's
         buffers, if given); returns (triangles drawn, draw calls)."""
         ids, levels = self.select(planes, eye, fov_deg, height_px)
+        return self.draw_ranges(self.ranges(ids, levels), vao)
+
+    def draw_ranges(self, ranges: list[tuple[int, int]],
+                    vao: moderngl.VertexArray | None = None) -> tuple[int, int]:
+        """Draw index ranges (first, count); returns (triangles drawn, draw calls)."""
         vao = vao or self.vao
-        triangles, calls = 0, 0
-        for first, count in self.ranges(ids, levels):
+        triangles = 0
+        for first, count in ranges:
             vao.render(moderngl.TRIANGLES, vertices=count, first=first)
             triangles += count // 3
-            calls += 1
-        return triangles, calls
+        return triangles, len(ranges)
+
+    def draw_indices(self, indices: np.ndarray, program: moderngl.Program) -> tuple[int, int]:
+        """Draw triangles given by their indices (from ``cell_indices``) with ``program``;
+        returns (triangles drawn, draw calls)."""
+        if not len(indices):
+            return 0, 0
+        data = np.ascontiguousarray(indices, np.uint32).tobytes()
+        if len(data) > self.patch_ibo.size:
+            self.patch_ibo.orphan(max(len(data), 2 * self.patch_ibo.size))
+        self.patch_ibo.write(data)
+        if self._patch_vao is None or self._patch_vao[0] is not program:
+            if self._patch_vao is not None:
+                self._patch_vao[1].release()
+            self._patch_vao = (program, self._vao(program, self.patch_ibo))
+        self._patch_vao[1].render(moderngl.TRIANGLES, vertices=len(indices))
+        return len(indices) // 3, 1
 
     def release(self) -> None:
-        for obj in (self.vao, self.vbo, self.ibo):
+        if self._patch_vao is not None:
+            self._patch_vao[1].release()
+        for obj in (self.vao, self.vbo, self.ibo, self.patch_ibo):
             obj.release()
+

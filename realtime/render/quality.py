@@ -45,6 +45,10 @@ class Tier:
     # Panels sample the font atlas unfiltered (text on whole pixels looks the same; plot
     # lines lose a little smoothing): a third off their fill on a software rasteriser.
     panel_nearest: bool = False
+    # Multiplies the terrain's on-screen level-of-detail tolerances (grid cell size and
+    # height error, ``realtime.render.meshes``); the fast shading lights per vertex, so
+    # twice as large cells look the same there, for a third fewer triangles.
+    terrain_tolerance: float = 1.0
 
 
 TIERS = (
@@ -55,7 +59,7 @@ TIERS = (
     # Panels at 10 Hz: redrawing their text and plots costs a software rasteriser about as
     # much as the 3D view; kept in a texture, they cost one texel fetch per pixel.
     Tier("software", samples=0, fxaa=False, shadow_size=1024, terrain="fast", detail=0.6,
-         panel_hz=10.0, panel_nearest=True),
+         panel_hz=10.0, panel_nearest=True, terrain_tolerance=2.0),
 )
 FULL = TIERS[0]
 

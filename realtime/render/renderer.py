@@ -47,6 +47,8 @@ from realtime.render.frames import FramePose
 from realtime.render.lod import build_levels
 from realtime.render.meshes import (
     APRON_REACH_M,
+    CELL_MAX_PX,
+    HEIGHT_TOLERANCE_PX,
     INSTANCE_FLOATS,
     InstancedMesh,
     TerrainMesh,
@@ -68,8 +70,9 @@ from realtime.render.profile import PassTimer
 from realtime.render.quality import FULL, Tier
 from realtime.render.shaders import ShaderRegistry, set_uniforms
 
-PROGRAMS = ("mesh", "depth", "terrain", "terrain_fast", "line", "sky")
-STAT_NAMES = ("vehicle_triangles", "shadow_triangles", "terrain_triangles", "draw_calls",
+PROGRAMS = ("mesh", "depth", "terrain", "terrain_fast", "terrain_sunlit", "line", "sky")
+STAT_NAMES = ("vehicle_triangles", "shadow_triangles", "terrain_triangles",
+              "terrain_shadow_triangles", "draw_calls",
               "instances", "instances_drawn", "line_segments", "line_chunks",
               "line_chunks_drawn")
 LINE_LAYERS = {"intent": 2.2, "overlay": 1.0, "live": 1.4, "live_tip": 1.4, "edit": 2.0,
@@ -246,7 +249,15 @@ class SceneRenderer:
         # level-of-detail factor (1 = full detail). The defaults are full quality.
         self.terrain_shading = "full"
         self.detail = 1.0
-        self.terrain_fast_vao: moderngl.VertexArray | None = None
+        self.terrain_tolerance = 1.0  # multiplies the terrain's level-of-detail tolerances
+        # The fast shading's vertex arrays: with the shadow tap ("terrain_fast") and without
+        # ("terrain_sunlit", for the cells no vehicle's shadow can reach).
+        self.terrain_fast_vaos: dict[str, moderngl.VertexArray] = {}
+        # The fast tier taps the shadow map only on the cells under the vehicles' shadows
+        # (False: on the whole terrain, as the same picture costs more).
+        self.shadow_patches = True
+        # Bounding spheres in the sun's frustum and their vehicles (``_sort_instances``).
+        self._casters = (np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64))
         # The ground beyond the terrain's edge (none on the flat ground): buffers, and a
         # vertex array per terrain program.
         self.apron: dict[str, tuple] | None = None  # per terrain shading: buffers, sides
@@ -291,6 +302,7 @@ class SceneRenderer:
             self._set_shadow_size(size)
         self.terrain_shading = tier.terrain
         self.detail = float(tier.detail)
+        self.terrain_tolerance = float(tier.terrain_tolerance)
 
     # -- content ----------------------------------------------------------------------
 
@@ -307,10 +319,14 @@ class SceneRenderer:
         self.terrain = TerrainMesh(self.ctx, verts, faces, self.shaders.get("terrain"),
                                    grid_shape=shape)
         self._set_road(getattr(field, "road", None), field)
-        if self.terrain_fast_vao is not None:
-            self.terrain_fast_vao.release()
-        self.terrain_fast_vao = self.terrain._vao(self.shaders.get("terrain_fast"))
+        self._bind_fast_terrain()
         self._set_apron(None if terrain is None else terrain_ring(terrain))
+
+    def _bind_fast_terrain(self) -> None:
+        for vao in self.terrain_fast_vaos.values():
+            vao.release()
+        self.terrain_fast_vaos = {name: self.terrain._vao(self.shaders.get(name))
+                                  for name in ("terrain_fast", "terrain_sunlit")}
 
     def _set_apron(self, ring: list[np.ndarray] | None) -> None:
         """The ground continuing beyond the terrain's edge, flat at the edge height: one
@@ -369,7 +385,7 @@ class SceneRenderer:
         ``planes`` (all if None); returns (triangles, draw calls)."""
         if self.apron is None:
             return 0, 0
-        kind = "fast" if program_name == "terrain_fast" else "full"
+        kind = "full" if program_name == "terrain" else "fast"
         vao = self.apron_vaos.get(program_name)
         program = self.shaders.get(program_name)
         if vao is None or vao.program is not program:
@@ -457,8 +473,7 @@ class SceneRenderer:
                     level.rebind(color_prog, depth_prog)
             if self.terrain is not None:
                 self.terrain.rebind(self.shaders.get("terrain"))
-                self.terrain_fast_vao.release()
-                self.terrain_fast_vao = self.terrain._vao(self.shaders.get("terrain_fast"))
+                self._bind_fast_terrain()
             for batch, _ in self.line_layers.values():
                 batch.rebind(self.shaders.get("line"))
             self.sky_vao.release()
@@ -530,6 +545,7 @@ class SceneRenderer:
         stats = self.stats
         uploaded = self._uploaded if self.draw_vehicles else None
         if uploaded is None:
+            self._casters = (np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64))
             for group in self.groups:
                 for level in group.levels:
                     if level.count or level.shadow_count:
@@ -541,7 +557,9 @@ class SceneRenderer:
         ppm = pixels_per_metre(np.maximum(distance, 1e-3), fov_deg, height_px)
         level_of = select_levels(self._table["errors"], ppm, VEHICLE_TOLERANCE_PX).tolist()
         seen = spheres_visible(camera_planes, centre, radius)
-        casts = spheres_visible(light_planes, centre, radius).tolist()
+        casts = spheres_visible(light_planes, centre, radius)
+        self._casters = (centre[casts], radius[casts], self._table["vehicle"][casts])
+        casts = casts.tolist()
         stats["instances"] += len(level_of)
         stats["instances_drawn"] += int(seen.sum())
         seen = seen.tolist()
@@ -647,25 +665,29 @@ class SceneRenderer:
                 stats["vehicle_triangles"] += drawn
                 stats["draw_calls"] += drawn > 0
         timer.lap("vehicles")
-        vao = None
         self.road_texture.use(location=1)
+        tolerance = self.terrain_tolerance
+        ids, levels = self.terrain.select(camera_planes, eye, view.fov_deg, lod_height,
+                                          cell_px=CELL_MAX_PX * tolerance,
+                                          error_px=HEIGHT_TOLERANCE_PX * tolerance)
+        ranges = self.terrain.ranges(ids, levels)
         if self.terrain_shading == "fast":
-            self._set("terrain_fast", **common, u_ground_color=look.ground,
-                      u_slope_color=look.slope, u_road=1, u_road_origin=self.road_origin,
-                      u_road_extent=self.road_extent, u_road_linear=_linear(look.road),
-                      u_road_edge_linear=_linear(look.road_edge),
-                      u_grid_linear=_linear(look.grid), u_grid_strength=look.grid_strength)
-            vao = self.terrain_fast_vao
+            for name in self.terrain_fast_vaos:
+                self._set(name, **common, u_ground_color=look.ground,
+                          u_slope_color=look.slope, u_road=1, u_road_origin=self.road_origin,
+                          u_road_extent=self.road_extent, u_road_linear=_linear(look.road),
+                          u_road_edge_linear=_linear(look.road_edge),
+                          u_grid_linear=_linear(look.grid), u_grid_strength=look.grid_strength)
+            triangles, calls = self._draw_fast_terrain(ids, levels, ranges, shadow_radius,
+                                                       camera_planes)
         else:
             self._set("terrain", **common, u_ground_color=look.ground, u_slope_color=look.slope,
                       u_grid_color=look.grid, u_grid_strength=look.grid_strength, u_road=1,
                       u_road_origin=self.road_origin, u_road_extent=self.road_extent,
                       u_road_color=look.road, u_road_edge_color=look.road_edge)
-        triangles, calls = self.terrain.draw(camera_planes, eye, view.fov_deg, lod_height,
-                                             vao=vao)
-        apron, apron_calls = self._draw_apron("terrain_fast" if vao is not None else "terrain",
-                                              camera_planes)
-        triangles, calls = triangles + apron, calls + apron_calls
+            triangles, calls = self.terrain.draw_ranges(ranges)
+            apron, apron_calls = self._draw_apron("terrain", camera_planes)
+            triangles, calls = triangles + apron, calls + apron_calls
         stats["terrain_triangles"] += triangles
         stats["draw_calls"] += calls
         timer.lap("terrain")
@@ -697,6 +719,57 @@ class SceneRenderer:
             fbo.use()
         timer.lap("overlays")
 
+    def shadow_rects(self, shadow_radius: float) -> np.ndarray:
+        """(R, 4) ground rectangles (x0, y0, x1, y1, metres), one per vehicle in the sun's
+        frustum, that hold every shadow it can throw: its parts' bounding spheres swept away
+        from the sun down to the terrain's lowest point, widened by two shadow texels for
+        the filter."""
+        centre, radius, vehicle = self._casters
+        if not len(radius):
+            return np.zeros((0, 4))
+        sun = np.asarray(self.look.sun_dir, float)
+        sun = sun / np.linalg.norm(sun)
+        lowest = float(self.terrain.bounds[0][2]) if self.terrain is not None else 0.0
+        reach = np.maximum(centre[:, 2] + radius - lowest, 0.0) / max(sun[2], 0.05)
+        far = centre[:, :2] - sun[None, :2] * reach[:, None]
+        margin = radius + 4.0 * shadow_radius / self.shadow_size + 0.05
+        lo = np.minimum(centre[:, :2], far) - margin[:, None]
+        hi = np.maximum(centre[:, :2], far) + margin[:, None]
+        owners, which = np.unique(vehicle, return_inverse=True)
+        rects = np.empty((len(owners), 4))
+        rects[:, :2], rects[:, 2:] = np.inf, -np.inf
+        np.minimum.at(rects[:, :2], which, lo)
+        np.maximum.at(rects[:, 2:], which, hi)
+        return rects
+
+    def _draw_fast_terrain(self, ids: np.ndarray, levels: np.ndarray,
+                           ranges: list[tuple[int, int]], shadow_radius: float,
+                           planes: np.ndarray) -> tuple[int, int]:
+        """The fast terrain and the ground beyond its edge; returns (triangles, draw calls).
+
+        With ``shadow_patches`` the cells the vehicles' shadows can reach
+        (``shadow_rects``) are drawn first, with the shadow tap, at their chunk's level;
+        then the whole terrain without it, which the depth test keeps off those pixels (the
+        same triangles at the same depth): the picture of the shadowed shading everywhere,
+        at the cost of the sunlit one but for a few cells.
+        """
+        vaos = self.terrain_fast_vaos
+        rects = self.shadow_rects(shadow_radius) if self.shadow_patches else None
+        patches = None if rects is None else self.terrain.cell_indices(ids, levels, rects)
+        if patches is None:  # not a grid terrain, or patches off: the shadow tap everywhere
+            triangles, calls = self.terrain.draw_ranges(ranges, vaos["terrain_fast"])
+            apron, apron_calls = self._draw_apron("terrain_fast", planes)
+            return triangles + apron, calls + apron_calls
+        triangles, calls = self.terrain.draw_indices(patches, self.shaders.get("terrain_fast"))
+        self.stats["terrain_shadow_triangles"] += triangles
+        more, more_calls = self.terrain.draw_ranges(ranges, vaos["terrain_sunlit"])
+        # The ground beyond the edge takes the shadow tap where a shadow may leave the terrain.
+        lo, hi = self.terrain.bounds[0][:2], self.terrain.bounds[1][:2]
+        outside = bool(len(rects)) and bool(np.any((rects[:, :2] < lo) | (rects[:, 2:] > hi)))
+        apron, apron_calls = self._draw_apron("terrain_fast" if outside else "terrain_sunlit",
+                                              planes)
+        return triangles + more + apron, calls + more_calls + apron_calls
+
     def _set(self, name: str, **values: object) -> None:
         set_uniforms(self.shaders.get(name), **values)
 
@@ -709,8 +782,9 @@ class SceneRenderer:
             self.terrain.release()
         if self.road_texture is not None:
             self.road_texture.release()
-        if self.terrain_fast_vao is not None:
-            self.terrain_fast_vao.release()
+        for vao in self.terrain_fast_vaos.values():
+            vao.release()
+        self.terrain_fast_vaos = {}
         self._release_apron()
         for batch, _ in self.line_layers.values():
             batch.release()

@@ -26,6 +26,38 @@ MESH_CHUNK_M = 32.0  # chunk size for terrains that are not a grid
 
 
 @dataclass(frozen=True)
+class GridLayout:
+    """Where a grid terrain's cells lie in its index buffer, level by level.
+
+    ``xs`` (nx,) and ``ys`` (ny,) are the grid's column and row coordinates (metres,
+    increasing); per level ``rows[l]`` and ``cols[l]`` the grid indices it keeps, and for
+    each of its cells (between consecutive kept rows and columns) ``cell_first[l]`` the
+    first of the six indices of its two triangles and ``cell_chunk[l]`` its chunk.
+    """
+
+    xs: np.ndarray
+    ys: np.ndarray
+    rows: tuple[np.ndarray, ...]
+    cols: tuple[np.ndarray, ...]
+    cell_first: tuple[np.ndarray, ...]
+    cell_chunk: tuple[np.ndarray, ...]
+
+    def cells_in(self, level: int, rect: tuple[float, float, float, float]
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """First indices and chunks of the cells at ``level`` that meet ``rect`` (x0, y0,
+        x1, y1, metres), both flat."""
+        ry, cx = self.ys[self.rows[level]], self.xs[self.cols[level]]
+        a0 = max(int(np.searchsorted(ry, rect[1], "left")) - 1, 0)
+        a1 = min(int(np.searchsorted(ry, rect[3], "right")) - 1, len(ry) - 2)
+        b0 = max(int(np.searchsorted(cx, rect[0], "left")) - 1, 0)
+        b1 = min(int(np.searchsorted(cx, rect[2], "right")) - 1, len(cx) - 2)
+        if a1 < a0 or b1 < b0:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+        return (self.cell_first[level][a0:a1 + 1, b0:b1 + 1].ravel(),
+                self.cell_chunk[level][a0:a1 + 1, b0:b1 + 1].ravel())
+
+
+@dataclass(frozen=True)
 class ChunkedTerrain:
     """Vertex rows, indices and per-chunk draw ranges of a chunked terrain.
 
@@ -43,6 +75,7 @@ class ChunkedTerrain:
     count: np.ndarray
     errors: np.ndarray
     spacing: np.ndarray
+    grid: GridLayout | None = None  # where each chunk's cells lie (grid terrains only)
 
     @property
     def chunk_count(self) -> int:
@@ -116,6 +149,7 @@ def chunk_heightfield(vertices: np.ndarray, shape: tuple[int, int],
                                                                              len(cols)))
         offset += len(rows) * len(cols)
     errors = np.zeros((n_chunks, levels))
+    span = np.zeros((n_chunks, levels, 4), dtype=np.int64)  # kept rows and columns
     lo, hi = np.zeros((n_chunks, 3)), np.zeros((n_chunks, 3))
     chunk_faces: list[list[np.ndarray]] = [[None] * n_chunks for _ in range(levels)]
     edges: list[list[tuple]] = [[None] * n_chunks for _ in range(levels)]
@@ -129,6 +163,7 @@ def chunk_heightfield(vertices: np.ndarray, shape: tuple[int, int],
             ra = np.searchsorted(rows, [r0, r1])
             ca = np.searchsorted(cols, [c0, c1])
             base = level_base[level][ra[0]:ra[1] + 1, ca[0]:ca[1] + 1]
+            span[c, level] = (ra[0], ra[1], ca[0], ca[1])
             chunk_faces[level][c] = _grid_faces(*base.shape, base)
             if level:
                 coarse = _coarse_heights(heights, rows, cols, ii.ravel(), jj.ravel())
@@ -164,8 +199,31 @@ def chunk_heightfield(vertices: np.ndarray, shape: tuple[int, int],
     cell = max(abs(grid[0, 1, 0] - grid[0, 0, 0]), abs(grid[1, 0, 1] - grid[0, 0, 1]))
     spacing = cell * 2.0 ** np.arange(levels)
     all_rows = np.concatenate([rows_out, *skirt_rows]) if skirt_rows else rows_out
+    xs, ys = grid[0, :, 0], grid[:, 0, 1]
+    layout = None
+    if np.all(np.diff(xs) > 0) and np.all(np.diff(ys) > 0):
+        layout = _layout(xs, ys, level_rows, level_cols, span, first)
     return ChunkedTerrain(all_rows.astype("f4"), np.concatenate(index_blocks).astype("u4"),
-                          lo, hi, first, count, errors, spacing)
+                          lo, hi, first, count, errors, spacing, layout)
+
+
+def _layout(xs: np.ndarray, ys: np.ndarray, level_rows: list[np.ndarray],
+            level_cols: list[np.ndarray], span: np.ndarray, first: np.ndarray) -> GridLayout:
+    """Each level's cells: the first of their indices and their chunk (a chunk's block at a
+    level starts with its cells, two triangles each, row by row)."""
+    cell_first, cell_chunk = [], []
+    for level, (rows, cols) in enumerate(zip(level_rows, level_cols, strict=True)):
+        starts = np.zeros((len(rows) - 1, len(cols) - 1), np.int64)
+        chunk_of = np.zeros_like(starts)
+        for c, (r0, r1, c0, c1) in enumerate(span[:, level].tolist()):
+            across = c1 - c0
+            local = np.arange(r1 - r0)[:, None] * across + np.arange(across)[None, :]
+            starts[r0:r1, c0:c1] = first[c, level] + 6 * local
+            chunk_of[r0:r1, c0:c1] = c
+        cell_first.append(starts)
+        cell_chunk.append(chunk_of)
+    return GridLayout(xs.copy(), ys.copy(), tuple(level_rows), tuple(level_cols),
+                      tuple(cell_first), tuple(cell_chunk))
 
 
 def chunk_mesh(rows: np.ndarray, faces: np.ndarray, chunk_m: float = MESH_CHUNK_M

@@ -1,0 +1,1 @@
+#include "terrain_fast.vert"
