@@ -194,3 +194,35 @@ def test_window_panels_rebuild_on_input_and_show_true_colours(xvfb, tmp_path):
     x0, y0, x1, y1 = (int(v) for v in out["rects"][0])
     panel = (slice(y0 + 4, y1 - 4), slice(x0 + 4, x1 - 4))
     assert np.abs(shown[panel] - hidden[panel]).mean() > 10, "the panels are composited"
+
+
+def test_panels_drawn_again_only_where_they_changed_equal_a_whole_redraw(gl: moderngl.Context):
+    """A frame that moves one quad, recolours another and keeps the rest redraws only the
+    tiles they touch, and the layer is then what drawing that frame from scratch gives."""
+    size = (256, 128)
+    white = gl.texture((1, 1), 4, bytes([255, 255, 255, 255]))
+    registry = ShaderRegistry(gl)
+    layers = [PanelLayer(gl, registry), PanelLayer(gl, registry)]
+    try:
+        grey, red, blue = (90, 90, 90, 200), (255, 0, 0, 128), (0, 0, 255, 160)
+        kept = [(4, 4, 120, 60), (130, 8, 250, 120)]  # two translucent panels
+        before = _quads([*kept, (10, 10, 30, 20), (140, 20, 150, 30)], [grey, grey, red, blue],
+                        white.glo, size)
+        after = _quads([*kept, (14, 10, 34, 20), (140, 20, 150, 30)],
+                       [grey, grey, red, (0, 255, 0, 160)], white.glo, size)
+        layers[0].draw(before, size)
+        assert layers[0].dirty_rects == [(0, 0, *size)]  # the first draw is whole
+        layers[0].draw(after, size)
+        layers[1].draw(after, size)
+        dirty = layers[0].dirty_rects
+        assert 0 < sum(w * h for _, _, w, h in dirty) <= 0.25 * size[0] * size[1], dirty
+        images = [np.frombuffer(layer.texture.read(), np.uint8) for layer in layers]
+        assert np.array_equal(images[0], images[1])
+        layers[0].draw(after, size)  # nothing changed: nothing drawn again
+        assert layers[0].dirty_rects == []
+        assert np.array_equal(np.frombuffer(layers[0].texture.read(), np.uint8), images[1])
+    finally:
+        for layer in layers:
+            layer.release()
+        registry.release()
+        white.release()

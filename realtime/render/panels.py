@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+from dataclasses import dataclass, replace
 
 import moderngl
 import numpy as np
@@ -26,6 +27,11 @@ from realtime.render.shaders import ShaderRegistry, set_uniforms
 
 VERTEX_FORMAT = "2f 2f 4f1"  # imgui's ImDrawVert: position, uv, RGBA8 colour
 VERTEX_BYTES = 20
+DIRTY_TILE = 32  # pixels: what changed is drawn again in tiles this size
+MAX_DIRTY_RECTS = 24  # more runs of changed tiles than this: the whole texture again
+# Odd 64-bit multipliers: of a vertex's 5 words in its key, then of a triangle's 3 vertices.
+_KEY_WEIGHTS = (np.arange(1, 9, dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+                | np.uint64(1))
 
 
 class PanelLayer:
@@ -51,6 +57,8 @@ class PanelLayer:
         # pixels, overlapping ones merged so that no pixel is blended twice.
         self.blend_rects: list[tuple[int, int, int, int]] = []
         self.drawn = False  # something was drawn since the last resize
+        self._lists: list[_DrawnList] = []  # as last drawn, to find what changed
+        self.dirty_rects: list[tuple[int, int, int, int]] = []
 
     def _vao(self, name: str, buffers: bool) -> moderngl.VertexArray:
         program = self.registry.get(name)
@@ -86,32 +94,33 @@ class PanelLayer:
         return tex
 
     def draw(self, draw_data, size: tuple[int, int], nearest: bool = False) -> None:
-        """Draw one frame of imgui draw data into the texture (cleared first); ``size`` is
-        the window's framebuffer in pixels (imgui's display size times its scale).
+        """Draw one frame of imgui draw data into the texture; ``size`` is the window's
+        framebuffer in pixels (imgui's display size times its scale).
+
+        Only what changed since the last draw is drawn again: the triangles of this frame
+        that the last one did not have (vertices, clip rectangle, texture and window order
+        alike) and those it had that are gone mark tiles of ``DIRTY_TILE`` pixels; each run
+        of them is cleared and drawn again from every command that reaches it, in order, so
+        the texture is what a whole redraw gives. While driving, the numbers and the
+        playhead change and most of the panels' pixels do not.
 
         ``nearest`` samples imgui's textures (the font atlas) without filtering: glyphs lie
         on whole pixels, so text looks the same, and a software rasteriser fills the
         panels in about two thirds of the time (anti-aliased plot lines lose a little).
         """
         self._ensure(size)
-        self._filter = (moderngl.NEAREST, moderngl.NEAREST) if nearest else \
+        filter_ = (moderngl.NEAREST, moderngl.NEAREST) if nearest else \
             (moderngl.LINEAR, moderngl.LINEAR)
+        if filter_ != self._filter:
+            self._filter, self.drawn = filter_, False
         ctx = self.ctx
         width, height = self.size
         display = draw_data.display_size
         dw, dh = max(float(display.x), 1.0), max(float(display.y), 1.0)
         sx, sy = width / dw, height / dh  # framebuffer pixels per imgui unit (HiDPI: 2)
-        self.fbo.use()
-        ctx.viewport = (0, 0, width, height)
-        self.fbo.clear(0.0, 0.0, 0.0, 0.0)
-        ctx.enable_only(moderngl.BLEND)
-        # Premultiplied over (the shader premultiplies): colour over, alpha accumulated as
-        # coverage, a premultiplied result.
-        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
-        vao = self._vao("panels", True)
-        set_uniforms(vao.program, u_display=(dw, dh), u_texture=0)
+        lists: list[_DrawnList] = []
         rects = []
-        for commands in draw_data.cmd_lists:
+        for order, commands in enumerate(draw_data.cmd_lists):
             vtx_count, idx_count = commands.vtx_buffer.size(), commands.idx_buffer.size()
             if not vtx_count or not idx_count:
                 continue
@@ -119,12 +128,9 @@ class PanelLayer:
                                         vtx_count * VERTEX_BYTES)
             indices = ctypes.string_at(commands.idx_buffer.data_address(),
                                        idx_count * self.index_bytes)
-            for buf, data in ((self.vbo, vertices), (self.ibo, indices)):
-                if len(data) > buf.size:
-                    buf.orphan(max(len(data), 2 * buf.size))
-                buf.write(data)
             pos = np.frombuffer(vertices, np.float32).reshape(-1, 5)[:, :2]
             index = np.frombuffer(indices, np.uint16 if self.index_bytes == 2 else np.uint32)
+            drawn: list[tuple] = []
             for command in commands.cmd_buffer:
                 if not command.elem_count:
                     continue
@@ -134,17 +140,47 @@ class PanelLayer:
                 x1, y1 = min(x1, float(width)), min(y1, float(height))
                 if x1 <= x0 or y1 <= y0:
                     continue
-                ctx.scissor = (int(x0), int(height - y1), int(x1 - x0), int(y1 - y0))
-                self._texture(int(command.tex_ref.get_tex_id())).use(location=0)
-                vao.render(moderngl.TRIANGLES, vertices=command.elem_count,
-                           first=command.idx_offset)
-                # What this command can cover: its vertices' bounds inside its clip rect.
-                used = pos[index[command.idx_offset:command.idx_offset + command.elem_count]]
-                lo, hi = used.min(axis=0), used.max(axis=0)
-                rect = (max(float(lo[0]), clip.x), max(float(lo[1]), clip.y),
-                        min(float(hi[0]), clip.z), min(float(hi[1]), clip.w))
-                if rect[2] > rect[0] and rect[3] > rect[1]:
-                    rects.append(rect)
+                drawn.append(((x0, y0, x1, y1), (clip.x, clip.y, clip.z, clip.w),
+                              int(command.tex_ref.get_tex_id()), command.idx_offset,
+                              command.elem_count))
+            held = self._lists[order] if order < len(self._lists) else None
+            if held is not None and held.vertices == vertices and held.indices == indices \
+                    and held.commands == drawn:
+                lists.append(replace(held, changed=False))
+            else:
+                lists.append(_DrawnList(vertices, indices, drawn,
+                                        *_list_keys(vertices, pos, index, drawn, order,
+                                                    (sx, sy)), changed=True))
+            # What each command can cover: its triangles' bounds inside its clip rect.
+            rects += lists[-1].covers
+        dirty = self._dirty(lists)
+        self._lists = lists
+        self.fbo.use()
+        ctx.viewport = (0, 0, width, height)
+        if dirty == [(0, 0, width, height)]:  # a whole redraw
+            self.fbo.clear(0.0, 0.0, 0.0, 0.0)
+        else:
+            for rect in dirty:
+                self.fbo.clear(0.0, 0.0, 0.0, 0.0, viewport=rect)
+        ctx.enable_only(moderngl.BLEND)
+        # Premultiplied over (the shader premultiplies): colour over, alpha accumulated as
+        # coverage, a premultiplied result.
+        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        vao = self._vao("panels", True)
+        set_uniforms(vao.program, u_display=(dw, dh), u_texture=0)
+        whole = dirty == [(0, 0, width, height)]
+        for drawn_list in lists:
+            draws, indices = self._draws(drawn_list, dirty, whole)
+            if not draws:
+                continue
+            for buf, data in ((self.vbo, drawn_list.vertices), (self.ibo, indices)):
+                if len(data) > buf.size:
+                    buf.orphan(max(len(data), 2 * buf.size))
+                buf.write(data)
+            for tex, first, count, scissor in draws:
+                self._texture(tex).use(location=0)
+                ctx.scissor = scissor
+                vao.render(moderngl.TRIANGLES, vertices=count, first=first)
         ctx.scissor = None
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
         ctx.enable_only(moderngl.NOTHING)
@@ -152,6 +188,56 @@ class PanelLayer:
         self.blend_rects = _merged([(x0 * sx, y0 * sy, x1 * sx, y1 * sy)
                                     for x0, y0, x1, y1 in rects], width, height)
         self.drawn = True
+        self.dirty_rects = dirty
+
+    def _draws(self, drawn: _DrawnList, dirty: list[tuple[int, int, int, int]], whole: bool
+               ) -> tuple[list[tuple[int, int, int, tuple]], bytes]:
+        """What to draw of one list: (texture, first index, count, scissor) per draw, and
+        the index buffer's bytes. A whole redraw draws each command in its clip rectangle;
+        otherwise each command draws, in each dirty rectangle it reaches, only its
+        triangles that reach it (in their order: the same pixels, a few times fewer
+        vertices)."""
+        height = self.size[1]
+        if whole:
+            return [(tex, first, count, _cut(px, height, dirty)[0])
+                    for px, _, tex, first, count in drawn.commands
+                    if _cut(px, height, dirty)], drawn.indices
+        dtype = np.uint16 if self.index_bytes == 2 else np.uint32
+        index = np.frombuffer(drawn.indices, dtype)
+        draws, parts, cursor, start = [], [], 0, 0
+        for px, _, tex, first, count in drawn.commands:
+            boxes = drawn.boxes[start:start + count // 3]
+            start += count // 3
+            for scissor in _cut(px, height, dirty):
+                x, y, w, h = scissor
+                reach = (boxes[:, 0] <= x + w) & (boxes[:, 2] >= x) \
+                    & (boxes[:, 1] <= height - y) & (boxes[:, 3] >= height - y - h)
+                if not reach.any():
+                    continue
+                part = index[first:first + count].reshape(-1, 3)[reach].ravel()
+                draws.append((tex, cursor, len(part), scissor))
+                parts.append(part)
+                cursor += len(part)
+        return draws, (np.concatenate(parts).tobytes() if parts else b"")
+
+    def _dirty(self, lists: list[_DrawnList]) -> list[tuple[int, int, int, int]]:
+        """GL rectangles (x, y, w, h) to draw again: runs of the tiles that the triangles
+        which came or went since the last draw touch; the whole texture after a resize, a
+        change in the number of windows, or where most of it changed."""
+        width, height = self.size
+        whole = [(0, 0, width, height)]
+        if not self.drawn or len(lists) != len(self._lists):
+            return whole
+        changed = [np.zeros((0, 4))]
+        for now, before in zip(lists, self._lists, strict=True):
+            if now.changed:
+                changed.append(now.boxes[~np.isin(now.keys, before.keys)])
+                changed.append(before.boxes[~np.isin(before.keys, now.keys)])
+        dirty = _tile_runs(np.concatenate(changed), width, height)
+        area = sum(w * h for _, _, w, h in dirty)
+        if len(dirty) > MAX_DIRTY_RECTS or area > 0.5 * width * height:
+            return whole
+        return dirty
 
     def covers(self, x: float, y: float) -> bool:
         """Whether a window point (imgui's units: pixels, y down) lies on a panel as last
@@ -201,6 +287,105 @@ class PanelLayer:
         self._filters.clear()
         self.vbo.release()
         self.ibo.release()
+
+
+@dataclass(frozen=True)
+class _DrawnList:
+    """One imgui draw list as last drawn: its bytes, its commands (framebuffer clip, imgui
+    clip, texture, first index, count), a key and framebuffer box (x0, y0, x1, y1, y
+    down) per triangle, and what each command can cover (imgui units, y down)."""
+
+    vertices: bytes
+    indices: bytes
+    commands: list[tuple]
+    keys: np.ndarray
+    boxes: np.ndarray
+    covers: list[tuple[float, float, float, float]]
+    changed: bool
+
+
+def _list_keys(vertices: bytes, pos: np.ndarray, index: np.ndarray, commands: list[tuple],
+               order: int, scale: tuple[float, float]
+               ) -> tuple[np.ndarray, np.ndarray, list[tuple[float, float, float, float]]]:
+    """Keys (T,) of a list's triangles, from their vertices (position, uv, colour), their
+    command's clip rectangle and texture and the list's place in the order (a window
+    brought to the front is drawn again where it overlaps others); their boxes (T, 4)
+    inside the clip, in framebuffer pixels; and per command the bounds of its triangles
+    inside its clip (imgui units), where it has any."""
+    counts = np.array([count // 3 for *_, count in commands], np.int64)
+    if not counts.sum():
+        return np.zeros(0, np.uint64), np.zeros((0, 4)), []
+    words = np.frombuffer(vertices, np.uint32).reshape(-1, 5)
+    vertex_key = (words.astype(np.uint64) * _KEY_WEIGHTS[:5]).sum(axis=1, dtype=np.uint64)
+    tri = np.concatenate([index[first:first + 3 * n] for (*_, first, _), n
+                          in zip(commands, counts.tolist(), strict=True)]).reshape(-1, 3)
+    salts = np.array([hash((clip, tex, order)) & 0xFFFFFFFFFFFF
+                      for _, clip, tex, _, _ in commands], np.uint64)
+    keys = (vertex_key[tri] * _KEY_WEIGHTS[5:8]).sum(axis=1, dtype=np.uint64) \
+        ^ np.repeat(salts, counts)
+    clips = np.repeat(np.array([clip for _, clip, *_ in commands], float), counts, axis=0)
+    corners = pos[tri]
+    units = np.concatenate([np.maximum(corners.min(axis=1), clips[:, :2]),
+                            np.minimum(corners.max(axis=1), clips[:, 2:])], axis=1)
+    kept = counts > 0
+    starts = (np.cumsum(counts) - counts)[kept]
+    bounds = np.concatenate([np.minimum.reduceat(units[:, :2], starts, axis=0),
+                             np.maximum.reduceat(units[:, 2:], starts, axis=0)], axis=1)
+    covers = [(x0, y0, x1, y1) for x0, y0, x1, y1 in bounds.tolist() if x1 > x0 and y1 > y0]
+    return keys, units * np.array([*scale, *scale]), covers
+
+
+def _tile_runs(boxes: np.ndarray, width: int, height: int) -> list[tuple[int, int, int, int]]:
+    """GL rectangles (x, y, w, h) covering the ``DIRTY_TILE`` tiles that boxes (pixels, y
+    down, x0 y0 x1 y1) touch: runs of tiles along each row, runs of rows with the same
+    columns merged."""
+    boxes = boxes[(boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])]
+    if not len(boxes):
+        return []
+    tile = DIRTY_TILE
+    nx, ny = -(-width // tile), -(-height // tile)
+    x0 = np.clip(np.floor(boxes[:, 0] - 1) // tile, 0, nx - 1).astype(int)
+    y0 = np.clip(np.floor(boxes[:, 1] - 1) // tile, 0, ny - 1).astype(int)
+    x1 = np.clip(np.ceil(boxes[:, 2] + 1) // tile, 0, nx - 1).astype(int) + 1
+    y1 = np.clip(np.ceil(boxes[:, 3] + 1) // tile, 0, ny - 1).astype(int) + 1
+    flat = np.concatenate([y0 * (nx + 1) + x0, y0 * (nx + 1) + x1, y1 * (nx + 1) + x0,
+                           y1 * (nx + 1) + x1])
+    marks = np.bincount(flat, np.repeat([1.0, -1.0, -1.0, 1.0], len(x0)), (ny + 1) * (nx + 1))
+    tiles = marks.reshape(ny + 1, nx + 1).cumsum(axis=0).cumsum(axis=1)[:ny, :nx] > 0.5
+    step = np.diff(np.pad(tiles, ((0, 0), (1, 1))).astype(np.int8), axis=1)
+    rows_on, cols_on = np.nonzero(step == 1)  # row by row, in order along each row
+    cols_off = np.nonzero(step == -1)[1]
+    by_row: dict[int, set[tuple[int, int]]] = {}
+    for row, c0, c1 in zip(rows_on.tolist(), cols_on.tolist(), cols_off.tolist(), strict=True):
+        by_row.setdefault(row, set()).add((c0, c1))
+    open_runs: dict[tuple[int, int], int] = {}  # (first, end column) -> first row
+    spans: list[tuple[int, int, int, int]] = []  # columns and rows, tiles, y down
+    for row in sorted({*by_row, *(r + 1 for r in by_row)}):
+        runs = by_row.get(row, set())
+        for run in [r for r in open_runs if r not in runs]:
+            spans.append((run[0], run[1], open_runs.pop(run), row))
+        for run in runs:
+            open_runs.setdefault(run, row)
+    out = []
+    for c0, c1, r0, r1 in spans:
+        px0, px1 = c0 * tile, min(c1 * tile, width)
+        py0, py1 = r0 * tile, min(r1 * tile, height)
+        out.append((px0, height - py1, px1 - px0, py1 - py0))
+    return out
+
+
+def _cut(clip: tuple[float, float, float, float], height: int,
+         dirty: list[tuple[int, int, int, int]]) -> list[tuple[int, int, int, int]]:
+    """GL scissors (x, y, w, h) of a command's clip rectangle (pixels, y down) inside each
+    dirty rectangle it meets."""
+    x0, y0 = int(clip[0]), int(height - clip[3])
+    x1, y1 = x0 + int(clip[2] - clip[0]), y0 + int(clip[3] - clip[1])
+    out = []
+    for x, y, w, h in dirty:
+        a0, b0, a1, b1 = max(x0, x), max(y0, y), min(x1, x + w), min(y1, y + h)
+        if a1 > a0 and b1 > b0:
+            out.append((a0, b0, a1 - a0, b1 - b0))
+    return out
 
 
 def _merged(rects: list[tuple[float, float, float, float]], width: int, height: int
