@@ -94,6 +94,9 @@ class EventQueue:
         self._close = False
         glfw.set_key_callback(window, self._on_key)
         glfw.set_char_callback(window, self._on_char)
+        # The cursor as its motion events leave it (asking glfw costs a round trip to the X
+        # server each frame): asked once here.
+        self._cursor = tuple(float(v) for v in glfw.get_cursor_pos(window))
         glfw.set_cursor_pos_callback(window, self._on_cursor)
         glfw.set_mouse_button_callback(window, self._on_button)
         glfw.set_scroll_callback(window, self._on_scroll)
@@ -119,6 +122,7 @@ class EventQueue:
             self.sink.char_callback(window, char)
 
     def _on_cursor(self, window: Any, x: float, y: float) -> None:
+        self._cursor = (float(x), float(y))
         if self.sink is not None:
             self.sink.mouse_callback(window, x, y)
 
@@ -146,7 +150,7 @@ class EventQueue:
 
     def drain(self) -> FrameEvents:
         """Every event since the last call; the queue is empty afterwards."""
-        x, y = glfw.get_cursor_pos(self.window)
+        x, y = self._cursor
         held = frozenset(b for b in (glfw.MOUSE_BUTTON_LEFT, glfw.MOUSE_BUTTON_RIGHT,
                                      glfw.MOUSE_BUTTON_MIDDLE)
                          if glfw.get_mouse_button(self.window, b) == glfw.PRESS)

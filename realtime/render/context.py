@@ -47,17 +47,32 @@ def display_problem() -> str | None:
 
 @dataclass
 class Window:
-    """A glfw window and the moderngl context wrapping its GL context."""
+    """A glfw window and the moderngl context wrapping its GL context.
+
+    The framebuffer's size is asked of the display once and then kept from glfw's
+    framebuffer-size events: asking costs a round trip to the X server (a millisecond
+    under load), and the window loop needs it every frame.
+    """
 
     handle: Any
     ctx: moderngl.Context
+    _size: tuple[int, int] | None = None
 
-    @property
-    def framebuffer_size(self) -> tuple[int, int]:
+    def __post_init__(self) -> None:
         import glfw
 
         width, height = glfw.get_framebuffer_size(self.handle)
-        return int(width), int(height)
+        self._size = (int(width), int(height))
+
+        def resized(_window: Any, width: int, height: int) -> None:
+            self._size = (int(width), int(height))
+
+        self._on_resize = resized  # glfw keeps no reference of its own
+        glfw.set_framebuffer_size_callback(self.handle, resized)
+
+    @property
+    def framebuffer_size(self) -> tuple[int, int]:
+        return self._size
 
     def should_close(self) -> bool:
         import glfw
