@@ -213,6 +213,7 @@ class _InputSink:
 
     def resize_callback(self, window, width, height) -> None:
         self.ui.input_seen = True
+        self.ui.window_size = (int(width), int(height))
         self.backend.resize_callback(window, width, height)
 
 
@@ -227,6 +228,7 @@ class Ui:
 
     def __init__(self, window: Window, events: EventQueue, registry=None,
                  clock=time.perf_counter) -> None:
+        import glfw
         from imgui_bundle import imgui, implot
         from imgui_bundle.python_backends.glfw_backend import GlfwRenderer
 
@@ -250,6 +252,9 @@ class Ui:
         style.frame_rounding = 4.0
         self.backend = GlfwRenderer(window.handle, attach_callbacks=False)
         self.window = window
+        # The window's size in imgui's units, kept from resize events (``_begin_frame``).
+        self.window_size = tuple(int(v) for v in glfw.get_window_size(window.handle))
+        self._frame_at = 0.0  # glfw time of the last rebuild
         self.clock = clock  # seconds; the panel rate is judged on it
         self._owns_registry = registry is None
         self.registry = registry if registry is not None else ShaderRegistry(window.ctx)
@@ -315,7 +320,7 @@ class Ui:
             _signature(view, panels), now, self.mouse
         self.rebuilds += 1
         imgui = self.imgui
-        self.backend.process_inputs()
+        self._begin_frame()
         imgui.new_frame()
         out: list[Any] = []
         if panels:
@@ -333,6 +338,22 @@ class Ui:
         self.covered_rows = int(Timeline.HEIGHT * size[1] / max(float(data.display_size.y),
                                                                 1.0)) if panels else 0
         return out
+
+    def _begin_frame(self) -> None:
+        """What the glfw backend's ``process_inputs`` sets (display size, framebuffer
+        scale, time since the last frame), from the sizes kept from resize events rather
+        than asked of the X server (two round trips a rebuild)."""
+        import glfw
+
+        io = self.imgui.get_io()
+        width, height = self.window_size
+        fb_width, fb_height = self.window.framebuffer_size
+        io.display_size = self.imgui.ImVec2(float(width), float(height))
+        io.display_framebuffer_scale = self.imgui.ImVec2(
+            *((fb_width / width, fb_height / height) if width > 0 and height > 0 else (1.0, 1.0)))
+        now = glfw.get_time()
+        io.delta_time = max(now - self._frame_at, 1e-3) if self._frame_at else 1.0 / 60.0
+        self._frame_at = now
 
     def _overlay(self, view: UiView, panels: bool) -> None:
         imgui = self.imgui
