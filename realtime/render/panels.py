@@ -4,10 +4,10 @@ On a software rasteriser the panels (translucent windows full of text and plots)
 about as much as the 3D view, yet most frames they show what they showed a moment ago.
 :class:`PanelLayer` draws a frame of imgui draw data into a window-sized texture with
 premultiplied alpha, only when the panels are rebuilt (the window's ``Ui`` decides
-when), and :meth:`composite` blends it over the window every frame, one textured
-rectangle per group of overlapping panels (on llvmpipe's fast 2D path). ``rects`` are the
-panels' screen rectangles (pixels, y down) as last drawn, for telling whether the mouse
-is over them.
+when) and then only where they changed, and :meth:`composite` blends it over the window
+every frame, one textured rectangle per group of overlapping panels (on llvmpipe's fast 2D
+path). ``rects`` are the panels' screen rectangles (pixels, y down) as last drawn, for
+telling whether the mouse is over them.
 
 The draw data is read duck-typed (imgui-bundle's ``ImDrawData``): nothing here imports
 imgui.
@@ -145,12 +145,12 @@ class PanelLayer:
                               command.elem_count))
             held = self._lists[order] if order < len(self._lists) else None
             if held is not None and held.vertices == vertices and held.indices == indices \
-                    and held.commands == drawn:
+                    and held.commands == drawn and held.scale == (sx, sy):
                 lists.append(replace(held, changed=False))
             else:
                 lists.append(_DrawnList(vertices, indices, drawn,
                                         *_list_keys(vertices, pos, index, drawn, order,
-                                                    (sx, sy)), changed=True))
+                                                    (sx, sy)), scale=(sx, sy), changed=True))
             # What each command can cover: its triangles' bounds inside its clip rect.
             rects += lists[-1].covers
         dirty = self._dirty(lists)
@@ -301,6 +301,7 @@ class _DrawnList:
     keys: np.ndarray
     boxes: np.ndarray
     covers: list[tuple[float, float, float, float]]
+    scale: tuple[float, float]  # framebuffer pixels per imgui unit the boxes were made at
     changed: bool
 
 
