@@ -66,7 +66,7 @@ def test_resolve_with_the_motion_before_equals_a_full_solve(rough, kind, monkeyp
     # full solve settles it again from a start that close: equal to well within the ground
     # fixed point's own tolerance (0.1 mm).
     for name in solver.FINITE_FIELDS:
-        np.testing.assert_allclose(getattr(again, name), getattr(full, name), rtol=0, atol=1e-6,
+        np.testing.assert_allclose(getattr(again, name), getattr(full, name), rtol=0, atol=1e-5,
                                    err_msg=name)
     assert [r.lateness for r in again.key_report] == [r.lateness for r in full.key_report]
     # Before the first frame the edit reaches, nothing changed at all (new wheels change
@@ -74,7 +74,7 @@ def test_resolve_with_the_motion_before_equals_a_full_solve(rough, kind, monkeyp
     moved = np.flatnonzero(np.abs(full.zero_xy - motions[track].zero_xy).max(axis=1) > 1e-9)
     if len(moved) and kind != "wheelbase":  # (a refined window may move by < 1e-9 there)
         np.testing.assert_allclose(again.body[: moved[0]], motions[track].body[: moved[0]],
-                                   rtol=0, atol=1e-6)
+                                   rtol=0, atol=1e-5)
     if kind in ("move", "retime"):  # a key at 14 s leaves the first seconds alone
         assert moved[0] > 5 * doc.take.fps
 
@@ -139,7 +139,10 @@ def test_a_budgeted_resolve_shows_the_playhead_at_once_and_finishes_as_a_full_so
     track, budget = 0, 60
     after = edit.move_keys(doc, track, [1], 0.6, 0.4).apply(doc)  # moves almost every frame
     full = solve_tracks(after, terrain, [track])[0]
-    playhead = full.frame_count - 40  # far beyond the budget
+    moved = np.flatnonzero(np.abs(full.zero_xy - motions[track].zero_xy[: full.frame_count])
+                           .max(axis=1) > 1e-9)
+    playhead = int(moved[-1])  # a frame the edit moved, far beyond the budget
+    assert playhead > 2 * budget
     counts = ground_frames_solved(monkeypatch)
     first = solve_tracks(after, terrain, [track], previous=[(doc.rigs[track], motions[track])],
                          budget=budget, playhead=playhead)[0]

@@ -150,7 +150,7 @@ def test_the_run_on_is_capped(monkeypatch):
 
     monkeypatch.setattr(solver, "SETTLE_CAP", 1.0)
     s = scenario("hairpin")
-    hurried = tuple(replace(k, t=k.t * 0.5) for k in s.keys)
+    hurried = tuple(replace(k, t=k.t * 0.4) for k in s.keys)  # (at 0.5 it lands within 1 s)
     m = solver.solve(s.rig, hurried)
     assert m.frame_count == int(hurried[-1].t * 24) + 1 + 24
     assert any("still moving" in line for line in solver.settle_report([m], [hurried]))

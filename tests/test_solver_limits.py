@@ -44,21 +44,23 @@ def test_binding_limits_are_respected_on_every_frame() -> None:
     assert ms.limit_frames()["speed"] > 0
 
 
-def test_hairpin_swings_wide_rejoins_and_reports_lateness() -> None:
+def test_hairpin_stays_close_rejoins_and_reports_lateness() -> None:
     m = solve(SEDAN, HAIRPIN)
     steer_frames = np.flatnonzero(m.limit_flags & LIMIT_STEER)
-    # The hairpin turns left around a centre near (-3.5, 0): a car that cannot steer
-    # tightly enough stays farther from it than the intent (wide, never inside).
+    # The hairpin turns left around a centre near (-3.5, 0), tighter than the sedan can
+    # steer. The closest motion it can make cuts inside before the apex and runs outside
+    # after it, and leaves the intent by little (the stepping tracker alone swung metres
+    # wide).
     centre = np.array([-3.5, 0.0])
-    wide = np.linalg.norm(m.zero_xy[steer_frames] - centre, axis=1)
+    radius = np.linalg.norm(m.zero_xy[steer_frames] - centre, axis=1)
     intent = np.linalg.norm(m.intent_xy[steer_frames] - centre, axis=1)
-    assert np.mean(wide - intent) > 0.5
-    assert np.all(np.linalg.norm(m.zero_xy - centre, axis=1)[steer_frames] > 2.0)
+    assert np.min(radius - intent) < -0.05 and np.max(radius - intent) > 0.05
+    assert np.max(np.linalg.norm(m.zero_xy - m.intent_xy, axis=1)) < 0.75
     # Rejoined well before the end: the last second is on the intent.
     tail = m.time > m.time[-1] - 1.0
     assert np.max(np.linalg.norm(m.zero_xy[tail] - m.intent_xy[tail], axis=1)) < 1e-3
     report = {r.index: r for r in m.key_report}
-    assert report[2].miss > 1.0  # it could not reach the hairpin's apex key
+    assert 0.0 < report[2].miss < 0.75  # it passes near the hairpin's apex key, not on it
     assert report[4].lateness < 0.05 and report[4].miss < 0.01
 
 

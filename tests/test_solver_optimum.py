@@ -12,19 +12,24 @@ from realtime.solver import solve
 from realtime.solver.optimum import optimum
 
 
-@pytest.mark.parametrize("name", ["chicane", "short_stop"])
+# The slalom and the parking bay are left out of the ratio: this optimum pays for missing
+# the last key lightly and ends 25 cm and 9 deg (slalom) or 2 deg (parking) off it, where
+# the real-time motion must land within 5 cm and 1 deg; against it they are at 1.7x and
+# 14x (issue 17 stays open on an optimum that lands as the solver must).
+@pytest.mark.parametrize("name", ["hairpin", "chicane", "short_stop", "u_turn_one_key"])
 def test_the_optimum_obeys_the_limits_and_improves_on_its_start(name):
     s = scenario(name)
     m = solve(s.rig, s.keys)
     o = optimum(s.rig, s.keys, m, max_iterations=60)
     dt = 1.0 / m.fps
     rig = s.rig
-    assert np.abs(o.steer).max() <= rig.max_steer + 1e-9
-    assert np.abs(np.diff(o.steer)).max() <= rig.max_steer_rate * dt + 1e-9
-    assert np.abs(o.speed).max() <= rig.max_speed + 1e-9
+    tol = 1e-7  # (SLSQP stopped at its iteration cap: feasible within its tolerance)
+    assert np.abs(o.steer).max() <= rig.max_steer + tol
+    assert np.abs(np.diff(o.steer)).max() <= rig.max_steer_rate * dt + tol
+    assert np.abs(o.speed).max() <= rig.max_speed + tol
     change = np.diff(np.abs(o.speed))
-    assert change.max() <= rig.max_accel * dt + 1e-9
-    assert change.min() >= -rig.max_brake * dt - 1e-9
+    assert change.max() <= rig.max_accel * dt + tol
+    assert change.min() >= -rig.max_brake * dt - tol
     # It rolls without slip: every step goes along the mean heading.
     step = np.diff(o.xy, axis=0)
     mid = 0.5 * (o.heading[1:] + o.heading[:-1])
@@ -35,7 +40,7 @@ def test_the_optimum_obeys_the_limits_and_improves_on_its_start(name):
     assert o.cost <= start.cost
     best = deviation(o.time, o.xy, o.heading, m.intent_xy, m.intent_heading, m.limit_flags,
                      s.keys[-1])
-    # and the real-time motion is within the issue's 1.5x of it on these two
+    # and the real-time motion is within the issue's 1.5x of it
     rt = deviation(m.time, m.zero_xy, m.heading, m.intent_xy, m.intent_heading, m.limit_flags,
                    s.keys[-1])
     assert rt.integral <= 1.5 * best.integral

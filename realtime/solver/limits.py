@@ -113,7 +113,7 @@ from realtime.solver.layout import (
     ZS_X,
     ZS_Y,
 )
-from realtime.solver.refine import optimise, step_state, window_cost
+from realtime.solver.refine import COARSE_STRIDE, refine_window, step_state, window_cost
 from realtime.solver.search import bracket
 
 REJOIN_DISTANCE = 5e-4  # m
@@ -139,8 +139,8 @@ SHADOW_OFFSET = 0.01  # m: a reference bent less than this still counts as the i
 OFFSET_EPS = 1e-6  # m: reference offsets below this are the intent itself
 EPS = 1e-7
 AT_LIMIT = 1e-6  # relative: a state within this of a limit is at it
-ITERATIONS = 60  # at most, per refinement window, with the rate limits soft
-HARD_ITERATIONS = 20  # and then hard
+ITERATIONS = 60  # at most, per refinement window, on the coarse grid with the rate
+# limits soft (per penalty; refine.py: then on it with them hard, then on every frame)
 SKIP_ERROR = 0.05  # m: a window the tracker keeps this close to the intent is left as it is
 REJOIN_WEIGHT = 20.0  # s: how much the window's end state counts, where it rejoins
 STOP_WEIGHT = 500.0  # s: and where it must land on a stop
@@ -584,17 +584,19 @@ def _intent_breaks_limits(frm: np.ndarray, j: int, lim: np.ndarray, dt: float) -
 
 
 @njit(cache=True, inline="always")
-def _quiet_end(frm: np.ndarray, lim: np.ndarray, j0: int, tail: int, dt: float) -> int:
+def _quiet_end(frm: np.ndarray, lim: np.ndarray, j0: int, tail: int, lead: int,
+               dt: float) -> int:
     """The first frame from j0 that is ``tail`` frames past the intent's last break of a
-    limit (from there the intent is feasible, and a refined motion can hand back to the
-    tracker on it), or the last frame."""
+    limit and ``lead`` frames before its next (from there the intent is feasible, so a
+    refined motion can hand back to the tracker on it, and the next window has room to
+    prepare for what comes), or the last frame."""
     frames = frm.shape[1]
     b, bad = j0, j0
     while b < frames - 1:
         if _intent_breaks_limits(frm, b, lim, dt):
             bad = b
-        if b > bad + tail:
-            return b
+        if b > bad + tail + lead:
+            return b - lead
         b += 1
     return b
 
@@ -640,7 +642,7 @@ def _window_target(frm: np.ndarray, out: np.ndarray, on: np.ndarray, snap: np.nd
         px, py, ph, _, _, _, _ = _lookup(table, n, stops[run + 1], state)
         target[Q_X], target[Q_Y] = px, py
         target[Q_HEADING] = ph
-        target[Q_SPEED], target[Q_STEER] = 0.0, out[Z_STEER, b]
+        target[Q_SPEED], target[Q_STEER] = 0.0, math.nan  # (any steering at rest)
         return True
     target[Q_X], target[Q_Y], target[Q_HEADING] = frm[I_X, b], frm[I_Y, b], frm[I_HEADING, b]
     target[Q_SPEED] = abs(frm[I_SPEED, b])
@@ -731,8 +733,8 @@ def _try_window(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray,
     weight = STOP_WEIGHT if stop else REJOIN_WEIGHT
     if _largest_error(zs, q, steps) <= SKIP_ERROR:
         return False  # as close as a capture's tolerance already: left as it is
-    before, after, _ = optimise(zs, us, steps, q, target, weight, gear, lim, dt, scratch,
-                                iterations, HARD_ITERATIONS)
+    before, after, _ = refine_window(zs, us, steps, q, target, weight, gear, lim, dt, scratch,
+                                     iterations)
     if stop and after < before:
         after = _come_to_rest(zs, us, steps, gear, lim, dt, q, target, weight)
     if not (after < before and (not stop or _lands(zs, steps, target, out, b))):
@@ -828,7 +830,7 @@ def _refine(frm: np.ndarray, lim: np.ndarray, table: np.ndarray, n: int, stops: 
         a = _window_start(out, on, j, floor, lead)
         gear = 1.0 if out[Z_SPEED, j] > 0.0 else -1.0
         whole = _stretch_end(out, on, j, frames)
-        part = min(_quiet_end(frm, lim, j, tail, dt), whole)
+        part = min(_quiet_end(frm, lim, j, tail, lead, dt), whole)
         b = part
         if not _attempt(frm, a, part, gear, lim, table, n, stops, run_dir, run_rests,
                         feasible, marginal, dt, out, flags, on, snap, window, scratch, keep,
@@ -838,6 +840,15 @@ def _refine(frm: np.ndarray, lim: np.ndarray, table: np.ndarray, n: int, stops: 
                                          snap, window, scratch, keep, state, iterations):
                 b = whole
         floor, j = b, b + 1
+
+
+@njit(cache=True, inline="always")
+def _leaves_intent(out: np.ndarray, on: np.ndarray) -> bool:
+    """The tracker leaves the intent somewhere while moving (so there is a stretch to refine)."""
+    for j in range(1, out.shape[1]):
+        if not on[j] and _moving(out, j):
+            return True
+    return False
 
 
 @njit(cache=True, inline="always")
@@ -873,7 +884,7 @@ def _ends_as_well(out: np.ndarray, seed: np.ndarray, settled: int, seed_settled:
     return miss <= max(was, LAND_MISS) and turn <= max(turned, LAND_HEADING)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def integrate_zero_rig(
     dt: float,
     intent: np.ndarray,  # (V, FRAME_ROWS, F): the intent block's frames (I_* rows)
@@ -897,9 +908,12 @@ def integrate_zero_rig(
     snap = np.zeros((frames, ZS_SLOTS))
     window = (np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
               np.zeros((frames + 1, 3)), np.zeros(Q_SLOTS))
-    scratch = (np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
-               np.zeros((frames, U_SLOTS)), np.zeros((frames, U_SLOTS, Q_SLOTS)),
-               np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)))
+    coarse = frames // COARSE_STRIDE + 1
+    scratch = ((np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
+                np.zeros((frames, U_SLOTS)), np.zeros((frames, U_SLOTS, Q_SLOTS)),
+                np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS))),
+               (np.zeros((coarse + 1, Q_SLOTS)), np.zeros((coarse, U_SLOTS)),
+                np.zeros((coarse + 1, 3)), np.zeros((frames, U_SLOTS))))
     keep = (np.zeros((ZERO_ROWS, frames)), np.zeros(frames, np.int64),
             np.zeros(frames, dtype=np.bool_), np.zeros((frames, ZS_SLOTS)))
     refine_state = np.empty(ZS_SLOTS)
@@ -926,7 +940,7 @@ def integrate_zero_rig(
         last_run = int(frm[I_RUN, frames - 1])
         end = stops[v, last_run + 1]
         settled[v] = _settled(out[v], snap, last_run, end)
-        if iterations > 0 and not on[frames - 1]:
+        if iterations > 0 and _leaves_intent(out[v], on):
             # (every window _refine keeps lands no worse than the motion before it, so the
             # whole lands no worse than the tracker's)
             _refine(frm, lim, table, n, stops[v], run_dir[v], run_rests[v], feasible,

@@ -12,22 +12,29 @@ from the tracker's motion:
 
 over the window's frames, ``q, theta`` the intent at matched time, ``z_n`` the whole state at
 the window's last frame and ``target`` where the car must be there (the intent's state
-where it rejoins, at rest on the stop key where it stops). The state is ``(x, y, psi,
-speed, steer)`` (slots ``Q_*``, speed as a magnitude along the window's one gear) and the
-controls are the speed's and the steering's change per frame (``U_*``), so every limit is
-a bound on a control: ``-brake dt <= du_speed <= accel dt`` and ``0 <= speed <= max_speed``,
-``|du_steer| <= rate dt`` and ``|steer| <= max_steer``. The steps are the rig's own exact
-arcs (:func:`realtime.solver.kinematics.advance`), so the result is a motion the rig can
-make, with no lateral slip.
+where it rejoins, at rest on the stop key with any steering where it stops). The state is
+``(x, y, psi, speed, steer)`` (slots ``Q_*``, speed as a magnitude along the window's one
+gear) and the controls are the speed's and the steering's change per frame (``U_*``), so
+every limit is a bound on a control: ``-brake dt <= du_speed <= accel dt`` and
+``0 <= speed <= max_speed``, ``|du_steer| <= rate dt`` and ``|steer| <= max_steer``. The
+steps are the rig's own exact arcs (:func:`realtime.solver.kinematics.advance`), so the
+result is a motion the rig can make, with no lateral slip.
 
 The method is iterative LQR (Gauss-Newton differential dynamic programming) with box
 constraints on the controls solved exactly per step (a 2-D box QP), as in Tassa, Mansard
 and Todorov, "Control-limited differential dynamic programming" (ICRA 2014): a backward
 pass of local quadratic models, then a forward pass along the exact dynamics that tries
 every step of a short line search and keeps the best, only where the cost falls. The rate
-limits are penalties in the first passes (the active set then moves freely, so the steps
-are long) and hard bounds in the last. So the result is never worse than the tracker's
-motion it starts from.
+limits are penalties in the first passes, growing stiffer in turn (``PENALTIES``: the
+active set then moves freely, so the steps are long, and the last solution is so near the
+limits that clamping it to them changes little), and hard bounds in the last. So the
+result is never worse than the tracker's motion it starts from.
+
+A window is solved from coarse to fine (:func:`refine_window`): first on every
+``COARSE_STRIDE``-th frame, where a pass costs that much less, so the many passes a motion
+far from the tracker's needs are cheap; then that solution, spread over the frames, takes
+a few passes on every frame, which remove the small drift between one arc per coarse step
+and one per frame.
 """
 
 from __future__ import annotations
@@ -61,8 +68,16 @@ HEADING_WEIGHT = 0.05  # heading error, per wheelbase of lateral error
 CONTROL_WEIGHT = 1e-4  # s^4: cost of accelerating 1 m/s^2 (or turning 1 wheelbase rad/s)
 SPEED_SCALE = 1.0  # s: speed error at the end, per metre of position error
 STEPS = (1.0, 0.5, 0.2, 0.05)  # line search
-PENALTY = 10.0  # m^2 s per squared relative excess over a rate limit (soft while solving)
+PENALTIES = (10.0, 1000.0)  # m^2 s per squared relative excess over a rate limit,
+# in turn, while the limits are soft (each solution nearer the limits, the last so near that
+# clamping it to them changes little)
+HARD = math.inf  # the penalty that stands for hard limits (bounds on the controls)
+RETRY_MU = 1e-4  # relative regularisation, at least, after a pass that gained nothing
 MIN_GAIN = 1e-4  # relative: an iteration that gains less than this ends the search
+COARSE_STRIDE = 4  # frames per step of the coarse grid
+COARSE_MIN_STEPS = 8  # a window shorter than this many coarse steps is solved on frames
+COARSE_HARD_ITERATIONS = 40  # passes on the coarse grid with the rate limits hard
+FINE_ITERATIONS = 15  # passes on every frame (hard), after the coarse grid
 
 
 @njit(cache=True, inline="always")
@@ -77,13 +92,13 @@ def step_state(z: np.ndarray, ua: float, ur: float, gear: float, wb: float, dt: 
 
 
 @njit(cache=True, inline="always")
-def _box(z: np.ndarray, lim: np.ndarray, dt: float, hard: bool) -> tuple:
+def _box(z: np.ndarray, lim: np.ndarray, dt: float, penalty: float) -> tuple:
     """The controls' bounds at state z: (ua_lo, ua_hi, ur_lo, ur_hi); the rate limits
-    (acceleration, braking, steering rate) only where ``hard`` (else they are penalised)."""
+    (acceleration, braking, steering rate) only where they are HARD (else penalised)."""
     m, s = z[Q_SPEED], z[Q_STEER]
     brake, accel = lim[L_MAX_BRAKE] * dt, lim[L_MAX_ACCEL] * dt
     top, rate = lim[L_MAX_STEER], lim[L_MAX_STEER_RATE] * dt
-    if not hard:
+    if penalty != HARD:
         brake, accel, rate = math.inf, math.inf, math.inf
     ua_lo = max(-brake, -m)
     ua_hi = max(min(accel, lim[L_MAX_SPEED] - m), ua_lo)
@@ -93,24 +108,27 @@ def _box(z: np.ndarray, lim: np.ndarray, dt: float, hard: bool) -> tuple:
 
 
 @njit(cache=True, inline="always")
-def _penalty(ua: float, ur: float, lim: np.ndarray, dt: float) -> tuple:
+def _penalty(ua: float, ur: float, lim: np.ndarray, dt: float, penalty: float) -> tuple:
     """The soft rate limits' cost at controls (ua, ur), with its gradient and (Gauss-Newton)
-    Hessian diagonal: PENALTY per squared relative excess over each limit."""
+    Hessian diagonal: ``penalty`` per squared relative excess over each limit (none where
+    they are HARD: the controls are then within them)."""
     cost, g0, g1, h0, h1 = 0.0, 0.0, 0.0, 0.0, 0.0
+    if penalty == HARD:
+        return cost, g0, g1, h0, h1
     rate = lim[L_MAX_STEER_RATE] * dt
     over = abs(ur) - rate
     if over > 0.0:
-        w = PENALTY / (rate * rate)
+        w = penalty / (rate * rate)
         cost += w * over * over
         g1 = 2.0 * w * over * (1.0 if ur > 0.0 else -1.0)
         h1 = 2.0 * w
     accel, brake = lim[L_MAX_ACCEL] * dt, lim[L_MAX_BRAKE] * dt
     if ua > accel:
-        w = PENALTY / (accel * accel)
+        w = penalty / (accel * accel)
         cost += w * (ua - accel) ** 2
         g0, h0 = 2.0 * w * (ua - accel), 2.0 * w
     elif ua < -brake:
-        w = PENALTY / (brake * brake)
+        w = penalty / (brake * brake)
         cost += w * (ua + brake) ** 2
         g0, h0 = 2.0 * w * (ua + brake), 2.0 * w
     return cost, g0, g1, h0, h1
@@ -204,13 +222,13 @@ def _terminal_cost(z: np.ndarray, target: np.ndarray, weight: float, wb: float) 
     dx, dy = z[Q_X] - target[Q_X], z[Q_Y] - target[Q_Y]
     dh = z[Q_HEADING] - target[Q_HEADING]
     dm = SPEED_SCALE * (z[Q_SPEED] - target[Q_SPEED])
-    ds = z[Q_STEER] - target[Q_STEER]
+    ds = 0.0 if math.isnan(target[Q_STEER]) else z[Q_STEER] - target[Q_STEER]
     return weight * (dx * dx + dy * dy + wb * wb * (dh * dh + ds * ds) + dm * dm)
 
 
 @njit(cache=True)
 def window_cost(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.ndarray,
-                weight: float, lim: np.ndarray, dt: float) -> float:
+                weight: float, lim: np.ndarray, dt: float, penalty: float = HARD) -> float:
     """The cost of states zs (n + 1, Q_SLOTS) under controls us (n, U_SLOTS) against the
     intent q (n + 1, 3: x, y, heading per frame) and the end target (Q_SLOTS,)."""
     wb = lim[L_WHEELBASE]
@@ -220,7 +238,7 @@ def window_cost(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: n
     for k in range(1, n + 1):
         total += _state_cost(zs[k], q[k, 0], q[k, 1], q[k, 2], wh, dt)
         ua, ur = us[k - 1, U_ACCEL], us[k - 1, U_RATE]
-        total += ca * ua * ua + cr * ur * ur + _penalty(ua, ur, lim, dt)[0]
+        total += ca * ua * ua + cr * ur * ur + _penalty(ua, ur, lim, dt, penalty)[0]
     return total + _terminal_cost(zs[n], target, weight, wb)
 
 
@@ -230,7 +248,7 @@ def _rollout(zs: np.ndarray, us: np.ndarray, n: int, gear: float, lim: np.ndarra
     """States from zs[0] under the controls, each clamped to its bounds on the way."""
     wb = lim[L_WHEELBASE]
     for k in range(n):
-        ua_lo, ua_hi, ur_lo, ur_hi = _box(zs[k], lim, dt, True)
+        ua_lo, ua_hi, ur_lo, ur_hi = _box(zs[k], lim, dt, HARD)
         us[k, U_ACCEL] = min(max(us[k, U_ACCEL], ua_lo), ua_hi)
         us[k, U_RATE] = min(max(us[k, U_RATE], ur_lo), ur_hi)
         step_state(zs[k], us[k, U_ACCEL], us[k, U_RATE], gear, wb, dt, zs[k + 1])
@@ -238,8 +256,8 @@ def _rollout(zs: np.ndarray, us: np.ndarray, n: int, gear: float, lim: np.ndarra
 
 @njit(cache=True)
 def _backward(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.ndarray,
-              weight: float, gear: float, lim: np.ndarray, dt: float, mu: float, hard: bool,
-              gains: np.ndarray, feedback: np.ndarray) -> bool:
+              weight: float, gear: float, lim: np.ndarray, dt: float, mu: float,
+              penalty: float, gains: np.ndarray, feedback: np.ndarray) -> bool:
     """The backward pass: per step the feed-forward gains (n, U_SLOTS) and feedback
     (n, U_SLOTS, Q_SLOTS) of the local quadratic model; False where it is not convex."""
     wb = lim[L_WHEELBASE]
@@ -261,9 +279,11 @@ def _backward(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.
     vx[Q_Y] = tw * (z[Q_Y] - target[Q_Y])
     vx[Q_HEADING] = tw * wb * wb * (z[Q_HEADING] - target[Q_HEADING])
     vx[Q_SPEED] = tw * SPEED_SCALE * SPEED_SCALE * (z[Q_SPEED] - target[Q_SPEED])
-    vx[Q_STEER] = tw * wb * wb * (z[Q_STEER] - target[Q_STEER])
     vxx[Q_X, Q_X] = vxx[Q_Y, Q_Y] = tw
-    vxx[Q_HEADING, Q_HEADING] = vxx[Q_STEER, Q_STEER] = tw * wb * wb
+    vxx[Q_HEADING, Q_HEADING] = tw * wb * wb
+    if not math.isnan(target[Q_STEER]):  # (NaN: any steering will do there)
+        vx[Q_STEER] = tw * wb * wb * (z[Q_STEER] - target[Q_STEER])
+        vxx[Q_STEER, Q_STEER] = tw * wb * wb
     vxx[Q_SPEED, Q_SPEED] = tw * SPEED_SCALE * SPEED_SCALE
     for k in range(n, 0, -1):
         # the state cost at frame k joins V_k
@@ -310,7 +330,7 @@ def _backward(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.
                 for m in range(POSE_ROWS):
                     acc += b[m, r] * va[m, c]
                 qux[r, c] = acc
-        _, p0, p1, ph0, ph1 = _penalty(ua, ur, lim, dt)
+        _, p0, p1, ph0, ph1 = _penalty(ua, ur, lim, dt, penalty)
         qu0 = 2.0 * ca * ua + p0
         qu1 = 2.0 * cr * ur + p1
         h00, h01, h11 = 2.0 * ca + ph0, 0.0, 2.0 * cr + ph1
@@ -329,7 +349,7 @@ def _backward(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.
         h11 += mu * (h11 + 1e-9)
         if h00 <= 0.0 or h00 * h11 - h01 * h01 <= 0.0:
             return False
-        ua_lo, ua_hi, ur_lo, ur_hi = _box(zs[j], lim, dt, hard)
+        ua_lo, ua_hi, ur_lo, ur_hi = _box(zs[j], lim, dt, penalty)
         k0, k1, free0, free1 = _box_qp(h00, h01, h11, qu0, qu1, ua_lo - ua, ua_hi - ua,
                                        ur_lo - ur, ur_hi - ur)
         gains[j, 0], gains[j, 1] = k0, k1
@@ -365,7 +385,7 @@ def _backward(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.
 
 @njit(cache=True)
 def _forward(zs: np.ndarray, us: np.ndarray, n: int, gains: np.ndarray, feedback: np.ndarray,
-             step: float, gear: float, lim: np.ndarray, dt: float, hard: bool,
+             step: float, gear: float, lim: np.ndarray, dt: float, penalty: float,
              znew: np.ndarray, unew: np.ndarray) -> None:
     """The forward pass: the policy's controls along the exact dynamics, within bounds."""
     wb = lim[L_WHEELBASE]
@@ -377,7 +397,7 @@ def _forward(zs: np.ndarray, us: np.ndarray, n: int, gains: np.ndarray, feedback
             dz = znew[k, c] - zs[k, c]
             ua += feedback[k, 0, c] * dz
             ur += feedback[k, 1, c] * dz
-        ua_lo, ua_hi, ur_lo, ur_hi = _box(znew[k], lim, dt, hard)
+        ua_lo, ua_hi, ur_lo, ur_hi = _box(znew[k], lim, dt, penalty)
         unew[k, U_ACCEL] = min(max(ua, ua_lo), ua_hi)
         unew[k, U_RATE] = min(max(ur, ur_lo), ur_hi)
         step_state(znew[k], unew[k, U_ACCEL], unew[k, U_RATE], gear, wb, dt, znew[k + 1])
@@ -385,30 +405,30 @@ def _forward(zs: np.ndarray, us: np.ndarray, n: int, gains: np.ndarray, feedback
 
 @njit(cache=True)
 def _iterate(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.ndarray,
-             weight: float, gear: float, lim: np.ndarray, dt: float, hard: bool,
+             weight: float, gear: float, lim: np.ndarray, dt: float, penalty: float,
              work_z: np.ndarray, work_u: np.ndarray, gains: np.ndarray, feedback: np.ndarray,
              iterations: int) -> tuple:
     """Up to ``iterations`` passes from the motion (zs, us), improved in place; the rate
-    limits hard (bounds) or soft (penalties). Returns (cost, passes made)."""
-    cost = window_cost(zs, us, n, q, target, weight, lim, dt)
+    limits HARD (bounds) or soft (that penalty). Returns (cost, passes made)."""
+    cost = window_cost(zs, us, n, q, target, weight, lim, dt, penalty)
     mu = 1e-6
     it = 0
     while it < iterations:
         it += 1
-        if not _backward(zs, us, n, q, target, weight, gear, lim, dt, mu, hard, gains,
+        if not _backward(zs, us, n, q, target, weight, gear, lim, dt, mu, penalty, gains,
                          feedback):
-            mu *= 10.0
+            mu = max(mu * 10.0, RETRY_MU)
             if mu > 1e6:
                 break
             continue
         best, best_step = cost, 0.0
         for step in STEPS:  # every step is tried (a rollout costs little beside the pass)
-            _forward(zs, us, n, gains, feedback, step, gear, lim, dt, hard, work_z, work_u)
-            trial = window_cost(work_z, work_u, n, q, target, weight, lim, dt)
+            _forward(zs, us, n, gains, feedback, step, gear, lim, dt, penalty, work_z, work_u)
+            trial = window_cost(work_z, work_u, n, q, target, weight, lim, dt, penalty)
             if trial < best:
                 best, best_step = trial, step
         if best < cost:
-            _forward(zs, us, n, gains, feedback, best_step, gear, lim, dt, hard, work_z,
+            _forward(zs, us, n, gains, feedback, best_step, gear, lim, dt, penalty, work_z,
                      work_u)
             gain = (cost - best) / max(cost, 1e-12)
             zs[: n + 1] = work_z[: n + 1]
@@ -418,7 +438,7 @@ def _iterate(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.n
             if gain < MIN_GAIN:
                 break
         else:
-            mu *= 10.0
+            mu = max(mu * 10.0, RETRY_MU)
             if mu > 1e6:
                 break
     return cost, it
@@ -430,30 +450,100 @@ def optimise(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.n
              soft_iterations: int, hard_iterations: int) -> tuple:
     """Improve the window's controls us (n, U_SLOTS) from the start state zs[0] in place;
     zs (n + 1, Q_SLOTS) is rolled out from them first and holds the result's states.
-    First with the rate limits soft (penalties: the active set moves freely, so the passes
-    take long steps), then back within them (the last policy's feedback keeps the clamped
-    motion on the soft motion's track) and on with them hard, from that or from the start
-    motion, whichever costs less. Returns (cost before, cost after, passes)."""
+    First with the rate limits soft (each of PENALTIES in turn, up to ``soft_iterations``
+    passes each: the active set moves freely, so the passes take long steps), then back
+    within them (the last policy's feedback keeps the clamped motion on the soft motion's
+    track) and on with them HARD, from that or from the start motion, whichever costs
+    less. Returns (cost before, cost after, passes)."""
     work_z, work_u, gains, feedback, seed_z, seed_u = work
     _rollout(zs, us, n, gear, lim, dt)
     first = window_cost(zs, us, n, q, target, weight, lim, dt)
     seed_z[: n + 1] = zs[: n + 1]
     seed_u[:n] = us[:n]
-    _, soft = _iterate(zs, us, n, q, target, weight, gear, lim, dt, False, work_z, work_u,
-                       gains, feedback, soft_iterations)
-    if _backward(zs, us, n, q, target, weight, gear, lim, dt, 1e-9, False, gains, feedback):
-        gains[:n] = 0.0
-        _forward(zs, us, n, gains, feedback, 0.0, gear, lim, dt, True, work_z, work_u)
-    else:
-        work_z[: n + 1] = zs[: n + 1]
-        work_u[:n] = us[:n]
-        _rollout(work_z, work_u, n, gear, lim, dt)
-    if window_cost(work_z, work_u, n, q, target, weight, lim, dt) < first:
-        zs[: n + 1] = work_z[: n + 1]
-        us[:n] = work_u[:n]
-    else:
-        zs[: n + 1] = seed_z[: n + 1]
-        us[:n] = seed_u[:n]
-    cost, hard = _iterate(zs, us, n, q, target, weight, gear, lim, dt, True, work_z, work_u,
+    passes = 0
+    if soft_iterations > 0:
+        for penalty in PENALTIES:
+            _, made = _iterate(zs, us, n, q, target, weight, gear, lim, dt, penalty, work_z,
+                               work_u, gains, feedback, soft_iterations)
+            passes += made
+        if _backward(zs, us, n, q, target, weight, gear, lim, dt, 1e-9, PENALTIES[-1], gains,
+                     feedback):
+            gains[:n] = 0.0
+            _forward(zs, us, n, gains, feedback, 0.0, gear, lim, dt, HARD, work_z, work_u)
+        else:
+            work_z[: n + 1] = zs[: n + 1]
+            work_u[:n] = us[:n]
+            _rollout(work_z, work_u, n, gear, lim, dt)
+        if window_cost(work_z, work_u, n, q, target, weight, lim, dt) < first:
+            zs[: n + 1] = work_z[: n + 1]
+            us[:n] = work_u[:n]
+        else:
+            zs[: n + 1] = seed_z[: n + 1]
+            us[:n] = seed_u[:n]
+    cost, made = _iterate(zs, us, n, q, target, weight, gear, lim, dt, HARD, work_z, work_u,
                           gains, feedback, hard_iterations)
-    return first, cost, soft + hard
+    return first, cost, passes + made
+
+
+@njit(cache=True, inline="always")
+def _coarsen(zs: np.ndarray, q: np.ndarray, first: int, nc: int, stride: int, zc: np.ndarray,
+             uc: np.ndarray, qc: np.ndarray) -> None:
+    """Every ``stride``-th frame from ``first`` as the coarse grid's states, intent and
+    controls (the speed's and steering's change over ``stride`` frames)."""
+    for k in range(nc + 1):
+        j = first + k * stride
+        zc[k, :] = zs[j]
+        qc[k, :] = q[j]
+        if k < nc:
+            uc[k, U_ACCEL] = zs[j + stride, Q_SPEED] - zs[j, Q_SPEED]
+            uc[k, U_RATE] = zs[j + stride, Q_STEER] - zs[j, Q_STEER]
+
+
+@njit(cache=True, inline="always")
+def _spread(zs: np.ndarray, us: np.ndarray, uc: np.ndarray, first: int, nc: int, stride: int,
+            gear: float, lim: np.ndarray, dt: float) -> None:
+    """The coarse controls spread evenly over their frames and rolled out on every frame
+    (the frames before ``first`` keep theirs). Speed and steering then change linearly
+    over each coarse step as they did in it, so every frame keeps the limits the coarse
+    step kept; the pose drifts a little from the coarse one (a coarse step is one arc, its
+    frames several), which the passes on every frame then take out."""
+    for k in range(nc):
+        for i in range(stride):
+            us[first + k * stride + i, U_ACCEL] = uc[k, U_ACCEL] / stride
+            us[first + k * stride + i, U_RATE] = uc[k, U_RATE] / stride
+    _rollout(zs, us, first + nc * stride, gear, lim, dt)
+
+
+@njit(cache=True)
+def refine_window(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.ndarray,
+                  weight: float, gear: float, lim: np.ndarray, dt: float, scratch: tuple,
+                  iterations: int) -> tuple:
+    """:func:`optimise` from coarse to fine: first on every ``COARSE_STRIDE``-th frame (a
+    pass there costs that much less, so it can take the many passes a motion far from
+    its seed needs), then a few passes on every frame from that solution spread over the
+    frames (:func:`_spread`), or from the seed where that ends no better than the seed.
+    ``iterations`` is the coarse grid's soft passes per penalty (the fine grid's where the
+    window is too short to coarsen). Returns (cost before, cost after, fine-frame passes'
+    worth of work)."""
+    work, coarse = scratch
+    zc, uc, qc, seed_u = coarse
+    nc = n // COARSE_STRIDE
+    if nc < COARSE_MIN_STEPS:
+        return optimise(zs, us, n, q, target, weight, gear, lim, dt, work, iterations,
+                        FINE_ITERATIONS)
+    first = n - nc * COARSE_STRIDE  # (the frames before it keep the seed's controls)
+    _rollout(zs, us, n, gear, lim, dt)
+    before = window_cost(zs, us, n, q, target, weight, lim, dt)
+    seed_u[:n] = us[:n]
+    _coarsen(zs, q, first, nc, COARSE_STRIDE, zc, uc, qc)
+    _, _, coarse_passes = optimise(zc, uc, nc, qc, target, weight, gear, lim,
+                                   COARSE_STRIDE * dt, work, iterations, COARSE_HARD_ITERATIONS)
+    _spread(zs, us, uc, first, nc, COARSE_STRIDE, gear, lim, dt)
+    _, after, passes = optimise(zs, us, n, q, target, weight, gear, lim, dt, work, 0,
+                                FINE_ITERATIONS)
+    if after >= before:
+        us[:n] = seed_u[:n]
+        _, after, more = optimise(zs, us, n, q, target, weight, gear, lim, dt, work, 0,
+                                  FINE_ITERATIONS)
+        passes += more
+    return before, after, passes + coarse_passes / COARSE_STRIDE

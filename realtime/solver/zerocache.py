@@ -6,14 +6,17 @@ stage (:mod:`realtime.solver.refine`). An editor solves the same vehicle again a
 with the same keys (every step of a budgeted ground re-solve, a rig change that leaves
 the limits alone, an undo), so the answers of the last ``CAPACITY`` vehicles are kept,
 keyed by a digest of everything the kernel reads; only the vehicles not among them go
-through :func:`realtime.solver.limits.integrate_zero_rig`.
+through :func:`realtime.solver.limits.integrate_zero_rig`, shared out over the machine's
+cores (the kernel releases the GIL, and every vehicle is independent).
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
 import threading
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -21,9 +24,36 @@ from realtime.solver.layout import ZERO_ROWS
 from realtime.solver.limits import ITERATIONS, integrate_zero_rig
 
 CAPACITY = 256  # vehicles' answers kept (about 20 KB each at 300 frames)
+WORKERS = max(1, min(8, len(os.sched_getaffinity(0))))  # threads sharing out the vehicles
+CHUNKS = 4  # parts per thread
 
 _answers: OrderedDict[bytes, tuple[np.ndarray, np.ndarray, int]] = OrderedDict()
 _lock = threading.Lock()
+_pool: ThreadPoolExecutor | None = None
+
+
+def _workers() -> ThreadPoolExecutor:
+    global _pool
+    with _lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(WORKERS, thread_name_prefix="zero-rig")
+        return _pool
+
+
+def _integrate(dt: float, pick: np.ndarray, intent: np.ndarray, reference: np.ndarray,
+               table_n: np.ndarray, stops: np.ndarray, run_dir: np.ndarray,
+               run_rests: np.ndarray, limits: np.ndarray,
+               iterations: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel on the vehicles ``pick``."""
+    frames = intent.shape[2]
+    out = np.zeros((len(pick), ZERO_ROWS, frames))
+    flags = np.zeros((len(pick), frames), dtype=np.int64)
+    settled = np.zeros(len(pick), dtype=np.int64)
+    integrate_zero_rig(dt, np.ascontiguousarray(intent[pick]),
+                       np.ascontiguousarray(reference[pick]), table_n[pick], stops[pick],
+                       run_dir[pick], run_rests[pick], limits[pick], out, flags, settled,
+                       iterations)
+    return out, flags, settled
 
 
 def _digest(dt: float, i: int, intent: np.ndarray, reference: np.ndarray, table_n: np.ndarray,
@@ -58,18 +88,18 @@ def zero_rig(dt: float, intent: np.ndarray, reference: np.ndarray, table_n: np.n
             _answers.move_to_end(key)
             out[i], flags[i], settled[i] = found
     if missing:
-        pick = np.array(missing)
-        sub_out = np.zeros((len(pick), ZERO_ROWS, frames))
-        sub_flags = np.zeros((len(pick), frames), dtype=np.int64)
-        sub_settled = np.zeros(len(pick), dtype=np.int64)
-        integrate_zero_rig(dt, np.ascontiguousarray(intent[pick]),
-                           np.ascontiguousarray(reference[pick]), table_n[pick], stops[pick],
-                           run_dir[pick], run_rests[pick], limits[pick], sub_out, sub_flags,
-                           sub_settled, iterations)
-        out[pick], flags[pick], settled[pick] = sub_out, sub_flags, sub_settled
+        # small parts, taken by whichever thread is free (vehicles differ in cost widely)
+        parts = np.array_split(np.array(missing), min(len(missing), CHUNKS * WORKERS))
+        args = (intent, reference, table_n, stops, run_dir, run_rests, limits, iterations)
+        if len(parts) == 1:
+            answers = [_integrate(dt, parts[0], *args)]
+        else:
+            answers = list(_workers().map(lambda pick: _integrate(dt, pick, *args), parts))
+        for pick, (sub_out, sub_flags, sub_settled) in zip(parts, answers, strict=True):
+            out[pick], flags[pick], settled[pick] = sub_out, sub_flags, sub_settled
         with _lock:
-            for j, i in enumerate(missing):
-                _answers[keys[i]] = (sub_out[j].copy(), sub_flags[j].copy(), int(sub_settled[j]))
+            for i in missing:
+                _answers[keys[i]] = (out[i].copy(), flags[i].copy(), int(settled[i]))
                 _answers.move_to_end(keys[i])
             while len(_answers) > CAPACITY:
                 _answers.popitem(last=False)
