@@ -7,8 +7,11 @@ steering and speed per frame that minimise
     sum_j |p_j - q_j|^2 dt + |p_F - key|^2 * 1 s
 
 (``q`` the intent at matched time, ``key`` the last key): the integral of squared
-position error plus the final miss. The controls are piecewise linear between knots
-every ``KNOT`` frames, so every bound is a linear constraint on the knots: ``|steer| <=
+position error plus the final miss, among the motions that land on the last key within
+5 cm and 1 degree (as the real-time solver must where the keys leave room; ``land=False``
+drops that, and the optimum may then end well short of a stop to stay nearer the path).
+The controls are piecewise linear between knots every ``KNOT`` frames, so every bound is
+a linear constraint on the knots: ``|steer| <=
 max_steer``, ``|d steer| <= rate dt``, ``0 <= |v| <= max_speed``, ``-brake dt <= d|v| <=
 accel dt``. The gear schedule (which way the car drives on each frame) is taken from the
 real-time solution, and the car rests at each change of gear. Solved with scipy's SLSQP
@@ -18,6 +21,7 @@ finite differences of a compiled simulation.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +35,8 @@ from realtime.solver.kinematics import advance
 
 KNOT = 3  # frames between control knots
 FINAL_WEIGHT = 1.0  # s: weight of the final miss against the error integral
+LAND_MISS = 0.05  # m: the last frame is this close to the last key, at most (with land)
+LAND_HEADING = math.radians(1.0)  # and faces its heading this closely
 
 
 @dataclass(frozen=True)
@@ -115,8 +121,9 @@ def _difference_rows(n: int) -> np.ndarray:
 
 
 def optimum(rig: Rig, keys: list[DriverKey] | tuple[DriverKey, ...], motion: Motion,
-            max_iterations: int = 300) -> Optimum:
-    """The closest feasible motion to ``motion``'s intent on its frames (see the module)."""
+            max_iterations: int = 300, land: bool = True) -> Optimum:
+    """The closest feasible motion to ``motion``'s intent on its frames (see the module);
+    with ``land``, among those that land on the last key."""
     frames = motion.frame_count
     dt = 1.0 / motion.fps
     wb = rig.dimensions.wheelbase
@@ -171,11 +178,24 @@ def optimum(rig: Rig, keys: list[DriverKey] | tuple[DriverKey, ...], motion: Mot
         offset = np.concatenate([-lo, hi])
         constraints.append({"type": "ineq", "fun": lambda z: stacked @ z + offset,
                             "jac": lambda z: stacked})
+    last, heading = frames - 1, keys[-1].heading
+
+    def landing(z: np.ndarray) -> np.ndarray:
+        """>= 0 where z lands: 1 - (miss / LAND_MISS)^2, 1 - (turn / LAND_HEADING)^2."""
+        simulate(z, n_knots, gear, start, wb, dt, xy, psi, speed, steer)
+        miss = math.hypot(xy[last, 0] - key[0], xy[last, 1] - key[1])
+        turn = math.remainder(psi[last] - heading, math.tau)
+        return np.array([1.0 - (miss / LAND_MISS) ** 2, 1.0 - (turn / LAND_HEADING) ** 2])
+
+    if land:
+        constraints.append({"type": "ineq", "fun": landing})
     z0 = np.clip(z0, [b[0] for b in bounds], [b[1] for b in bounds])
     result = minimize(_cost, z0, args=args, jac=_gradient, bounds=bounds,
                       constraints=constraints, method="SLSQP",
                       options={"maxiter": max_iterations, "ftol": 1e-10})
-    z = result.x if _cost(result.x, *args) <= _cost(z0, *args) else z0
+    # the better of the result and the start, among those that land (if either does)
+    candidates = [z for z in (result.x, z0) if not land or landing(z).min() >= -1e-6]
+    z = min(candidates or [z0], key=lambda c: _cost(c, *args))
     cost = _cost(z, *args)
     simulate(z, n_knots, gear, start, wb, dt, xy, psi, speed, steer)
     return Optimum(motion.time.copy(), xy.copy(), psi.copy(), speed.copy(), steer.copy(),
