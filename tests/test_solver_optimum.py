@@ -12,15 +12,15 @@ from realtime.solver import solve
 from realtime.solver.optimum import optimum
 
 
-# The slalom and the parking bay are left out of the ratio: this optimum pays for missing
-# the last key lightly and ends 25 cm and 9 deg (slalom) or 2 deg (parking) off it, where
-# the real-time motion must land within 5 cm and 1 deg; against it they are at 1.7x and
-# 14x (issue 17 stays open on an optimum that lands as the solver must).
-@pytest.mark.parametrize("name", ["hairpin", "chicane", "short_stop", "u_turn_one_key"])
+# The parking bay is left out of the ratio: the optimum that lands there stays within
+# 3 cm of the intent, and the real-time motion, within 10 cm, is at about 14x of it
+# (issue 17 stays open on it).
+@pytest.mark.parametrize("name", ["hairpin", "chicane", "short_stop", "u_turn_one_key",
+                                  "slalom"])
 def test_the_optimum_obeys_the_limits_and_improves_on_its_start(name):
     s = scenario(name)
     m = solve(s.rig, s.keys)
-    o = optimum(s.rig, s.keys, m, max_iterations=60)
+    o = optimum(s.rig, s.keys, m, max_iterations=150)
     dt = 1.0 / m.fps
     rig = s.rig
     tol = 1e-7  # (SLSQP stopped at its iteration cap: feasible within its tolerance)
@@ -35,9 +35,13 @@ def test_the_optimum_obeys_the_limits_and_improves_on_its_start(name):
     mid = 0.5 * (o.heading[1:] + o.heading[:-1])
     cross = -np.sin(mid) * step[:, 1] - np.cos(mid) * step[:, 0]
     assert np.abs(cross).max() < 1e-9
-    # It starts from the real-time motion (at its control knots) and never ends worse.
+    # It starts from the real-time motion (at its control knots), never ends worse, and
+    # lands on the last key as the real-time motion must.
     start = optimum(s.rig, s.keys, m, max_iterations=0)
     assert o.cost <= start.cost
+    last = s.keys[-1]
+    assert np.hypot(o.xy[-1, 0] - last.x, o.xy[-1, 1] - last.y) <= 0.05 + 1e-6
+    assert abs(np.angle(np.exp(1j * (o.heading[-1] - last.heading)))) <= np.radians(1.0) + 1e-6
     best = deviation(o.time, o.xy, o.heading, m.intent_xy, m.intent_heading, m.limit_flags,
                      s.keys[-1])
     # and the real-time motion is within the issue's 1.5x of it
