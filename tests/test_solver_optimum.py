@@ -12,9 +12,9 @@ from realtime.solver import solve
 from realtime.solver.optimum import optimum
 
 
-# The parking bay is left out of the ratio: the optimum that lands there stays within
-# 3 cm of the intent, and the real-time motion, within 10 cm, is at about 14x of it
-# (issue 17 stays open on it).
+# The parking bay is left out of the ratio: the optimum that lands on the cusp and in the
+# bay stays within 3 cm of the intent, and the real-time motion, within 10 cm, is at
+# about 14x of it (issue 17 stays open on it).
 @pytest.mark.parametrize("name", ["hairpin", "chicane", "short_stop", "u_turn_one_key",
                                   "slalom"])
 def test_the_optimum_obeys_the_limits_and_improves_on_its_start(name):

@@ -7,9 +7,10 @@ steering and speed per frame that minimise
     sum_j |p_j - q_j|^2 dt + |p_F - key|^2 * 1 s
 
 (``q`` the intent at matched time, ``key`` the last key): the integral of squared
-position error plus the final miss, among the motions that land on the last key within
-5 cm and 1 degree (as the real-time solver must where the keys leave room; ``land=False``
-drops that, and the optimum may then end well short of a stop to stay nearer the path).
+position error plus the final miss, among the motions that land on the last key and on
+each cusp within 5 cm and 1 degree (as the real-time solver must where the keys leave
+room; ``land=False`` drops that, and the optimum may then rest well short of a stop to
+stay nearer the path).
 The controls are piecewise linear between knots every ``KNOT`` frames, so every bound is
 a linear constraint on the knots: ``|steer| <=
 max_steer``, ``|d steer| <= rate dt``, ``0 <= |v| <= max_speed``, ``-brake dt <= d|v| <=
@@ -120,10 +121,20 @@ def _difference_rows(n: int) -> np.ndarray:
     return d
 
 
+def _stops(keys: list[DriverKey] | tuple[DriverKey, ...], flips: np.ndarray,
+           frames: int) -> list[tuple[int, DriverKey]]:
+    """The frames where the motion must rest on a key: each change of gear on its cusp key
+    (the key after which the direction changes; where they do not pair up one to one, no
+    cusp is held to), and the last frame on the last key."""
+    cusps = [keys[i] for i in range(len(keys) - 1) if keys[i + 1].reverse != keys[i].reverse]
+    stops = list(zip(flips.tolist(), cusps, strict=True)) if len(cusps) == len(flips) else []
+    return stops + [(frames - 1, keys[-1])]
+
+
 def optimum(rig: Rig, keys: list[DriverKey] | tuple[DriverKey, ...], motion: Motion,
             max_iterations: int = 300, land: bool = True) -> Optimum:
     """The closest feasible motion to ``motion``'s intent on its frames (see the module);
-    with ``land``, among those that land on the last key."""
+    with ``land``, among those that land on the last key and the cusps."""
     frames = motion.frame_count
     dt = 1.0 / motion.fps
     wb = rig.dimensions.wheelbase
@@ -178,14 +189,18 @@ def optimum(rig: Rig, keys: list[DriverKey] | tuple[DriverKey, ...], motion: Mot
         offset = np.concatenate([-lo, hi])
         constraints.append({"type": "ineq", "fun": lambda z: stacked @ z + offset,
                             "jac": lambda z: stacked})
-    last, heading = frames - 1, keys[-1].heading
+    stops = _stops(keys, flips, frames)
 
     def landing(z: np.ndarray) -> np.ndarray:
-        """>= 0 where z lands: 1 - (miss / LAND_MISS)^2, 1 - (turn / LAND_HEADING)^2."""
+        """>= 0 where z lands on every stop: 1 - (miss / LAND_MISS)^2 and
+        1 - (turn / LAND_HEADING)^2 per stop."""
         simulate(z, n_knots, gear, start, wb, dt, xy, psi, speed, steer)
-        miss = math.hypot(xy[last, 0] - key[0], xy[last, 1] - key[1])
-        turn = math.remainder(psi[last] - heading, math.tau)
-        return np.array([1.0 - (miss / LAND_MISS) ** 2, 1.0 - (turn / LAND_HEADING) ** 2])
+        rows = []
+        for f, k in stops:
+            miss = math.hypot(xy[f, 0] - k.x, xy[f, 1] - k.y)
+            turn = math.remainder(psi[f] - k.heading, math.tau)
+            rows += [1.0 - (miss / LAND_MISS) ** 2, 1.0 - (turn / LAND_HEADING) ** 2]
+        return np.array(rows)
 
     if land:
         constraints.append({"type": "ineq", "fun": landing})
