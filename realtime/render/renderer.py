@@ -118,8 +118,6 @@ class _Group:
     centre: np.ndarray  # (3,) bounding sphere centre in the mesh's frame
     radius: float
     data: np.ndarray | None = None  # (K, 20) instance rows of the uploaded frame
-    world_centre: np.ndarray | None = None  # (K, 3)
-    world_radius: np.ndarray | None = None  # (K,)
 
     @property
     def mesh(self) -> InstancedMesh:
@@ -507,8 +505,6 @@ class SceneRenderer:
         self._uploaded = (data, centre, radius)
         for group, (start, stop) in zip(self.groups, table["slices"], strict=True):
             group.data = data[start:stop]
-            group.world_centre = centre[start:stop]
-            group.world_radius = radius[start:stop]
 
     def _build_table(self) -> None:
         """The instance table of all groups: vehicle, wheel, bounds and level errors per

@@ -56,6 +56,9 @@ Q_X, Q_Y, Q_HEADING, Q_SPEED, Q_STEER = range(5)
 Q_SLOTS = 5
 U_ACCEL, U_RATE = range(2)
 U_SLOTS = 2
+# -- the intent at matched time per frame of a refinement window: (n + 1, W_SLOTS)
+W_X, W_Y, W_HEADING = range(3)
+W_SLOTS = 3
 
 # -- one wheel's contact ``best`` (B_*) and its candidate triangles ``cand`` (C_*) are
 #    named beside the kernels that fill them, in terrain/footprint.py (the terrain layer
@@ -77,8 +80,9 @@ from realtime.terrain.footprint import (  # noqa: E402
 )
 
 __all__ = [
-    "B_ACROSS", "B_ALONG", "B_CONTACT_Z", "B_HEIGHT", "BEST_SLOTS", "C_ACROSS", "C_ALONG",
-    "C_BOUND", "C_HEIGHT", "C_SIDE", "C_SLOPE_ACROSS", "C_SLOPE_ALONG", "CAND_COLUMNS",
+    "BEST_SLOTS", "B_ACROSS", "B_ALONG", "B_CONTACT_Z", "B_HEIGHT", "CAND_COLUMNS", "C_ACROSS",
+    "C_ALONG", "C_BOUND", "C_HEIGHT", "C_SIDE", "C_SLOPE_ACROSS", "C_SLOPE_ALONG", "W_HEADING",
+    "W_SLOTS", "W_X", "W_Y",
 ]
 
 # -- the ground fixed point's per-frame scratch (solver/ground_kernels.py): one block of

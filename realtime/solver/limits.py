@@ -89,6 +89,10 @@ from realtime.solver.layout import (
     U_ACCEL,
     U_RATE,
     U_SLOTS,
+    W_HEADING,
+    W_SLOTS,
+    W_X,
+    W_Y,
     Z_HEADING,
     Z_PROGRESS,
     Z_SPEED,
@@ -625,7 +629,7 @@ def _load_window(frm: np.ndarray, out: np.ndarray, a: int, b: int, wb: float,
         j = a + k
         zs[k, Q_X], zs[k, Q_Y], zs[k, Q_HEADING] = out[Z_X, j], out[Z_Y, j], out[Z_HEADING, j]
         zs[k, Q_SPEED], zs[k, Q_STEER] = abs(out[Z_SPEED, j]), out[Z_STEER, j]
-        q[k, 0], q[k, 1], q[k, 2] = frm[I_X, j], frm[I_Y, j], frm[I_HEADING, j]
+        q[k, W_X], q[k, W_Y], q[k, W_HEADING] = frm[I_X, j], frm[I_Y, j], frm[I_HEADING, j]
         if k > 0:
             us[k - 1, U_ACCEL] = zs[k, Q_SPEED] - zs[k - 1, Q_SPEED]
             us[k - 1, U_RATE] = zs[k, Q_STEER] - zs[k - 1, Q_STEER]
@@ -710,7 +714,7 @@ def _store_window(frm: np.ndarray, zs: np.ndarray, a: int, b: int, gear: float, 
 def _largest_error(zs: np.ndarray, q: np.ndarray, n: int) -> float:
     worst = 0.0
     for k in range(n + 1):
-        worst = max(worst, math.hypot(zs[k, Q_X] - q[k, 0], zs[k, Q_Y] - q[k, 1]))
+        worst = max(worst, math.hypot(zs[k, Q_X] - q[k, W_X], zs[k, Q_Y] - q[k, W_Y]))
     return worst
 
 
@@ -907,13 +911,13 @@ def integrate_zero_rig(
     on = np.zeros(frames, dtype=np.bool_)
     snap = np.zeros((frames, ZS_SLOTS))
     window = (np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
-              np.zeros((frames + 1, 3)), np.zeros(Q_SLOTS))
+              np.zeros((frames + 1, W_SLOTS)), np.zeros(Q_SLOTS))
     coarse = frames // COARSE_STRIDE + 1
     scratch = ((np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS)),
                 np.zeros((frames, U_SLOTS)), np.zeros((frames, U_SLOTS, Q_SLOTS)),
                 np.zeros((frames + 1, Q_SLOTS)), np.zeros((frames, U_SLOTS))),
                (np.zeros((coarse + 1, Q_SLOTS)), np.zeros((coarse, U_SLOTS)),
-                np.zeros((coarse + 1, 3)), np.zeros((frames, U_SLOTS))))
+                np.zeros((coarse + 1, W_SLOTS)), np.zeros((frames, U_SLOTS))))
     keep = (np.zeros((ZERO_ROWS, frames)), np.zeros(frames, np.int64),
             np.zeros(frames, dtype=np.bool_), np.zeros((frames, ZS_SLOTS)))
     refine_state = np.empty(ZS_SLOTS)

@@ -61,6 +61,9 @@ from realtime.solver.layout import (
     U_ACCEL,
     U_RATE,
     U_SLOTS,
+    W_HEADING,
+    W_X,
+    W_Y,
 )
 
 POSE_ROWS = 3  # Q_X, Q_Y, Q_HEADING: the state rows the arc couples (the first three)
@@ -236,7 +239,7 @@ def window_cost(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: n
     ca, cr = CONTROL_WEIGHT / dt, CONTROL_WEIGHT * wb * wb / dt
     total = 0.0
     for k in range(1, n + 1):
-        total += _state_cost(zs[k], q[k, 0], q[k, 1], q[k, 2], wh, dt)
+        total += _state_cost(zs[k], q[k, W_X], q[k, W_Y], q[k, W_HEADING], wh, dt)
         ua, ur = us[k - 1, U_ACCEL], us[k - 1, U_RATE]
         total += ca * ua * ua + cr * ur * ur + _penalty(ua, ur, lim, dt, penalty)[0]
     return total + _terminal_cost(zs[n], target, weight, wb)
@@ -288,9 +291,9 @@ def _backward(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.
     for k in range(n, 0, -1):
         # the state cost at frame k joins V_k
         z = zs[k]
-        vx[Q_X] += 2.0 * dt * (z[Q_X] - q[k, 0])
-        vx[Q_Y] += 2.0 * dt * (z[Q_Y] - q[k, 1])
-        vx[Q_HEADING] += 2.0 * dt * wh * (z[Q_HEADING] - q[k, 2])
+        vx[Q_X] += 2.0 * dt * (z[Q_X] - q[k, W_X])
+        vx[Q_Y] += 2.0 * dt * (z[Q_Y] - q[k, W_Y])
+        vx[Q_HEADING] += 2.0 * dt * wh * (z[Q_HEADING] - q[k, W_HEADING])
         vxx[Q_X, Q_X] += 2.0 * dt
         vxx[Q_Y, Q_Y] += 2.0 * dt
         vxx[Q_HEADING, Q_HEADING] += 2.0 * dt * wh
