@@ -41,6 +41,12 @@ def ground_frames_solved(monkeypatch) -> list[int]:
     return counts
 
 
+def _moved_frames(after, before) -> np.ndarray:
+    """The frames (of ``after``) whose zero-rig position moved from ``before``'s."""
+    shift = np.abs(after.zero_xy - before.zero_xy[: after.frame_count]).max(axis=1)
+    return np.flatnonzero(shift > 1e-9)
+
+
 @pytest.mark.parametrize("kind", ["move", "retime", "speed limit", "wheelbase"])
 def test_resolve_with_the_motion_before_equals_a_full_solve(rough, kind, monkeypatch) -> None:
     doc, terrain, motions = rough
@@ -71,7 +77,7 @@ def test_resolve_with_the_motion_before_equals_a_full_solve(rough, kind, monkeyp
     assert [r.lateness for r in again.key_report] == [r.lateness for r in full.key_report]
     # Before the first frame the edit reaches, nothing changed at all (new wheels change
     # every frame).
-    moved = np.flatnonzero(np.abs(full.zero_xy - motions[track].zero_xy).max(axis=1) > 1e-9)
+    moved = _moved_frames(full, motions[track])
     if len(moved) and kind != "wheelbase":  # (a refined window may move by < 1e-9 there)
         np.testing.assert_allclose(again.body[: moved[0]], motions[track].body[: moved[0]],
                                    rtol=0, atol=1e-5)
@@ -139,8 +145,7 @@ def test_a_budgeted_resolve_shows_the_playhead_at_once_and_finishes_as_a_full_so
     track, budget = 0, 60
     after = edit.move_keys(doc, track, [1], 0.6, 0.4).apply(doc)  # moves almost every frame
     full = solve_tracks(after, terrain, [track])[0]
-    moved = np.flatnonzero(np.abs(full.zero_xy - motions[track].zero_xy[: full.frame_count])
-                           .max(axis=1) > 1e-9)
+    moved = _moved_frames(full, motions[track])
     playhead = int(moved[-1])  # a frame the edit moved, far beyond the budget
     assert playhead > 2 * budget
     counts = ground_frames_solved(monkeypatch)

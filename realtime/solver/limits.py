@@ -847,15 +847,6 @@ def _refine(frm: np.ndarray, lim: np.ndarray, table: np.ndarray, n: int, stops: 
 
 
 @njit(cache=True, inline="always")
-def _leaves_intent(out: np.ndarray, on: np.ndarray) -> bool:
-    """The tracker leaves the intent somewhere while moving (so there is a stretch to refine)."""
-    for j in range(1, out.shape[1]):
-        if not on[j] and _moving(out, j):
-            return True
-    return False
-
-
-@njit(cache=True, inline="always")
 def _settled(out: np.ndarray, snap: np.ndarray, last_run: int, end: float) -> int:
     """The first frame from which the vehicle rests at its path's end (F: never)."""
     frames = out.shape[1]
@@ -944,7 +935,7 @@ def integrate_zero_rig(
         last_run = int(frm[I_RUN, frames - 1])
         end = stops[v, last_run + 1]
         settled[v] = _settled(out[v], snap, last_run, end)
-        if iterations > 0 and _leaves_intent(out[v], on):
+        if iterations > 0:  # (_refine walks the stretches off the intent, if any)
             # (every window _refine keeps lands no worse than the motion before it, so the
             # whole lands no worse than the tracker's)
             _refine(frm, lim, table, n, stops[v], run_dir[v], run_rests[v], feasible,
