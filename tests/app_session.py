@@ -6,7 +6,8 @@ frame with the key, button and wheel events it has received so far and where it 
 mouse. After each xdotool step :func:`session` waits until the trace shows that step's
 events (or the mouse where the step put it), then for :data:`SETTLE_FRAMES` more frames,
 so a slow or loaded machine (the software rasteriser at a few frames a second) cannot
-lose a drag or a key to a fixed sleep. ``["sleep", S]`` steps are real time, for drives.
+lose a drag or a key to a fixed sleep. ``["sleep", S]`` steps are real time, for drives;
+``["leave"]`` moves the mouse out of the window (to the screen's far corner).
 """
 
 from __future__ import annotations
@@ -40,10 +41,11 @@ class Expect:
     buttons: int = 0
     scrolls: int = 0
     cursor: tuple[float, float] | None = None
+    leaves: int = 0
 
     def met(self, line: dict) -> bool:
         if line["keys"] < self.keys or line["buttons"] < self.buttons \
-                or line["scrolls"] < self.scrolls:
+                or line["scrolls"] < self.scrolls or line["leaves"] < self.leaves:
             return False
         return self.cursor is None or (abs(line["cursor"][0] - self.cursor[0]) < 0.5
                                        and abs(line["cursor"][1] - self.cursor[1]) < 0.5)
@@ -63,6 +65,8 @@ def expect_after(step: list[str], line: dict) -> Expect:
             i += 1
     keys, buttons, scrolls = line["keys"], line["buttons"], line["scrolls"]
     cursor = None
+    if command == "leave":
+        return Expect(keys, buttons, scrolls, None, line["leaves"] + 1)
     if command in ("key", "keydown", "keyup"):
         # Each key of each combination (ctrl+z: two keys) goes down and, for "key", up.
         pressed = sum(len(combo.split("+")) for combo in args)
@@ -83,7 +87,7 @@ def expect_after(step: list[str], line: dict) -> Expect:
         cursor = (float(args[0]), float(args[1]))
     else:
         raise AssertionError(f"{step}: no way to tell when the program has taken it in")
-    return Expect(keys, buttons, scrolls, cursor)
+    return Expect(keys, buttons, scrolls, cursor, line["leaves"])
 
 
 class Trace:
@@ -115,7 +119,8 @@ class Trace:
 class Program:
     """The window program under a private X server, its output kept in files."""
 
-    def __init__(self, display: str, scene: Path, extra: list[str], report: Path) -> None:
+    def __init__(self, display: str, scene: Path, extra: list[str], report: Path,
+                 cwd: Path = REPO) -> None:
         folder = report.parent
         self.env = {k: v for k, v in os.environ.items() if k != "WAYLAND_DISPLAY"}
         self.env.update(DISPLAY=display, PYTHONPATH=str(REPO))
@@ -125,7 +130,7 @@ class Program:
             self.process = subprocess.Popen(
                 [sys.executable, str(REPO / "run.py"), str(scene), "--size",
                  f"{SIZE[0]}x{SIZE[1]}", "--report", str(report), "--trace",
-                 str(self.trace.path), *extra], cwd=REPO, env=self.env, stdout=out, stderr=err)
+                 str(self.trace.path), *extra], cwd=cwd, env=self.env, stdout=out, stderr=err)
 
     def output(self) -> str:
         return (self.out_path.read_text(errors="replace")[-2000:] + "\n"
@@ -157,11 +162,13 @@ class Program:
 
 
 def session(display: str, scene: Path, steps: list[list[str]], extra: list[str],
-            report: Path, after: Callable[[str, int], None] | None = None) -> dict:
-    """Run the program, play ``steps`` (xdotool argument lists; ``WINDOW`` is replaced by
-    the window's id), each taken in before the next, then ``after(display, window)`` if
-    given (for example closing the window), and wait for it to quit; returns its report."""
-    program = Program(display, scene, extra, report)
+            report: Path, after: Callable[[str, int], None] | None = None,
+            cwd: Path = REPO) -> dict:
+    """Run the program in ``cwd`` (F12 saves its screenshots there), play ``steps``
+    (xdotool argument lists; ``WINDOW`` is replaced by the window's id), each taken in
+    before the next, then ``after(display, window)`` if given (for example closing the
+    window), and wait for it to quit; returns its report."""
+    program = Program(display, scene, extra, report, cwd)
     try:
         found = subprocess.run(["xdotool", "search", "--sync", "--onlyvisible", "--name",
                                 "realtime - "], env=program.env, capture_output=True, text=True,
@@ -178,6 +185,11 @@ def session(display: str, scene: Path, steps: list[list[str]], extra: list[str],
             assert before is not None, f"no trace before {step}; output:\n{program.output()}"
             expect = expect_after(step, before)
             args = [a.replace("WINDOW", window) for a in step]
+            if step[0] == "leave":
+                screen = subprocess.run(["xdotool", "getdisplaygeometry"], env=program.env,
+                                        capture_output=True, text=True, check=True).stdout
+                width, height = (int(v) for v in screen.split())
+                args = ["mousemove", str(width - 1), str(height - 1)]
             subprocess.run(["xdotool", *args], env=program.env, check=True, timeout=30)
             what = f"xdotool {' '.join(step)} ({expect})"
             seen = program.wait_for(what, expect.met)

@@ -63,6 +63,7 @@ class InputCounts:
     keys: int = 0
     buttons: int = 0
     scrolls: int = 0
+    leaves: int = 0  # the mouse left the window
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,7 @@ class UiSink(Protocol):
     def mouse_button_callback(self, window: Any, button: int, action: int,
                               mods: int) -> None: ...
     def scroll_callback(self, window: Any, x: float, y: float) -> None: ...
+    def cursor_enter_callback(self, window: Any, entered: int) -> None: ...
     def resize_callback(self, window: Any, width: int, height: int) -> None: ...
 
 
@@ -112,6 +114,7 @@ class EventQueue:
         glfw.set_cursor_pos_callback(window, self._on_cursor)
         glfw.set_mouse_button_callback(window, self._on_button)
         glfw.set_scroll_callback(window, self._on_scroll)
+        glfw.set_cursor_enter_callback(window, self._on_enter)
         glfw.set_window_size_callback(window, self._on_resize)
         glfw.set_window_close_callback(window, self._on_close)
 
@@ -151,6 +154,14 @@ class EventQueue:
         if self.sink is not None:
             self.sink.scroll_callback(window, dx, dy)
         self._scroll += dy
+
+    def _on_enter(self, window: Any, entered: int) -> None:
+        # The panels must hear that the mouse left: what it hovered (a plot's coordinates,
+        # a tooltip) would stay drawn otherwise.
+        if not entered:
+            self.counts.leaves += 1
+        if self.sink is not None:
+            self.sink.cursor_enter_callback(window, entered)
 
     def _on_resize(self, window: Any, width: int, height: int) -> None:
         if self.sink is not None:

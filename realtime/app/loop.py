@@ -55,6 +55,7 @@ from realtime.render.sceneview import SceneView
 
 AUTOSAVE_S = 60.0  # wall seconds between autosaves while there is unsaved work
 MESSAGE_S = 4.0
+MESSAGES_KEPT = 20
 
 
 @dataclass
@@ -117,6 +118,9 @@ class RunResult:
     key_report: list[dict] = field(default_factory=list)
     # each recording: track, take, keys, summary; the newest few with their drive samples
     recordings: list[dict] = field(default_factory=list)
+    messages: list[str] = field(default_factory=list)  # the last lines said on screen
+    panels: dict = field(default_factory=dict)  # each panel's rectangle as last drawn
+    key_labels: list[dict] = field(default_factory=list)  # late keys' labels as laid out
 
 
 @dataclass
@@ -131,6 +135,7 @@ class AppState:
     question: str | None = None  # "quit" (unsaved work) or "recover" (an autosave)
     message: str = ""
     message_until: float = 0.0
+    said: list[str] = field(default_factory=list)  # the last MESSAGES_KEPT messages
     fps: float = 0.0
     frame_ms: list[float] = field(default_factory=list)
 
@@ -220,6 +225,7 @@ class App:
     def say(self, text: str) -> None:
         """A line of feedback on screen (and on the console without panels)."""
         self.state.message, self.state.message_until = text, self.clock() + MESSAGE_S
+        self.state.said = [*self.state.said[-(MESSAGES_KEPT - 1):], text]
         if self.ui is None:
             print(text, flush=True)
 
@@ -583,6 +589,36 @@ class App:
             Act.SELECT_ALL: lambda _: vp.select_all(),
         }
 
+    def unavailable(self, press: KeyPress) -> None:
+        """A hotkey of play or edit mode pressed while driving, recording or dragging: E
+        while driving leaves the drive for edit mode; anything else says on screen what
+        to do first (never silence). The driving keys are the drive's own."""
+        from realtime.app.actions import key_text
+
+        context = self.context()
+        if context not in ("drive", "record", "drag"):
+            return
+        if context != "drag" and any(press.key in keys
+                                     for keys in self.poller.mapper.keys.values()):
+            return
+        act = self.actions.resolve(press.key, press.mods, "edit") \
+            or self.actions.resolve(press.key, press.mods, "play")
+        if act is None:
+            return
+        if context == "drive" and act is Act.EDIT:
+            self.set_mode("edit")
+            self.say("stopped driving: edit mode (click a key to select it)")
+            return
+        first = {"drive": self.actions.keys_for(Act.DRIVE)[:1] or ["Esc"],
+                 "record": self.actions.keys_for(Act.RECORD)[:1] or ["Esc"]}
+        how = {"drive": f"{first['drive'][0]} stops driving first",
+               "record": f"{first['record'][0]} stops recording first",
+               "drag": "click or Enter confirms it first, Esc cancels"}[context]
+        doing = {"drive": "driving", "record": "recording",
+                 "drag": f"a {self.viewport.op.kind}" if self.viewport.op else "a drag"}
+        self.say(f"{key_text(press.key, press.mods)} ({act.value.replace('_', ' ')}) does "
+                 f"nothing during {doing[context]}: {how}")
+
     def save_rig_as(self, path: str) -> None:
         from realtime.model.rig import save_rig
 
@@ -632,6 +668,8 @@ class App:
             act = self.actions.resolve(press.key, press.mods, self.context(), press.repeat)
             if act is not None:
                 self.perform(Request(act))
+            elif not press.repeat:
+                self.unavailable(press)
         if frame.controls.record and self.state.question is None:
             self.perform(Request(Act.RECORD))
         if frame.close_requested:
@@ -793,7 +831,10 @@ class App:
                          undo=self.history.undo_label, key_report=report,
                          view=self.scaled.describe(), start_tier=self.scaled.start_tier,
                          sim_ratio=self.sim_clock.ratio,
-                         recordings=self.recorder.log.entries)
+                         recordings=self.recorder.log.entries, messages=list(self.state.said),
+                         panels={} if self.ui is None else
+                         {name: list(r) for name, r in self.ui.window_rects.items()},
+                         key_labels=[] if self.ui is None else list(self.ui.labels))
 
     def _count_fps(self, frame_dt: float) -> None:
         times = self.state.frame_ms

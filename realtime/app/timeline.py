@@ -150,8 +150,10 @@ class Timeline:
         n = len(view.names)
         duration = max(view.last_frame / view.fps, 1e-3)
         held = None
+        # No mouse coordinates: its rows are vehicles, not numbers (a dragged key says its
+        # time in a tooltip instead, gone with the drag).
         if not implot.begin_plot("##dope", (-1, -1), implot.Flags_.no_menus
-                                 | implot.Flags_.no_legend):
+                                 | implot.Flags_.no_legend | implot.Flags_.no_mouse_text):
             return None
         implot.setup_axes("time (s)", "", 0, implot.AxisFlags_.lock
                           | implot.AxisFlags_.invert | implot.AxisFlags_.no_grid_lines)
@@ -185,6 +187,9 @@ class Timeline:
                 held = ("retime", i, k)
                 if changed:
                     self._retime(view, out, k, x)
+        if held is not None:
+            t = view.shown.tracks[i].keys[held[2]].t
+            imgui.set_tooltip(f"key {held[2]}: {t:.2f} s (frame {t * view.fps:.0f})")
         self._playhead(view, out)
         if held is None and implot.is_plot_hovered() and imgui.is_mouse_clicked(0):
             row = int(round(implot.get_plot_mouse_pos().y))

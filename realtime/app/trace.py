@@ -2,7 +2,7 @@
 the program has taken in, for tools and tests that drive the window from outside.
 
 Each line is a JSON object: ``frame`` (frames drawn so far), ``keys``, ``buttons`` and
-``scrolls`` (window events received so far, see
+``scrolls`` (window events received so far), ``leaves`` (times the mouse left the window; see
 :class:`realtime.app.events.InputCounts`), ``cursor`` (the mouse in window pixels, as
 that frame read it) and ``mode``. A frame's line is written once that frame has applied
 its input and drawn, so a driver that sent an event waits until the counts include it,
@@ -32,7 +32,8 @@ class FrameTrace:
             return
         self._file.write(json.dumps({
             "frame": drawn, "keys": counts.keys, "buttons": counts.buttons,
-            "scrolls": counts.scrolls, "cursor": [round(mouse.x, 1), round(mouse.y, 1)],
+            "scrolls": counts.scrolls, "leaves": counts.leaves,
+            "cursor": [round(mouse.x, 1), round(mouse.y, 1)],
             "mode": mode}) + "\n")
 
     def close(self) -> None:

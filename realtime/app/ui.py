@@ -48,6 +48,12 @@ FEASIBLE_RGBA = (*FEASIBLE_COLOR[:3], 1.0)
 REC_RGBA = (1.0, 0.25, 0.25, 1.0)  # recording: the HUD line and the keys it fits
 LATE_S = 0.05  # a key reached later than this is reported late
 MISS_M = 0.25  # a key passed farther than this is reported missed
+MESSAGE_H = 26.0  # the message strip between the panels and the timeline (imgui units)
+PANEL_MARGIN = 12.0  # panels' distance from the window's edges
+LABEL_GAP = 12.0  # a late key's label begins this far right (or left) of its key
+LABEL_RISE = 20.0  # ... its top this far above the key
+LABEL_PAD = 3.0  # the least room between two labels
+LABEL_ROWS = 10  # rows a label may move up or down to find room (then the other side)
 LIMIT_HELP = {
     "speed": "at the rig's top speed", "steer": "at full steering lock",
     "steer_rate": "steering as fast as the rig can turn", "accel": "at full acceleration",
@@ -69,6 +75,47 @@ def late_keys(motion: Motion) -> list[tuple[int, float, float]]:
     """(key, lateness s, miss m) of the keys reached late or missed."""
     return [(r.index, r.lateness, r.miss) for r in motion.key_report
             if r.lateness > LATE_S or r.miss > MISS_M]
+
+
+Rect = tuple[float, float, float, float]  # x0, y0, x1, y1 (pixels, y down)
+
+
+def _overlap(a: Rect, b: Rect) -> float:
+    w = min(a[2], b[2]) - max(a[0], b[0])
+    h = min(a[3], b[3]) - max(a[1], b[1])
+    return w * h if w > 0 and h > 0 else 0.0
+
+
+def place_labels(anchors: list[tuple[float, float]], sizes: list[tuple[float, float]],
+                 bounds: Rect) -> list[Rect]:
+    """Rectangles for labels beside their anchors (keys on screen) such that none overlaps
+    another, in order: each goes right of its anchor, its top ``LABEL_RISE`` above it,
+    where that is free; else one row (its height) further down, up, two down, ... up to
+    ``LABEL_ROWS``, then the same left of the anchor; it stays within ``bounds`` (the 3D
+    view above the timeline). Where nothing is free, the place that overlaps least."""
+    placed: list[Rect] = []
+    bx0, by0, bx1, by1 = bounds
+    for (ax, ay), (w, h) in zip(anchors, sizes, strict=True):
+        step = h + LABEL_PAD
+        best: tuple[float, Rect] | None = None
+        for side in (1, -1):
+            x = ax + LABEL_GAP if side > 0 else ax - LABEL_GAP - w
+            x = min(max(x, bx0), bx1 - w)
+            for n in range(2 * LABEL_ROWS + 1):
+                rows = (n + 1) // 2 * (1 if n % 2 else -1)  # 0, +1, -1, +2, -2, ...
+                y = min(max(ay - LABEL_RISE + rows * step, by0), by1 - h)
+                rect = (x, y, x + w, y + h)
+                padded = (x - LABEL_PAD, y - LABEL_PAD, x + w + LABEL_PAD, y + h + LABEL_PAD)
+                cost = sum(_overlap(padded, other) for other in placed)
+                if best is None or cost < best[0]:
+                    best = (cost, rect)
+                if cost == 0.0:
+                    break
+            if best is not None and best[0] == 0.0:
+                break
+        assert best is not None
+        placed.append(best[1])
+    return placed
 
 
 @dataclass(frozen=True)
@@ -193,7 +240,7 @@ class _InputSink:
 
     def mouse_callback(self, window, x, y) -> None:
         ui = self.ui
-        on_panel = ui.layer.covers(x, y)
+        on_panel = ui.on_panel(x, y)
         if on_panel or ui.mouse_on_panel or ui.buttons:
             ui.input_seen = True
         ui.mouse, ui.mouse_on_panel = (float(x), float(y)), on_panel
@@ -210,6 +257,15 @@ class _InputSink:
     def scroll_callback(self, window, x, y) -> None:
         self.ui.input_seen = True
         self.backend.scroll_callback(window, x, y)
+
+    def cursor_enter_callback(self, window, entered) -> None:
+        """The mouse left the window: imgui hears it is nowhere (no hover stays drawn)."""
+        ui = self.ui
+        if entered:
+            return
+        ui.input_seen = True
+        ui.mouse, ui.mouse_on_panel = (-1.0, -1.0), False
+        ui.imgui.get_io().add_mouse_pos_event(-math.inf, -math.inf)
 
     def resize_callback(self, window, width, height) -> None:
         self.ui.input_seen = True
@@ -265,6 +321,11 @@ class Ui:
         self.buttons: frozenset[int] = frozenset()
         self.rebuilds = 0  # panel rebuilds so far (each one an imgui frame)
         self.covered_rows = 0  # window rows at the bottom the panels cover opaquely
+        # Where each panel is, as last rebuilt (imgui units, y down): the mouse is over the
+        # panels there (the layer's drawn bounds also hold the overlays drawn on the view).
+        self.window_rects: dict[str, Rect] = {}
+        self._last_rects: dict[str, Rect] = {}
+        self.labels: list[dict] = []  # the late keys' labels as last laid out
         self._settle = 0
         self._frames_since = 0  # frames since the last rebuild
         self._signature: tuple | None = None
@@ -278,9 +339,15 @@ class Ui:
         """A text field has the keyboard (it gets the keys; hotkeys wait)."""
         return bool(self.imgui.get_io().want_text_input)
 
+    def on_panel(self, x: float, y: float) -> bool:
+        """(x, y) lies on a panel as last rebuilt (not on what is drawn over the 3D view:
+        key labels, the message, a drag's status)."""
+        return any(x0 <= x <= x1 and y0 <= y <= y1
+                   for x0, y0, x1, y1 in self.window_rects.values())
+
     def wants_mouse(self) -> bool:
-        """The mouse is over a panel (or imgui, as last rebuilt there, holds it)."""
-        if self.layer.covers(*self.mouse):
+        """The mouse is over a panel (or imgui, as last rebuilt there, holds it: a popup)."""
+        if self.on_panel(*self.mouse):
             return True
         fresh = self._built_mouse == self.mouse or bool(self.buttons)
         return fresh and bool(self.imgui.get_io().want_capture_mouse)
@@ -323,11 +390,17 @@ class Ui:
         self._begin_frame()
         imgui.new_frame()
         out: list[Any] = []
+        if self.window_rects:  # where the panels were (kept while they are hidden)
+            self._last_rects = self.window_rects
+        self.window_rects = {}
         if panels:
             self._hud(view)
             self._scene_panel(view, out)
             self._vehicle_panel(view, out)
             self.timeline.draw(view, out)
+            width, height = self.window_size
+            self.window_rects["Timeline"] = (0.0, height - Timeline.HEIGHT, float(width),
+                                             float(height))
         self._question(view, out)
         self._overlay(view, panels)
         imgui.render()
@@ -338,6 +411,11 @@ class Ui:
         self.covered_rows = int(Timeline.HEIGHT * size[1] / max(float(data.display_size.y),
                                                                 1.0)) if panels else 0
         return out
+
+    def _note(self, name: str) -> None:
+        """Keep where the current window is (``window_rects``)."""
+        pos, size = self.imgui.get_window_pos(), self.imgui.get_window_size()
+        self.window_rects[name] = (pos.x, pos.y, pos.x + size.x, pos.y + size.y)
 
     def _begin_frame(self) -> None:
         """What the glfw backend's ``process_inputs`` sets (display size, framebuffer
@@ -365,18 +443,50 @@ class Ui:
         if view.drag_status:
             draw.add_text((view.mouse[0] + 16, view.mouse[1] + 12),
                           imgui.get_color_u32((1.0, 0.62, 0.1, 1.0)), view.drag_status)
-        for x, y, text in view.key_labels if panels else ():
-            draw.add_text((x + 12, y - 20), imgui.get_color_u32(LIMIT_RGBA), text)
+        self._key_labels(view, panels)
         if view.message:
             size = imgui.get_io().display_size
-            y = size.y - (Timeline.HEIGHT + 30 if panels else 30)
-            draw.add_text((16, y), imgui.get_color_u32((1.0, 1.0, 0.75, 1.0)), view.message)
+            bottom = size.y - (Timeline.HEIGHT if panels else 0.0)
+            text = imgui.calc_text_size(view.message)
+            y = bottom - MESSAGE_H + (MESSAGE_H - text.y) / 2
+            draw.add_rect_filled((PANEL_MARGIN - 4, y - 2),
+                                 (PANEL_MARGIN + text.x + 4, y + text.y + 2),
+                                 imgui.get_color_u32((0.0, 0.0, 0.0, 0.6)), 3.0)
+            draw.add_text((PANEL_MARGIN, y), imgui.get_color_u32((1.0, 1.0, 0.75, 1.0)),
+                          view.message)
+
+    def _key_labels(self, view: UiView, panels: bool) -> None:
+        """The late keys' labels on the 3D view, laid out so that none hides another
+        (:func:`place_labels`); one moved from its place beside its key has a line to it.
+        Drawn under the panels (a key behind a panel has its label there too)."""
+        imgui = self.imgui
+        self.labels = []
+        if not panels or not view.key_labels:
+            return
+        width, _ = self.window_size
+        bounds = (0.0, 0.0, float(width), self.floor())
+        shown = [(x, y, text) for x, y, text in view.key_labels
+                 if bounds[0] <= x <= bounds[2] and bounds[1] <= y <= bounds[3]]
+        sizes = [(v.x, v.y) for v in (imgui.calc_text_size(text) for _, _, text in shown)]
+        rects = place_labels([(x, y) for x, y, _ in shown], sizes, bounds)
+        draw = imgui.get_background_draw_list()
+        red, back = imgui.get_color_u32(LIMIT_RGBA), imgui.get_color_u32((0.0, 0.0, 0.0, 0.55))
+        for (x, y, text), rect in zip(shown, rects, strict=True):
+            x0, y0, x1, y1 = rect
+            home = (x + LABEL_GAP, y - LABEL_RISE)
+            if abs(x0 - home[0]) > 0.5 or abs(y0 - home[1]) > 0.5:
+                edge = x0 - 2 if x0 >= x else x1 + 2
+                draw.add_line((x, y), (edge, (y0 + y1) / 2), red, 1.0)
+            draw.add_rect_filled((x0 - 2, y0 - 1), (x1 + 2, y1 + 1), back, 2.0)
+            draw.add_text((x0, y0), red, text)
+            self.labels.append({"anchor": [x, y], "rect": list(rect), "text": text})
 
     def _question(self, view: UiView, out: list) -> None:
         imgui = self.imgui
         if view.question is None:
             return
-        title = "Unsaved changes" if view.question == "quit" else "Recover unsaved work?"
+        title = {"quit": "Unsaved changes", "recording": "Recover the recording?"}.get(
+            view.question, "Recover unsaved work?")
         imgui.open_popup(title)
         size = imgui.get_io().display_size
         imgui.set_next_window_pos((size.x / 2, size.y / 2), imgui.Cond_.always, (0.5, 0.5))
@@ -391,6 +501,14 @@ class Ui:
             imgui.same_line()
             if imgui.button("Quit without saving (N)"):
                 out.append(Request(Act.ANSWER_DISCARD))
+        elif view.question == "recording":
+            imgui.text(f"An unfinished recording of {view.take_name} was found\n"
+                       "(the program did not close normally).")
+            if imgui.button("Recover it as a new take (Y)"):
+                out.append(Request(Act.ANSWER_SAVE))
+            imgui.same_line()
+            if imgui.button("Discard it (N)"):
+                out.append(Request(Act.ANSWER_DISCARD))
         else:
             imgui.text(f"An autosave of {view.take_name} is newer than the file\n"
                        "(the program did not close normally).")
@@ -402,6 +520,7 @@ class Ui:
         imgui.same_line()
         if imgui.button("Cancel (Esc)"):
             out.append(Request(Act.ESCAPE))
+        self._note("question")
         imgui.end_popup()
 
     def _hud(self, view: UiView) -> None:
@@ -455,6 +574,7 @@ class Ui:
             imgui.progress_bar(view.throttle, (110, 14), "throttle")
             imgui.same_line()
             imgui.progress_bar(view.brake, (110, 14), "brake")
+        self._note("HUD")
         imgui.end()
 
     def _record_section(self, view: UiView, out: list) -> None:
@@ -490,10 +610,24 @@ class Ui:
                     and number != view.active_take:
                 out.append(Request(Act.USE_TAKE, number))
 
+    def floor(self) -> float:
+        """The lowest row panels may reach: above the message strip over the timeline."""
+        return self.window_size[1] - Timeline.HEIGHT - MESSAGE_H
+
     def _scene_panel(self, view: UiView, out: list) -> None:
+        """Mode, undo, vehicles, recording, camera, what to show; never taller than the room
+        above the message strip (it scrolls), however it is moved or resized."""
         imgui = self.imgui
-        imgui.set_next_window_pos((12, 12), imgui.Cond_.first_use_ever)
-        imgui.set_next_window_size((270, 0), imgui.Cond_.first_use_ever)
+        floor = self.floor()
+        imgui.set_next_window_pos((PANEL_MARGIN, PANEL_MARGIN), imgui.Cond_.first_use_ever)
+        imgui.set_next_window_size((300, 0), imgui.Cond_.first_use_ever)
+        last = self._last_rects.get("Scene")
+        top = PANEL_MARGIN if last is None else last[1]
+        lowest = max(floor - 120.0, PANEL_MARGIN)
+        if last is not None and top > lowest:  # moved down into the timeline: back up
+            top = lowest
+            imgui.set_next_window_pos((last[0], top), imgui.Cond_.always)
+        imgui.set_next_window_size_constraints((200, 60), (10000, max(floor - top, 60.0)))
         imgui.set_next_window_bg_alpha(0.8)
         imgui.begin(f"Scene: {view.scene_name}")
         imgui.separator_text("Mode")
@@ -552,15 +686,17 @@ class Ui:
             imgui.separator_text("Shader errors (F5 reloads)")
             for name, message in view.shader_errors.items():
                 imgui.text_wrapped(f"{name}: {message[:300]}")
+        self._note("Scene")
         imgui.end()
 
     def _vehicle_panel(self, view: UiView, out: list) -> None:
         """The selected vehicle: a Keys tab and a Rig tab, as tall as the room allows."""
         imgui = self.imgui
         size = imgui.get_io().display_size
-        top = 170.0  # below the HUD
-        imgui.set_next_window_pos((size.x - 12, top), imgui.Cond_.always, (1.0, 0.0))
-        room = max(size.y - Timeline.HEIGHT - top - 8, 150.0)
+        hud = self.window_rects.get("HUD")
+        top = max(170.0, hud[3] + 8.0) if hud is not None else 170.0  # below the HUD
+        imgui.set_next_window_pos((size.x - PANEL_MARGIN, top), imgui.Cond_.always, (1.0, 0.0))
+        room = max(self.floor() - top, 60.0)
         imgui.set_next_window_size_constraints((300, 60), (600, room))
         imgui.set_next_window_bg_alpha(0.8)
         imgui.begin(f"Vehicle: {view.names[view.selected]}###Vehicle", None,
@@ -573,6 +709,7 @@ class Ui:
                 rig_panel(imgui, view, out, self)
                 imgui.end_tab_item()
             imgui.end_tab_bar()
+        self._note("Vehicle")
         imgui.end()
 
     def _key_panel(self, view: UiView, out: list) -> None:
@@ -655,8 +792,9 @@ def _key_labels(app: App) -> tuple[tuple[float, float, str], ...]:
     for k, lateness, miss in late:
         if k >= len(keys) or not np.isfinite(px[k]).all():
             continue
-        when = "never reached" if not math.isfinite(lateness) else f"{lateness:+.2f} s"
-        labels.append((float(px[k, 0]), float(px[k, 1]), f"{when}, {miss:.1f} m off"))
+        when = "never reached, " if not math.isfinite(lateness) else \
+            f"{lateness:.2f} s late, " if lateness > LATE_S else ""
+        labels.append((float(px[k, 0]), float(px[k, 1]), f"key {k}: {when}{miss:.2f} m off"))
     return tuple(labels)
 
 
