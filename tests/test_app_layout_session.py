@@ -72,9 +72,9 @@ def test_panels_stay_clear_of_the_timeline(xvfb, tmp_path):
     floor = SIZE[1] - TIMELINE_H - MESSAGE_H
     assert panels["Timeline"][1] == SIZE[1] - TIMELINE_H
     assert set(panels) >= {"HUD", "Scene", "Vehicle", "Timeline"}, panels
-    for name, (x0, y0, x1, y1) in panels.items():
+    for name, (*_, bottom) in panels.items():
         if name != "Timeline":
-            assert y1 <= floor + 0.5, f"{name} reaches down to {y1}, the floor is {floor}"
+            assert bottom <= floor + 0.5, f"{name} reaches down to {bottom}, the floor is {floor}"
     assert panels["Scene"][1] > 100, "the drag moved the Scene panel down (as far as it may)"
 
 

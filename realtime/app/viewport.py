@@ -396,6 +396,7 @@ class Viewport:
             g = self.ground_xy(x, y, float(z[op.segment]))
             if g is None:
                 return None
+            op.extra["target"] = g
             return edit.bend_segment(doc, i, op.segment, op.u, float(g[0]), float(g[1]))
         return None
 
@@ -406,6 +407,12 @@ class Viewport:
         app = self.app
         if op.command is None or not op.moved:
             app.show(app.history.doc, ())
+            return
+        if op.kind == "bend" and not _bends_towards(op, app.shown_doc):
+            app.show(app.history.doc, (op.track,))
+            app.say("this stretch cannot bend that way: its keys face along it (handles stay "
+                    "on a key's axis); drag a handle end to turn a key, or Ctrl+click the "
+                    "path to add one")
             return
         try:
             app.history.do(op.command)
@@ -544,6 +551,25 @@ class Viewport:
                 segs.append(np.stack([c[:-1], c[1:]], axis=1))
         lines = np.concatenate(segs)
         return lines, np.tile(SELECT_RGBA, (len(lines), 2, 1))
+
+
+BEND_GAIN_M = 0.05  # a bend must bring the path at least this much nearer the mouse,
+BEND_NEAR_M = 0.3  # ... unless it ends this near it
+
+
+def _bends_towards(op: Op, shown: edit.Document) -> bool:
+    """The bend moved its segment nearer where the mouse let go (a straight stretch
+    between keys that face along it cannot leave its line: its handles lie on it)."""
+    target = op.extra.get("target")
+    if target is None:
+        return True
+
+    def distance(doc: edit.Document) -> float:
+        xy = pick.bezier_samples(doc.tracks[op.track].keys, 64)[0][op.segment]
+        return float(np.hypot(*(xy - target).T).min())
+
+    before, after = distance(op.base), distance(shown)
+    return after <= BEND_NEAR_M or before - after >= BEND_GAIN_M
 
 
 def _number(text: str) -> float | None:
