@@ -24,3 +24,39 @@ def test_a_straight_stretch_dragged_sideways_says_it_cannot_bend(xvfb, tmp_path)
     assert report["quit"] and not report["dirty"] and report["undo"] is None
     assert any(m.startswith("this stretch cannot bend that way") for m in report["messages"]), \
         report["messages"]
+
+
+def test_the_top_view_centres_its_vehicle_above_the_timeline(xvfb, tmp_path):
+    """The timeline covers the window's lower rows: the top view puts the followed
+    vehicle in the middle of the rows that show, not of the whole window (where it sat
+    at the timeline's edge, with what lies behind it hidden)."""
+    import numpy as np
+    from PIL import Image
+
+    scene = straight_scene(tmp_path / "scene")
+    steps = [["key", "space", "Home"], ["key", "F12"], ["key", "Escape"]]
+    report = session(xvfb, scene, steps, ["--camera", "top"], tmp_path / "run.json",
+                     cwd=tmp_path)
+    assert report["quit"] and report["camera"].startswith("top")
+    shot, = (tmp_path / "screenshots").glob("*.png")
+    image = np.asarray(Image.open(shot).convert("RGB"), int)
+    r, g, b = image[..., 0], image[..., 1], image[..., 2]
+    body = (r > 120) & (r > 2 * g) & (r > 2 * b)  # the red car seen from above
+    shown = SIZE[1] - 250  # the rows above the timeline
+    rows = np.flatnonzero(body[:shown, 300:500].sum(axis=1) >= 12)
+    assert len(rows) > 30, "the car is not in view"
+    # Its rear axle in the middle of the rows that show, its body ahead (up the screen).
+    assert shown / 2 - 100 < rows.mean() < shown / 2 + 30, (rows.min(), rows.max())
+
+
+def test_a_narrow_window_keeps_the_frame_slider_usable(xvfb, tmp_path):
+    """At 800 pixels the transport row leaves the frame slider no room: it takes a row of
+    its own, and a click on it scrubs there."""
+    scene = straight_scene(tmp_path / "scene")
+    steps = [["key", "space", "Home"],
+             ["mousemove", "--window", "WINDOW", "700", "395"], ["click", "1"],
+             ["key", "Escape"]]
+    report = session(xvfb, scene, steps, [], tmp_path / "run.json")
+    assert report["quit"] and report["playing"] is False
+    # The slider spans the window (8 to 792): 700 is frame 85 of 96.
+    assert 82 / 24 <= report["playback_time"] <= 88 / 24, report["playback_time"]

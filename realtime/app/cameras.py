@@ -114,6 +114,7 @@ class TopDownCamera:
     fov_deg: float = 45.0
     center: np.ndarray = field(default_factory=lambda: np.zeros(3))
     follow: bool = True
+    covered: float = 0.0  # share of the window's rows under the timeline (set by the app)
 
     def update(self, dt: float, target: np.ndarray | None) -> None:
         if self.follow and target is not None:
@@ -123,7 +124,10 @@ class TopDownCamera:
         self.height = float(np.clip(self.height * factor, 5.0, 3000.0))
 
     def view(self) -> View:
-        c = self.center
+        """Looking down at the target, which sits in the middle of the rows that show
+        (``covered``: the share of the window's rows the timeline covers at the bottom)."""
+        shift = self.covered * self.height * math.tan(math.radians(self.fov_deg) / 2)
+        c = np.asarray(self.center, float) - (0.0, shift, 0.0)
         return View((c[0], c[1], c[2] + self.height), tuple(c), fov_deg=self.fov_deg,
                     near=max(self.height / 400, 0.05), up=(0.0, 1.0, 0.0))
 

@@ -748,6 +748,7 @@ class App:
             panels = self.ui.layer if self.ui.layer.ready(size) else None
             covered = self.ui.covered_rows
             self.view.renderer.timer.lap("panels")
+        self.cameras.top.covered = covered / size[1]  # its target above the timeline
         self.scaled.draw(self.cameras.view(), self.ctx.screen, size, panels, covered)
 
     def screenshot(self, path: str | Path) -> str:

@@ -65,6 +65,7 @@ def path_distance(xy: np.ndarray) -> np.ndarray:
 
 class Timeline:
     HEIGHT = 250.0
+    FRAME_SLIDER_MIN = 160.0  # narrower than this beside the transport: on its own row
 
     def __init__(self, imgui: Any, implot: Any) -> None:
         self.imgui, self.implot = imgui, implot
@@ -134,6 +135,8 @@ class Timeline:
         if imgui.small_button("whole take"):
             out.append(Request(Act.SET_PLAY_RANGE, None))
         imgui.same_line()
+        if imgui.get_content_region_avail().x < self.FRAME_SLIDER_MIN:
+            imgui.new_line()  # a narrow window: the frame slider gets a row of its own
         imgui.set_next_item_width(-1)
         changed, frame = imgui.slider_int("##frame", view.frame, 0, view.last_frame, "frame %d")
         if changed:
