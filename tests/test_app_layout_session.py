@@ -109,10 +109,10 @@ def test_no_tooltip_or_plot_coordinates_stay_after_a_drag_or_when_the_mouse_leav
     once released nothing of it stays (nor the plot's mouse coordinates); the timing
     curve's coordinates, shown while hovered, go when the mouse leaves the window."""
     scene = straight_scene(tmp_path / "scene")
-    # The dope sheet in an 800x600 window: 0 s at x=42, 4 s at x=383, the car's row y=467.
-    key, to = (383, 467), (340, 467)
+    # The dope sheet in an 800x600 window: 0 s at x=42, 4 s at x=383, the car's row y=480.
+    key, to = (383, 480), (340, 480)
     move = lambda x, y: ["mousemove", "--window", "WINDOW", str(x), str(y)]  # noqa: E731
-    steps = [["key", "space", "Home"], move(*key), ["mousedown", "1"], move(360, 467),
+    steps = [["key", "space", "Home"], move(*key), ["mousedown", "1"], move(360, 480),
              move(*to), ["key", "F12"],  # 0: dragging
              ["mouseup", "1"], ["key", "F12"],  # 1: released, the mouse still there
              move(400, 150), ["key", "F12"],  # 2: the mouse over the 3D view
@@ -138,3 +138,27 @@ def test_no_tooltip_or_plot_coordinates_stay_after_a_drag_or_when_the_mouse_leav
     assert changed(shots[1], shots[2], away=to) == 0, "something of the drag stayed drawn"
     assert changed(shots[3], shots[2]) > 20, "the curve shows its coordinates while hovered"
     assert changed(shots[4], shots[2]) == 0, "the curve's coordinates stayed after the mouse left"
+
+
+def test_a_late_key_label_keeps_off_the_panels(xvfb, tmp_path):
+    """Key 1 retimed (typed in the Keys tab) so early the car never reaches it: its label,
+    whose place beside the key lies under the HUD, is moved where it shows."""
+    scene = straight_scene(tmp_path / "scene")
+    kx, ky = key_pixel(scene, 0, 1, "above")
+    move = lambda x, y: ["mousemove", "--window", "WINDOW", str(x), str(y)]  # noqa: E731
+    steps = [["key", "space", "Home"], move(kx, ky), ["click", "1"],
+             move(565, 257), ["click", "1"],  # the key's time field in the Keys tab
+             ["key", "ctrl+a"], ["key", "3", "period", "5", "Return"],
+             move(kx, ky + 150), ["key", "Escape"], ["key", "Escape"], ["key", "n"]]
+    report = session(xvfb, scene, steps, ["--camera", "above"], tmp_path / "run.json")
+    assert report["quit"] and report["undo"] == "retime keys"
+    label, = report["key_labels"]
+    assert label["text"].startswith("key 1: never reached"), label
+    x, y = label["anchor"]
+    home = (x + 12, y - 20, x + 12 + label["rect"][2] - label["rect"][0],
+            y - 20 + label["rect"][3] - label["rect"][1])
+    assert _overlap(home, report["panels"]["HUD"]), "beside its key it would be under the HUD"
+    x0, y0, x1, y1 = label["rect"]
+    inner = (x0 + 1, y0 + 1, x1 - 1, y1 - 1)  # touching a panel's edge is not under it
+    for name, rect in report["panels"].items():
+        assert not _overlap(inner, rect), f"the label is under the {name} panel"

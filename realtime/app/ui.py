@@ -87,13 +87,15 @@ def _overlap(a: Rect, b: Rect) -> float:
 
 
 def place_labels(anchors: list[tuple[float, float]], sizes: list[tuple[float, float]],
-                 bounds: Rect) -> list[Rect]:
+                 bounds: Rect, obstacles: tuple[Rect, ...] = ()) -> list[Rect]:
     """Rectangles for labels beside their anchors (keys on screen) such that none overlaps
-    another, in order: each goes right of its anchor, its top ``LABEL_RISE`` above it,
-    where that is free; else one row (its height) further down, up, two down, ... up to
-    ``LABEL_ROWS``, then the same left of the anchor; it stays within ``bounds`` (the 3D
-    view above the timeline). Where nothing is free, the place that overlaps least."""
-    placed: list[Rect] = []
+    another or an obstacle (a panel), in order: each goes right of its anchor, its top
+    ``LABEL_RISE`` above it, where that is free; else one row (its height) further down,
+    up, two down, ... up to ``LABEL_ROWS``, then the same left of the anchor; it stays
+    within ``bounds`` (the 3D view above the timeline). Where nothing is free, the place
+    that overlaps least."""
+    placed: list[Rect] = list(obstacles)
+    out: list[Rect] = []
     bx0, by0, bx1, by1 = bounds
     for (ax, ay), (w, h) in zip(anchors, sizes, strict=True):
         step = h + LABEL_PAD
@@ -115,7 +117,8 @@ def place_labels(anchors: list[tuple[float, float]], sizes: list[tuple[float, fl
                 break
         assert best is not None
         placed.append(best[1])
-    return placed
+        out.append(best[1])
+    return out
 
 
 @dataclass(frozen=True)
@@ -456,19 +459,23 @@ class Ui:
                           view.message)
 
     def _key_labels(self, view: UiView, panels: bool) -> None:
-        """The late keys' labels on the 3D view, laid out so that none hides another
-        (:func:`place_labels`); one moved from its place beside its key has a line to it.
-        Drawn under the panels (a key behind a panel has its label there too)."""
+        """The late keys' labels on the 3D view, laid out so that none hides another or
+        is hidden by a panel (:func:`place_labels`); one moved from its place beside its
+        key has a line to it."""
         imgui = self.imgui
         self.labels = []
         if not panels or not view.key_labels:
             return
         width, _ = self.window_size
         bounds = (0.0, 0.0, float(width), self.floor())
+        # Keys off the view, or under a panel, are not labelled (a label would point at
+        # nothing to be seen); labels keep off the panels.
         shown = [(x, y, text) for x, y, text in view.key_labels
-                 if bounds[0] <= x <= bounds[2] and bounds[1] <= y <= bounds[3]]
+                 if bounds[0] <= x <= bounds[2] and bounds[1] <= y <= bounds[3]
+                 and not self.on_panel(x, y)]
         sizes = [(v.x, v.y) for v in (imgui.calc_text_size(text) for _, _, text in shown)]
-        rects = place_labels([(x, y) for x, y, _ in shown], sizes, bounds)
+        rects = place_labels([(x, y) for x, y, _ in shown], sizes, bounds,
+                             tuple(self.window_rects.values()))
         draw = imgui.get_background_draw_list()
         red, back = imgui.get_color_u32(LIMIT_RGBA), imgui.get_color_u32((0.0, 0.0, 0.0, 0.55))
         for (x, y, text), rect in zip(shown, rects, strict=True):
