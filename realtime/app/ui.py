@@ -443,9 +443,12 @@ class Ui:
             (x0, y0), (x1, y1) = view.box
             draw.add_rect((min(x0, x1), min(y0, y1)), (max(x0, x1), max(y0, y1)),
                           imgui.get_color_u32((1.0, 0.62, 0.1, 1.0)), 0.0, 1.5)
-        if view.drag_status:
-            draw.add_text((view.mouse[0] + 16, view.mouse[1] + 12),
-                          imgui.get_color_u32((1.0, 0.62, 0.1, 1.0)), view.drag_status)
+        if view.drag_status:  # on a dark backing: the ground may be any colour
+            x, y = view.mouse[0] + 16, view.mouse[1] + 12
+            text = imgui.calc_text_size(view.drag_status)
+            draw.add_rect_filled((x - 3, y - 1), (x + text.x + 3, y + text.y + 1),
+                                 imgui.get_color_u32((0.0, 0.0, 0.0, 0.6)), 3.0)
+            draw.add_text((x, y), imgui.get_color_u32((1.0, 0.62, 0.1, 1.0)), view.drag_status)
         self._key_labels(view, panels)
         if view.message:
             size = imgui.get_io().display_size
