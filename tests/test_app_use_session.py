@@ -3,7 +3,17 @@ drives the real window under Xvfb with xdotool (:mod:`tests.app_session`)."""
 
 from __future__ import annotations
 
+import math
+
+import pytest
+
+from realtime.app.cameras import CameraRig
+from realtime.app.edit import Document
 from realtime.app.pick import screen_points
+from realtime.app.solving import solve_tracks
+from realtime.model.scene import load_scene
+from realtime.model.take import load_take
+from realtime.render.frames import MotionFrames
 from tests.app_session import SIZE, session
 from tests.render_scenes import straight_scene
 from tests.test_app_edit_window import camera_view
@@ -60,3 +70,25 @@ def test_a_narrow_window_keeps_the_frame_slider_usable(xvfb, tmp_path):
     assert report["quit"] and report["playing"] is False
     # The slider spans the window (8 to 792): 700 is frame 85 of 96.
     assert 82 / 24 <= report["playback_time"] <= 88 / 24, report["playback_time"]
+
+
+def test_a_key_dragged_in_the_following_top_view_stays_under_the_mouse(xvfb, tmp_path):
+    """The top view follows the selected vehicle, which stands on its first key at the
+    take's start: dragging that key moved the vehicle, the camera with it and the ground
+    under the mouse, so the key ran away from the mouse (tens of metres). The camera
+    holds still while a drag goes on."""
+    scene = straight_scene(tmp_path / "scene")
+    x, y = SIZE[0] // 2, (SIZE[1] - 250) // 2  # the car: in the middle of the rows above
+    # The top view's height over this take, and the metres 100 of its pixels span.
+    loaded = load_scene(scene)
+    doc = Document(loaded.take, (loaded.tracks[0].rig,), (str(loaded.tracks[0].rig_path),))
+    top = CameraRig([], MotionFrames(solve_tracks(doc, loaded.terrain)).positions()).top
+    metres = 100 * 2 * top.height * math.tan(math.radians(top.fov_deg) / 2) / SIZE[1]
+    move = lambda x, y: ["mousemove", "--window", "WINDOW", str(x), str(y)]  # noqa: E731
+    steps = [["key", "space", "Home"], ["key", "e"], move(x, y), ["mousedown", "1"],
+             *[move(x, y - 10 * n) for n in range(1, 11)], ["mouseup", "1"],
+             ["key", "ctrl+s"], ["key", "Escape"], ["key", "Escape"]]
+    report = session(xvfb, scene, steps, ["--camera", "top"], tmp_path / "run.json")
+    assert report["quit"] and report["undo"] == "move keys" and not report["dirty"]
+    key = load_take(scene / "take.take.json").tracks[0].keys[0]
+    assert key.y == pytest.approx(metres, rel=0.15) and abs(key.x) < 0.2, (key.x, key.y)

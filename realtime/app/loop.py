@@ -697,8 +697,10 @@ class App:
 
     def follow(self, dt: float) -> None:
         """Cameras follow the focus once per displayed frame (their springs are exact for
-        any step), so the live car's pose is computed once a frame, not once a step."""
-        if dt > 0:
+        any step), so the live car's pose is computed once a frame, not once a step.
+        Not while a drag in the view goes on: a camera following the vehicle whose key is
+        dragged would move the ground under the mouse, and the key would run away."""
+        if dt > 0 and self.viewport.op is None:
             self.cameras.update(dt, self.focus_transform())
 
     def current_pose(self) -> FramePose:
