@@ -650,9 +650,13 @@ class Ui:
         if imgui.button(f"Undo {view.undo_label or ''}"):
             out.append(Request(Act.UNDO))
         imgui.end_disabled()
+        redo = f"Redo {view.redo_label or ''}"
         imgui.same_line()
+        if imgui.get_content_region_avail().x < imgui.calc_text_size(redo).x \
+                + 2 * imgui.get_style().frame_padding.x:
+            imgui.new_line()  # a long label: Redo on a row of its own, not cut off
         imgui.begin_disabled(view.redo_label is None)
-        if imgui.button(f"Redo {view.redo_label or ''}"):
+        if imgui.button(redo):
             out.append(Request(Act.REDO))
         imgui.end_disabled()
         if imgui.button("Save (Ctrl+S)" + (" *" if view.dirty else "")):
