@@ -92,3 +92,32 @@ def test_a_key_dragged_in_the_following_top_view_stays_under_the_mouse(xvfb, tmp
     assert report["quit"] and report["undo"] == "move keys" and not report["dirty"]
     key = load_take(scene / "take.take.json").tracks[0].keys[0]
     assert key.y == pytest.approx(metres, rel=0.15) and abs(key.x) < 0.2, (key.x, key.y)
+
+
+def test_save_as_new_rig_writes_beside_the_scene_and_never_over_a_file(xvfb, tmp_path):
+    """The Rig tab's "save as new rig": with no name it says to type one (it did nothing);
+    a bare name becomes NAME.rig.toml in the scene's folder (it went to wherever the
+    program was started); a second save to that name is refused, not written over."""
+    from realtime.model.rig import load_rig
+
+    scene = straight_scene(tmp_path / "scene", own_rig=True)
+    move = lambda x, y: ["mousemove", "--window", "WINDOW", str(x), str(y)]  # noqa: E731
+    # The Rig tab's end in a 1024x768 window, scrolled down: the name field and button.
+    field, button = (787, 472), (938, 472)
+    steps = [["key", "space"], move(775, 211), ["click", "1"],  # the Rig tab
+             move(860, 400), ["click", "--repeat", "30", "5"],  # scrolled to its end
+             move(*button), ["click", "1"],  # no name yet
+             move(*field), ["click", "1"], ["key", "v", "a", "n"],
+             move(*button), ["click", "1"],  # saved
+             move(*button), ["click", "1"],  # again: refused
+             move(400, 300), ["key", "Escape"]]
+    report = session(xvfb, scene, steps, ["--camera", "above", "--size", "1024x768"],
+                     tmp_path / "run.json", cwd=tmp_path)
+    assert report["quit"] and not report["dirty"]
+    saved = scene / "van.rig.toml"
+    said = report["messages"]
+    assert said[0] == "type a file name for the new rig first", said
+    assert said[1] == f"rig saved as {saved}", said
+    assert said[2].startswith(f"{saved} exists: pick another name"), said
+    assert load_rig(saved) == load_rig(scene / "sedan.rig.toml")
+    assert not (tmp_path / "van").exists() and not (tmp_path / "van.rig.toml").exists()

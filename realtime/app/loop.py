@@ -620,15 +620,30 @@ class App:
                  f"nothing during {doing[context]}: {how}")
 
     def save_rig_as(self, path: str) -> None:
+        """A copy of the selected vehicle's rig as a new file: a name without a folder
+        goes in the scene's folder (``.rig.toml`` added); an existing file is never
+        overwritten (another vehicle's rig may be that file)."""
         from realtime.model.rig import save_rig
 
+        name = str(path).strip()
+        if not name:
+            self.say("type a file name for the new rig first")
+            return
+        target = Path(name).expanduser()
+        if not target.name.endswith(".toml"):
+            target = target.with_name(target.name + ".rig.toml")
+        if not target.is_absolute():
+            target = self.scene.take_path.parent / target
+        if target.exists():
+            self.say(f"{target} exists: pick another name (Ctrl+S saves this rig's own file)")
+            return
         rig = self.history.doc.rigs[self.state.selected]
         try:
-            save_rig(rig, path)
+            save_rig(rig, target)
         except (OSError, RealtimeError) as exc:
             self.say(f"saving the rig failed: {exc}")
             return
-        self.say(f"rig saved as {path}")
+        self.say(f"rig saved as {target}")
 
     def perform(self, request: Request) -> None:
         handler = getattr(self, "_handler_table", None)

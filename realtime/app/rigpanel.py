@@ -98,7 +98,8 @@ def rig_panel(imgui: Any, view: UiView, out: list, owner: Any) -> None:
     if imgui.button("Save (Ctrl+S)"):
         out.append(Request(Act.SAVE))
     imgui.set_next_item_width(180)
-    _, owner._rig_path = imgui.input_text("##rigpath", owner._rig_path)
+    _, owner._rig_path = imgui.input_text_with_hint("##rigpath", "new rig's file name",
+                                                    owner._rig_path)
     imgui.same_line()
-    if imgui.button("save as new rig") and owner._rig_path.strip():
-        out.append(Request(Act.SAVE_RIG_AS, owner._rig_path.strip()))
+    if imgui.button("save as new rig"):
+        out.append(Request(Act.SAVE_RIG_AS, owner._rig_path))
