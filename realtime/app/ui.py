@@ -710,8 +710,8 @@ class Ui:
         hud = self.window_rects.get("HUD")
         top = max(170.0, hud[3] + 8.0) if hud is not None else 170.0  # below the HUD
         imgui.set_next_window_pos((size.x - PANEL_MARGIN, top), imgui.Cond_.always, (1.0, 0.0))
-        room = max(self.floor() - top, 60.0)
-        imgui.set_next_window_size_constraints((300, 60), (600, room))
+        room = max(self.floor() - top, 30.0)  # a small window: hardly more than its title
+        imgui.set_next_window_size_constraints((300, min(60.0, room)), (600, room))
         imgui.set_next_window_bg_alpha(0.8)
         imgui.begin(f"Vehicle: {view.names[view.selected]}###Vehicle", None,
                     imgui.WindowFlags_.always_auto_resize)
