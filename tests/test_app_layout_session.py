@@ -162,3 +162,14 @@ def test_a_late_key_label_keeps_off_the_panels(xvfb, tmp_path):
     inner = (x0 + 1, y0 + 1, x1 - 1, y1 - 1)  # touching a panel's edge is not under it
     for name, rect in report["panels"].items():
         assert not _overlap(inner, rect), f"the label is under the {name} panel"
+
+
+def test_panels_stay_clear_of_the_timeline_in_a_small_window(xvfb, tmp_path):
+    scene = straight_scene(tmp_path / "scene")
+    width, height = 640, 480
+    steps = [["mousemove", "--window", "WINDOW", "320", "100"], ["key", "Escape"]]
+    report = session(xvfb, scene, steps, ["--size", f"{width}x{height}"], tmp_path / "run.json")
+    floor = height - TIMELINE_H - MESSAGE_H
+    for name, (*_, bottom) in report["panels"].items():
+        if name != "Timeline":
+            assert bottom <= floor + 0.5, f"{name} reaches down to {bottom}, the floor is {floor}"
