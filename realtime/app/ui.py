@@ -619,6 +619,9 @@ class Ui:
             if imgui.selectable(f"{label}##take{number}", number == view.active_take)[0] \
                     and number != view.active_take:
                 out.append(Request(Act.USE_TAKE, number))
+            if imgui.is_item_hovered():  # the whole line (a punch-in's note runs long)
+                imgui.set_tooltip(label + ("" if number == view.active_take
+                                           else ": click to make it the active take"))
 
     def floor(self) -> float:
         """The lowest row panels may reach: above the message strip over the timeline."""
