@@ -173,3 +173,23 @@ def test_panels_stay_clear_of_the_timeline_in_a_small_window(xvfb, tmp_path):
     for name, (*_, bottom) in report["panels"].items():
         if name != "Timeline":
             assert bottom <= floor + 0.5, f"{name} reaches down to {bottom}, the floor is {floor}"
+
+
+def test_a_click_on_the_camera_list_over_the_view_is_the_lists(xvfb, tmp_path):
+    """The scene cameras' list drops out of the Scene panel over the 3D view: picking a
+    camera there must not also reach the view (in edit mode a click on empty ground
+    clears the selected keys)."""
+    from tests.render_scenes import STRAIGHT, TOP_CAMERA, write_scene
+
+    cameras = "".join(TOP_CAMERA.replace('"above"', f'"cam{n}"') for n in range(9))
+    scene = write_scene(tmp_path / "scene", [{"name": "car", "keys": STRAIGHT}], cameras)
+    move = lambda x, y: ["mousemove", "--window", "WINDOW", str(x), str(y)]  # noqa: E731
+    # In a 1024x768 window the list opens under the "view" field at y=352, a row of 21
+    # pixels a camera; cam6 lies below the Scene panel (which ends at y=483).
+    steps = [["key", "space", "e", "a"], move(117, 352), ["click", "1"],
+             move(117, 365 + 21 * 6 + 10), ["click", "1"],
+             ["key", "Escape"], ["key", "Escape"]]
+    report = session(xvfb, scene, steps, ["--camera", "cam0", "--size", "1024x768"],
+                     tmp_path / "run.json")
+    assert report["camera"] == "scene:cam6", report["camera"]
+    assert report["selected_keys"] == [0, 1], "the click reached the view as well"

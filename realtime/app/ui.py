@@ -685,9 +685,14 @@ class Ui:
             imgui.same_line()
         imgui.new_line()
         if view.camera == "scene" and view.scene_cameras:
-            changed, index = imgui.combo("view", view.scene_camera, list(view.scene_cameras))
-            if changed:
-                out.append(Request(Act.SET_SCENE_CAMERA, index))
+            names = view.scene_cameras
+            if imgui.begin_combo("view", names[view.scene_camera % len(names)]):
+                for index, name in enumerate(names):
+                    if imgui.selectable(name, index == view.scene_camera)[0] \
+                            and index != view.scene_camera:
+                        out.append(Request(Act.SET_SCENE_CAMERA, index))
+                self._note("view list")  # its list may reach out over the 3D view
+                imgui.end_combo()
         imgui.separator_text("Show")
         changed, value = imgui.checkbox("paths", view.show_paths)
         if changed:
