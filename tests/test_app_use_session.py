@@ -121,3 +121,21 @@ def test_save_as_new_rig_writes_beside_the_scene_and_never_over_a_file(xvfb, tmp
     assert said[2].startswith(f"{saved} exists: pick another name"), said
     assert load_rig(saved) == load_rig(scene / "sedan.rig.toml")
     assert not (tmp_path / "van").exists() and not (tmp_path / "van.rig.toml").exists()
+
+
+def test_esc_does_not_throw_away_an_autosave_offered_back(xvfb, tmp_path):
+    """After a crash the program offers the autosave back. Esc (the dialog's Cancel)
+    deleted it at once, the lost work with it; now the question waits for Y or N."""
+    from realtime.app import edit
+
+    scene = straight_scene(tmp_path / "scene")
+    loaded = load_scene(scene)
+    doc = Document(loaded.take, (loaded.tracks[0].rig,), (str(loaded.tracks[0].rig_path),))
+    edit.write_autosave(edit.move_keys(doc, 0, [1], 3.0, 0.0).apply(doc), loaded.take_path)
+    steps = [["mousemove", "--window", "WINDOW", "400", "200"],
+             ["key", "Escape"],  # says what Y and N do; the autosave stays
+             ["key", "y"], ["key", "ctrl+s"], ["key", "Escape"]]
+    report = session(xvfb, scene, steps, [], tmp_path / "run.json")
+    assert "Y recovers the unsaved autosave, N discards it" in report["messages"]
+    assert report["undo"] == "recover autosave" and not report["dirty"] and report["quit"]
+    assert load_take(loaded.take_path).tracks[0].keys[1].x == 3.0

@@ -288,10 +288,14 @@ class App:
         self.refresh_overlays()
 
     def escape(self) -> None:
-        """Esc: close the question, cancel a drag, leave the mode; in play mode quit."""
-        if self.state.question is not None:
-            if self.state.question == "recover":
-                self.discard_autosave()
+        """Esc: close the quit question, cancel a drag, leave the mode; in play mode quit.
+        A question about unsaved work left by a crash waits for Y or N."""
+        if self.state.question in ("recover", "recording"):
+            # Not dismissed by Esc: it would lose the work (an autosave is written over
+            # by this session's next, a journal by its next recording).
+            what = "autosave" if self.state.question == "recover" else "recording"
+            self.say(f"Y recovers the unsaved {what}, N discards it")
+        elif self.state.question is not None:
             self.state.question = None
         elif self.viewport.dragging:
             self.viewport.cancel()

@@ -527,9 +527,10 @@ class Ui:
             imgui.same_line()
             if imgui.button("Discard it (N)"):
                 out.append(Request(Act.ANSWER_DISCARD))
-        imgui.same_line()
-        if imgui.button("Cancel (Esc)"):
-            out.append(Request(Act.ESCAPE))
+        if view.question == "quit":
+            imgui.same_line()
+            if imgui.button("Cancel (Esc)"):
+                out.append(Request(Act.ESCAPE))
         self._note("question")
         imgui.end_popup()
 
