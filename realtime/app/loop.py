@@ -36,6 +36,7 @@ from realtime.app import edit
 from realtime.app.actions import Act, ActionTable, Request
 from realtime.app.cameras import CameraRig
 from realtime.app.events import EventQueue, KeyPress, Mouse
+from realtime.app.hints import unavailable
 from realtime.app.input import Controls, ControlScript, GlfwInputPoller
 from realtime.app.overlaycache import OverlayCache
 from realtime.app.recordmode import RecordMode
@@ -132,7 +133,7 @@ class AppState:
     show_keys: bool = True
     show_ui: bool = True
     quit: bool = False
-    question: str | None = None  # "quit" (unsaved work) or "recover" (an autosave)
+    question: str | None = None  # "quit" (unsaved work), "recover" (an autosave), "recording"
     message: str = ""
     message_until: float = 0.0
     said: list[str] = field(default_factory=list)  # the last MESSAGES_KEPT messages
@@ -593,36 +594,6 @@ class App:
             Act.SELECT_ALL: lambda _: vp.select_all(),
         }
 
-    def unavailable(self, press: KeyPress) -> None:
-        """A hotkey of play or edit mode pressed while driving, recording or dragging: E
-        while driving leaves the drive for edit mode; anything else says on screen what
-        to do first (never silence). The driving keys are the drive's own."""
-        from realtime.app.actions import key_text
-
-        context = self.context()
-        if context not in ("drive", "record", "drag"):
-            return
-        if context != "drag" and any(press.key in keys
-                                     for keys in self.poller.mapper.keys.values()):
-            return
-        act = self.actions.resolve(press.key, press.mods, "edit") \
-            or self.actions.resolve(press.key, press.mods, "play")
-        if act is None:
-            return
-        if context == "drive" and act is Act.EDIT:
-            self.set_mode("edit")
-            self.say("stopped driving: edit mode (click a key to select it)")
-            return
-        first = {"drive": self.actions.keys_for(Act.DRIVE)[:1] or ["Esc"],
-                 "record": self.actions.keys_for(Act.RECORD)[:1] or ["Esc"]}
-        how = {"drive": f"{first['drive'][0]} stops driving first",
-               "record": f"{first['record'][0]} stops recording first",
-               "drag": "click or Enter confirms it first, Esc cancels"}[context]
-        doing = {"drive": "driving", "record": "recording",
-                 "drag": f"a {self.viewport.op.kind}" if self.viewport.op else "a drag"}
-        self.say(f"{key_text(press.key, press.mods)} ({act.value.replace('_', ' ')}) does "
-                 f"nothing during {doing[context]}: {how}")
-
     def save_rig_as(self, path: str) -> None:
         """A copy of the selected vehicle's rig as a new file: a name without a folder
         goes in the scene's folder (``.rig.toml`` added); an existing file is never
@@ -688,7 +659,7 @@ class App:
             if act is not None:
                 self.perform(Request(act))
             elif not press.repeat:
-                self.unavailable(press)
+                unavailable(self, press)
         if frame.controls.record and self.state.question is None:
             self.perform(Request(Act.RECORD))
         if frame.close_requested:
