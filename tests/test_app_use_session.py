@@ -139,3 +139,19 @@ def test_esc_does_not_throw_away_an_autosave_offered_back(xvfb, tmp_path):
     assert "Y recovers the unsaved autosave, N discards it" in report["messages"]
     assert report["undo"] == "recover autosave" and not report["dirty"] and report["quit"]
     assert load_take(loaded.take_path).tracks[0].keys[1].x == 3.0
+
+
+def test_a_key_clicked_on_the_dope_sheet_can_be_deleted_at_once(xvfb, tmp_path):
+    """A key selected on the dope sheet in play mode: X did nothing (delete works in
+    edit mode, which only a click in the view entered), silently. A click on the dope
+    sheet enters edit mode as one in the view does, and an edit key pressed in play
+    mode says where it works."""
+    scene = straight_scene(tmp_path / "scene")
+    steps = [["mousemove", "--window", "WINDOW", "400", "200"],
+             ["key", "g"],  # play mode: says that grabbing works in edit mode
+             ["mousemove", "--window", "WINDOW", "383", "480"], ["click", "1"],  # key 1
+             ["key", "x"], ["key", "ctrl+s"], ["key", "Escape"], ["key", "Escape"]]
+    report = session(xvfb, scene, steps, [], tmp_path / "run.json")
+    assert report["messages"][0] == "G (grab) works in edit mode: E first (or click a key)"
+    assert report["undo"] == "delete keys" and not report["dirty"] and report["quit"]
+    assert len(load_take(scene / "take.take.json").tracks[0].keys) == 1

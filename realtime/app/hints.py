@@ -1,9 +1,10 @@
 """What the program says when a hotkey does nothing where it is pressed.
 
-A key of play or edit mode pressed while driving, recording or dragging is not silently
-dropped: E while driving leaves the drive for edit mode (what the user asked for);
-anything else says in the message line why not and what to do first ("Enter stops
-driving first"). The driving keys (throttle, steering, ...) are the drive's own.
+A key of play or edit mode pressed while driving, recording or dragging (or of edit mode
+in play mode) is not silently dropped: E while driving leaves the drive for edit mode
+(what the user asked for); anything else says in the message line why not and what to
+do first ("Enter stops driving first"). The driving keys (throttle, steering, ...) are
+the drive's own.
 """
 
 from __future__ import annotations
@@ -18,10 +19,18 @@ if TYPE_CHECKING:
 
 
 def unavailable(app: App, press: KeyPress) -> None:
-    """A hotkey of play or edit mode pressed while driving, recording or dragging: E
-    while driving leaves the drive for edit mode; anything else says on screen what
-    to do first (never silence). The driving keys are the drive's own."""
+    """A hotkey of play or edit mode pressed while driving, recording or dragging, or of
+    edit mode in play mode: E while driving leaves the drive for edit mode; anything
+    else says on screen what to do first (never silence). The driving keys are the
+    drive's own."""
     context = app.context()
+    if context == "play":
+        act = app.actions.resolve(press.key, press.mods, "edit")
+        if act is not None:
+            first = (app.actions.keys_for(Act.EDIT) or ["E"])[0]
+            app.say(f"{key_text(press.key, press.mods)} ({act.value.replace('_', ' ')}) "
+                    f"works in edit mode: {first} first (or click a key)")
+        return
     if context not in ("drive", "record", "drag"):
         return
     if context != "drag" and any(press.key in keys

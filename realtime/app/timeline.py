@@ -1,6 +1,7 @@
 """The timeline panel: transport, a dope sheet of every track's keys, the timing curve.
 
-Dope sheet: one row per vehicle, its keys as points; drag the selected vehicle's keys
+Dope sheet: one row per vehicle, its keys as points; click one to select it (in play
+mode that enters edit mode, as a click in the view does); drag the selected vehicle's keys
 to retime them (a selection moves together, snapped to frames, never past a
 neighbouring key); click a row to select that vehicle; drag the playhead (the thick
 white line) to scrub. Timing curve (the thesis's path step): distance along the path
@@ -186,6 +187,8 @@ class Timeline:
                 1000 + k, key.t, float(i), rgba, 6.0, 0, False, False, False)
             if clicked and k not in view.selected_keys:
                 out.append(Request(Act.SELECT_KEYS, {k}))
+            if clicked and view.mode == "play":  # as a click on a key in the view
+                out.append(Request(Act.SET_MODE, "edit"))
             if is_held or changed:
                 held = ("retime", i, k)
                 if changed:
