@@ -118,6 +118,7 @@ def test_no_tooltip_or_plot_coordinates_stay_after_a_drag_or_when_the_mouse_leav
              move(400, 150), ["key", "F12"],  # 2: the mouse over the 3D view
              move(600, 480), ["key", "F12"],  # 3: over the timing curve
              ["leave"], ["key", "F12"],  # 4: out of the window
+             ["key", "Escape"],  # leaves edit mode (the click on the dope sheet entered it)
              ["key", "Escape"], ["key", "n"]]  # quit without saving
     report = session(xvfb, scene, steps, ["--camera", "above"], tmp_path / "run.json",
                      cwd=tmp_path)
