@@ -36,6 +36,7 @@ from realtime.app import edit
 from realtime.app.actions import Act, ActionTable, Request
 from realtime.app.cameras import CameraRig
 from realtime.app.events import EventQueue, KeyPress, Mouse
+from realtime.app.hints import unavailable
 from realtime.app.input import Controls, ControlScript, GlfwInputPoller
 from realtime.app.overlaycache import OverlayCache
 from realtime.app.recordmode import RecordMode
@@ -55,6 +56,7 @@ from realtime.render.sceneview import SceneView
 
 AUTOSAVE_S = 60.0  # wall seconds between autosaves while there is unsaved work
 MESSAGE_S = 4.0
+MESSAGES_KEPT = 20
 
 
 @dataclass
@@ -117,6 +119,9 @@ class RunResult:
     key_report: list[dict] = field(default_factory=list)
     # each recording: track, take, keys, summary; the newest few with their drive samples
     recordings: list[dict] = field(default_factory=list)
+    messages: list[str] = field(default_factory=list)  # the last lines said on screen
+    panels: dict = field(default_factory=dict)  # each panel's rectangle as last drawn
+    key_labels: list[dict] = field(default_factory=list)  # late keys' labels as laid out
 
 
 @dataclass
@@ -128,9 +133,10 @@ class AppState:
     show_keys: bool = True
     show_ui: bool = True
     quit: bool = False
-    question: str | None = None  # "quit" (unsaved work) or "recover" (an autosave)
+    question: str | None = None  # "quit" (unsaved work), "recover" (an autosave), "recording"
     message: str = ""
     message_until: float = 0.0
+    said: list[str] = field(default_factory=list)  # the last MESSAGES_KEPT messages
     fps: float = 0.0
     frame_ms: list[float] = field(default_factory=list)
 
@@ -220,6 +226,7 @@ class App:
     def say(self, text: str) -> None:
         """A line of feedback on screen (and on the console without panels)."""
         self.state.message, self.state.message_until = text, self.clock() + MESSAGE_S
+        self.state.said = [*self.state.said[-(MESSAGES_KEPT - 1):], text]
         if self.ui is None:
             print(text, flush=True)
 
@@ -282,10 +289,14 @@ class App:
         self.refresh_overlays()
 
     def escape(self) -> None:
-        """Esc: close the question, cancel a drag, leave the mode; in play mode quit."""
-        if self.state.question is not None:
-            if self.state.question == "recover":
-                self.discard_autosave()
+        """Esc: close the quit question, cancel a drag, leave the mode; in play mode quit.
+        A question about unsaved work left by a crash waits for Y or N."""
+        if self.state.question in ("recover", "recording"):
+            # Not dismissed by Esc: it would lose the work (an autosave is written over
+            # by this session's next, a journal by its next recording).
+            what = "autosave" if self.state.question == "recover" else "recording"
+            self.say(f"Y recovers the unsaved {what}, N discards it")
+        elif self.state.question is not None:
             self.state.question = None
         elif self.viewport.dragging:
             self.viewport.cancel()
@@ -584,15 +595,30 @@ class App:
         }
 
     def save_rig_as(self, path: str) -> None:
+        """A copy of the selected vehicle's rig as a new file: a name without a folder
+        goes in the scene's folder (``.rig.toml`` added); an existing file is never
+        overwritten (another vehicle's rig may be that file)."""
         from realtime.model.rig import save_rig
 
+        name = str(path).strip()
+        if not name:
+            self.say("type a file name for the new rig first")
+            return
+        target = Path(name).expanduser()
+        if not target.name.endswith(".toml"):
+            target = target.with_name(target.name + ".rig.toml")
+        if not target.is_absolute():
+            target = self.scene.take_path.parent / target
+        if target.exists():
+            self.say(f"{target} exists: pick another name (Ctrl+S saves this rig's own file)")
+            return
         rig = self.history.doc.rigs[self.state.selected]
         try:
-            save_rig(rig, path)
+            save_rig(rig, target)
         except (OSError, RealtimeError) as exc:
             self.say(f"saving the rig failed: {exc}")
             return
-        self.say(f"rig saved as {path}")
+        self.say(f"rig saved as {target}")
 
     def perform(self, request: Request) -> None:
         handler = getattr(self, "_handler_table", None)
@@ -632,6 +658,8 @@ class App:
             act = self.actions.resolve(press.key, press.mods, self.context(), press.repeat)
             if act is not None:
                 self.perform(Request(act))
+            elif not press.repeat:
+                unavailable(self, press)
         if frame.controls.record and self.state.question is None:
             self.perform(Request(Act.RECORD))
         if frame.close_requested:
@@ -659,8 +687,10 @@ class App:
 
     def follow(self, dt: float) -> None:
         """Cameras follow the focus once per displayed frame (their springs are exact for
-        any step), so the live car's pose is computed once a frame, not once a step."""
-        if dt > 0:
+        any step), so the live car's pose is computed once a frame, not once a step.
+        Not while a drag in the view goes on: a camera following the vehicle whose key is
+        dragged would move the ground under the mouse, and the key would run away."""
+        if dt > 0 and self.viewport.op is None:
             self.cameras.update(dt, self.focus_transform())
 
     def current_pose(self) -> FramePose:
@@ -710,6 +740,7 @@ class App:
             panels = self.ui.layer if self.ui.layer.ready(size) else None
             covered = self.ui.covered_rows
             self.view.renderer.timer.lap("panels")
+        self.cameras.top.covered = covered / size[1]  # its target above the timeline
         self.scaled.draw(self.cameras.view(), self.ctx.screen, size, panels, covered)
 
     def screenshot(self, path: str | Path) -> str:
@@ -793,7 +824,10 @@ class App:
                          undo=self.history.undo_label, key_report=report,
                          view=self.scaled.describe(), start_tier=self.scaled.start_tier,
                          sim_ratio=self.sim_clock.ratio,
-                         recordings=self.recorder.log.entries)
+                         recordings=self.recorder.log.entries, messages=list(self.state.said),
+                         panels={} if self.ui is None else
+                         {name: list(r) for name, r in self.ui.window_rects.items()},
+                         key_labels=[] if self.ui is None else list(self.ui.labels))
 
     def _count_fps(self, frame_dt: float) -> None:
         times = self.state.frame_ms

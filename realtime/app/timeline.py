@@ -1,6 +1,7 @@
 """The timeline panel: transport, a dope sheet of every track's keys, the timing curve.
 
-Dope sheet: one row per vehicle, its keys as points; drag the selected vehicle's keys
+Dope sheet: one row per vehicle, its keys as points; click one to select it (in play
+mode that enters edit mode, as a click in the view does); drag the selected vehicle's keys
 to retime them (a selection moves together, snapped to frames, never past a
 neighbouring key); click a row to select that vehicle; drag the playhead (the thick
 white line) to scrub. Timing curve (the thesis's path step): distance along the path
@@ -65,6 +66,7 @@ def path_distance(xy: np.ndarray) -> np.ndarray:
 
 class Timeline:
     HEIGHT = 250.0
+    FRAME_SLIDER_MIN = 160.0  # narrower than this beside the transport: on its own row
 
     def __init__(self, imgui: Any, implot: Any) -> None:
         self.imgui, self.implot = imgui, implot
@@ -134,6 +136,8 @@ class Timeline:
         if imgui.small_button("whole take"):
             out.append(Request(Act.SET_PLAY_RANGE, None))
         imgui.same_line()
+        if imgui.get_content_region_avail().x < self.FRAME_SLIDER_MIN:
+            imgui.new_line()  # a narrow window: the frame slider gets a row of its own
         imgui.set_next_item_width(-1)
         changed, frame = imgui.slider_int("##frame", view.frame, 0, view.last_frame, "frame %d")
         if changed:
@@ -150,8 +154,10 @@ class Timeline:
         n = len(view.names)
         duration = max(view.last_frame / view.fps, 1e-3)
         held = None
+        # No mouse coordinates: its rows are vehicles, not numbers (a dragged key says its
+        # time in a tooltip instead, gone with the drag).
         if not implot.begin_plot("##dope", (-1, -1), implot.Flags_.no_menus
-                                 | implot.Flags_.no_legend):
+                                 | implot.Flags_.no_legend | implot.Flags_.no_mouse_text):
             return None
         implot.setup_axes("time (s)", "", 0, implot.AxisFlags_.lock
                           | implot.AxisFlags_.invert | implot.AxisFlags_.no_grid_lines)
@@ -181,10 +187,15 @@ class Timeline:
                 1000 + k, key.t, float(i), rgba, 6.0, 0, False, False, False)
             if clicked and k not in view.selected_keys:
                 out.append(Request(Act.SELECT_KEYS, {k}))
+            if clicked and view.mode == "play":  # as a click on a key in the view
+                out.append(Request(Act.SET_MODE, "edit"))
             if is_held or changed:
                 held = ("retime", i, k)
                 if changed:
                     self._retime(view, out, k, x)
+        if held is not None:
+            t = view.shown.tracks[i].keys[held[2]].t
+            imgui.set_tooltip(f"key {held[2]}: {t:.2f} s (frame {t * view.fps:.0f})")
         self._playhead(view, out)
         if held is None and implot.is_plot_hovered() and imgui.is_mouse_clicked(0):
             row = int(round(implot.get_plot_mouse_pos().y))
