@@ -4,6 +4,7 @@ undrawn (only cleared) without changing the rows that show."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -219,5 +220,47 @@ def test_the_software_tier_taps_the_shadow_map_only_under_shadows_and_looks_the_
             assert (shadow < -3).sum() == 0  # a shadow only darkens
     finally:
         renderer.shadow_patches = True
+        target.release()
+        sv.release()
+
+
+def test_the_software_tiers_shadow_map_fits_its_casters_with_the_texels_it_had(gl):
+    """The software tier's smaller shadow map covers the square around the casters in the
+    sun's frustum instead of the sphere around the camera's target: for one car the
+    texels are those of a map twice as wide over the sphere, and the picture is the one it
+    gave (shadows included); the square holds every caster."""
+    scene = load_scene(Path(__file__).resolve().parents[1] / "scenes" / "default")
+    sv = SceneView(gl, scene, solve_scene(scene), shadow_size=2048)
+    renderer = sv.renderer
+    target = OffscreenTarget(gl, W, H, samples=0)
+    soft = tier_named("software")
+    wide = replace(soft, shadow_size=2 * soft.shadow_size, shadow_fit=False)
+    assert soft.shadow_fit
+    try:
+        for frame in (40, 320):
+            view = sv.camera(f"follow:{scene.tracks[0].name}", frame, W / H)
+            images, texels = {}, {}
+            for name, tier in (("wide", wide), ("fitted", soft), ("unshadowed", soft)):
+                renderer.apply_tier(tier)
+                if name == "unshadowed":  # no terrain cell takes the shadow tap
+                    renderer.shadow_rects = lambda texel: np.zeros((0, 4))
+                renderer.upload(sv.frames.pose(frame))
+                renderer.render(view, target.fbo, (W, H))
+                images[name], texels[name] = target.read().astype(int), renderer.shadow_texel_m
+                if name == "fitted":
+                    centre, radius, _ = renderer._casters
+                    assert len(radius)
+                    x, y, half = renderer.fitted_rect(25.0)
+                    local = centre @ renderer.light_view()[:3, :3].T
+                    assert np.all(np.abs(local[:, 0] - x) + radius <= half)
+                    assert np.all(np.abs(local[:, 1] - y) + radius <= half)
+            assert texels["fitted"] == pytest.approx(texels["wide"])
+            same = np.abs(images["fitted"] - images["wide"]).max(axis=2)
+            assert (same > 2).sum() <= 3
+            renderer.__dict__.pop("shadow_rects", None)
+            shadow = images["unshadowed"].sum(axis=2) - images["fitted"].sum(axis=2)
+            assert (shadow > 30).sum() > 50, "no vehicle shadow on the ground"
+    finally:
+        renderer.__dict__.pop("shadow_rects", None)
         target.release()
         sv.release()

@@ -49,6 +49,9 @@ class Tier:
     # height error, ``realtime.render.meshes``); the fast shading lights per vertex, so
     # twice as large cells look the same there, for a third fewer triangles.
     terrain_tolerance: float = 1.0
+    # The sun's shadow map covers only the square around the casters in its frustum (the
+    # whole sphere around the camera's target otherwise): the same shadows on fewer texels.
+    shadow_fit: bool = False
 
 
 TIERS = (
@@ -58,8 +61,9 @@ TIERS = (
     # texture tap there costs about as much as a simple full-screen pass): none here.
     # Panels at 10 Hz: redrawing their text and plots costs a software rasteriser about as
     # much as the 3D view; kept in a texture, they cost one texel fetch per pixel.
-    Tier("software", samples=0, fxaa=False, shadow_size=1024, terrain="fast", detail=0.6,
-         panel_hz=10.0, panel_nearest=True, terrain_tolerance=2.0),
+    # Its shadow map fits the casters: half the texels per side, each sharper for one car.
+    Tier("software", samples=0, fxaa=False, shadow_size=512, terrain="fast", detail=0.6,
+         panel_hz=10.0, panel_nearest=True, terrain_tolerance=2.0, shadow_fit=True),
 )
 FULL = TIERS[0]
 

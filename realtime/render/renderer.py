@@ -27,6 +27,7 @@ camera alone, so any chunk of frames renders as it does in the full run.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -248,6 +249,11 @@ class SceneRenderer:
         self.terrain_shading = "full"
         self.detail = 1.0
         self.terrain_tolerance = 1.0  # multiplies the terrain's level-of-detail tolerances
+        # The sun's frustum fitted around the casters in it (``Tier.shadow_fit``), not the
+        # whole sphere around the camera's target; and the last frame's texel, metres.
+        self.shadow_fit = False
+        self.shadow_texel_m = 0.0
+        self._light_view: tuple[tuple, np.ndarray] | None = None  # (sun direction, matrix)
         # The fast shading's vertex arrays: with the shadow tap ("terrain_fast") and without
         # ("terrain_sunlit", for the cells no vehicle's shadow can reach).
         self.terrain_fast_vaos: dict[str, moderngl.VertexArray] = {}
@@ -301,6 +307,7 @@ class SceneRenderer:
         self.terrain_shading = tier.terrain
         self.detail = float(tier.detail)
         self.terrain_tolerance = float(tier.terrain_tolerance)
+        self.shadow_fit = bool(tier.shadow_fit)
 
     # -- content ----------------------------------------------------------------------
 
@@ -579,20 +586,56 @@ class SceneRenderer:
                 elif level.shadow_count:
                     level.set_instances(_NO_ROWS, shadow=True)
 
-    def light_matrix(self, focus: np.ndarray, radius: float) -> np.ndarray:
-        """World -> sun clip matrix covering a sphere around ``focus``, snapped to texels."""
-        sun = np.asarray(self.look.sun_dir, float)
-        sun = sun / np.linalg.norm(sun)
-        up = np.array([0.0, 0.0, 1.0]) if abs(sun[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
-        view = pyrr.matrix44.create_look_at(np.zeros(3), -sun, up, dtype=float).T
-        # Snap the focus to whole shadow texels in light space so shadows do not shimmer.
-        texel = 2 * radius / self.shadow_size
-        local = view[:3, :3] @ focus
+    def light_view(self) -> np.ndarray:
+        """World -> sun view matrix (looking along the sunlight), kept while the sun stays."""
+        key = tuple(self.look.sun_dir)
+        if self._light_view is None or self._light_view[0] != key:
+            sun = np.asarray(key, float)
+            sun = sun / np.linalg.norm(sun)
+            up = np.array([0.0, 0.0, 1.0]) if abs(sun[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
+            view = pyrr.matrix44.create_look_at(np.zeros(3), -sun, up, dtype=float).T
+            self._light_view = (key, view)
+        return self._light_view[1]
+
+    def light_matrix(self, focus: np.ndarray, radius: float,
+                     rect: tuple[float, float, float] | None = None) -> np.ndarray:
+        """World -> sun clip matrix covering a sphere around ``focus``, snapped to texels.
+
+        ``rect`` = (x, y, half): cover instead the square of that centre and half width
+        in the sun's view (x, y across the sunlight), the depth range still the sphere's.
+        """
+        view = self.light_view()
+        local = view[:3, :3] @ np.asarray(focus, float)
+        half = radius if rect is None else rect[2]
+        if rect is not None:
+            local[:2] = rect[:2]
+        # Snap the centre to whole shadow texels in light space so shadows do not shimmer.
+        texel = 2 * half / self.shadow_size
         local[:2] = np.round(local[:2] / texel) * texel
         proj = pyrr.matrix44.create_orthogonal_projection(
-            local[0] - radius, local[0] + radius, local[1] - radius, local[1] + radius,
+            local[0] - half, local[0] + half, local[1] - half, local[1] + half,
             -local[2] - radius * 4, -local[2] + radius * 4, dtype=float).T
         return proj @ view
+
+    def fitted_rect(self, radius: float) -> tuple[float, float, float] | None:
+        """The square in the sun's view (centre x, y and half width, metres) that holds the
+        shadow casters found in the sun's frustum (``_sort_instances``), with two texels to
+        spare for the filter, or None where it would be no smaller than the sphere of
+        ``radius``. Its half width is at least half the radius (finer texels would only
+        cost fill) and goes up in steps of a fourth of an octave, so it holds still while
+        a car turns."""
+        centre, r, _ = self._casters
+        if not len(r):
+            return None
+        local = centre @ self.light_view()[:3, :3].T
+        lo = (local[:, :2] - r[:, None]).min(axis=0)
+        hi = (local[:, :2] + r[:, None]).max(axis=0)
+        half = float(np.max(hi - lo)) / 2 * (1 + 4.0 / self.shadow_size) + 0.05
+        half = max(2.0 ** (math.ceil(4 * math.log2(max(half, 0.5))) / 4), radius / 2)
+        if half >= radius:
+            return None
+        mid = (lo + hi) / 2
+        return float(mid[0]), float(mid[1]), half
 
     def render(self, view: View, fbo: moderngl.Framebuffer, size: tuple[int, int],
                shadow_radius: float | None = None, hidden_rows: int = 0) -> None:
@@ -611,6 +654,18 @@ class SceneRenderer:
         if shadow_radius is None:
             shadow_radius = float(np.clip(np.linalg.norm(target - eye) * 1.2, 25.0, 250.0))
         light_vp = self.light_matrix(target, shadow_radius)
+        ctx = self.ctx
+        stats = self.stats = dict.fromkeys(STAT_NAMES, 0)
+        camera_planes = frustum_planes(_rows_crop(hidden_rows / height) @ view_proj)
+        # Level of detail judges errors against the height scaled by the tier's detail.
+        lod_height = max(int(round(height * self.detail)), 1)
+        self._sort_instances(eye, view.fov_deg, lod_height, camera_planes,
+                             frustum_planes(light_vp))
+        rect = self.fitted_rect(shadow_radius) if self.shadow_fit else None
+        if rect is not None:  # the same casters, on the texels of a smaller square
+            light_vp = self.light_matrix(target, shadow_radius, rect)
+        self.shadow_texel_m = 2 * (shadow_radius if rect is None else rect[2]) \
+            / self.shadow_size
         look = self.look
         sun = np.asarray(look.sun_dir, float)
         sun = tuple(sun / np.linalg.norm(sun))
@@ -621,13 +676,6 @@ class SceneRenderer:
             u_fog_color=tuple(float(c) ** 2.2 for c in look.horizon),
             u_fog_density=look.fog_density,
         )
-        ctx = self.ctx
-        stats = self.stats = dict.fromkeys(STAT_NAMES, 0)
-        camera_planes = frustum_planes(_rows_crop(hidden_rows / height) @ view_proj)
-        # Level of detail judges errors against the height scaled by the tier's detail.
-        lod_height = max(int(round(height * self.detail)), 1)
-        self._sort_instances(eye, view.fov_deg, lod_height, camera_planes,
-                             frustum_planes(light_vp))
         timer = self.timer
         timer.lap("upload")
         # 1. shadow pass
@@ -674,8 +722,7 @@ class SceneRenderer:
                           u_road_extent=self.road_extent, u_road_linear=_linear(look.road),
                           u_road_edge_linear=_linear(look.road_edge),
                           u_grid_linear=_linear(look.grid), u_grid_strength=look.grid_strength)
-            triangles, calls = self._draw_fast_terrain(ids, levels, ranges, shadow_radius,
-                                                       camera_planes)
+            triangles, calls = self._draw_fast_terrain(ids, levels, ranges, camera_planes)
         else:
             self._set("terrain", **common, u_ground_color=look.ground, u_slope_color=look.slope,
                       u_grid_color=look.grid, u_grid_strength=look.grid_strength, u_road=1,
@@ -715,11 +762,11 @@ class SceneRenderer:
             fbo.use()
         timer.lap("overlays")
 
-    def shadow_rects(self, shadow_radius: float) -> np.ndarray:
+    def shadow_rects(self, texel_m: float) -> np.ndarray:
         """(R, 4) ground rectangles (x0, y0, x1, y1, metres), one per vehicle in the sun's
         frustum, that hold every shadow it can throw: its parts' bounding spheres swept away
-        from the sun down to the terrain's lowest point, widened by two shadow texels for
-        the filter."""
+        from the sun down to the terrain's lowest point, widened by two shadow texels
+        (``texel_m`` metres each) for the filter."""
         centre, radius, vehicle = self._casters
         if not len(radius):
             return np.zeros((0, 4))
@@ -728,7 +775,7 @@ class SceneRenderer:
         lowest = float(self.terrain.bounds[0][2]) if self.terrain is not None else 0.0
         reach = np.maximum(centre[:, 2] + radius - lowest, 0.0) / max(sun[2], 0.05)
         far = centre[:, :2] - sun[None, :2] * reach[:, None]
-        margin = radius + 4.0 * shadow_radius / self.shadow_size + 0.05
+        margin = radius + 2.0 * texel_m + 0.05
         lo = np.minimum(centre[:, :2], far) - margin[:, None]
         hi = np.maximum(centre[:, :2], far) + margin[:, None]
         owners, which = np.unique(vehicle, return_inverse=True)
@@ -739,8 +786,8 @@ class SceneRenderer:
         return rects
 
     def _draw_fast_terrain(self, ids: np.ndarray, levels: np.ndarray,
-                           ranges: list[tuple[int, int]], shadow_radius: float,
-                           planes: np.ndarray) -> tuple[int, int]:
+                           ranges: list[tuple[int, int]], planes: np.ndarray
+                           ) -> tuple[int, int]:
         """The fast terrain and the ground beyond its edge; returns (triangles, draw calls).
 
         With ``shadow_patches`` the cells the vehicles' shadows can reach
@@ -750,7 +797,7 @@ class SceneRenderer:
         at the cost of the sunlit one but for a few cells.
         """
         vaos = self.terrain_fast_vaos
-        rects = self.shadow_rects(shadow_radius) if self.shadow_patches else None
+        rects = self.shadow_rects(self.shadow_texel_m) if self.shadow_patches else None
         patches = None if rects is None else self.terrain.cell_indices(ids, levels, rects)
         if patches is None:  # not a grid terrain, or patches off: the shadow tap everywhere
             triangles, calls = self.terrain.draw_ranges(ranges, vaos["terrain_fast"])
