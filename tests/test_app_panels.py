@@ -127,6 +127,48 @@ def test_panels_composite_as_if_drawn_straight_onto_the_view(gl: moderngl.Contex
         white.release()
 
 
+def test_the_composite_copies_opaque_rows_and_blends_only_the_panels_union(gl):
+    """Side panels standing on an opaque bottom band (the timeline): the composite draws
+    the union of the panels in disjoint pieces (not the 3D view between the side panels),
+    and copying the band's rows without blending gives the picture blending them gives."""
+    size = (96, 64)
+    white = gl.texture((1, 1), 4, bytes([255, 255, 255, 255]))
+    registry = ShaderRegistry(gl)
+    layer = PanelLayer(gl, registry)
+    view_tex = gl.texture(size, 4)
+    view = gl.framebuffer(view_tex)
+    try:
+        band = 20  # window rows at the bottom
+        rects = [(0, 64 - band, 96, 64), (4, 8, 30, 50), (70, 30, 92, 50)]
+        colours = [(40, 60, 80, 255), (200, 0, 0, 128), (0, 200, 0, 160)]
+        lists = [_quads([r], [c], white.glo, size).cmd_lists[0]  # a draw list per panel
+                 for r, c in zip(rects, colours, strict=True)]
+        layer.draw(_DrawData(_Vec(float(size[0]), float(size[1])), lists), size)
+        covered = np.zeros((size[1], size[0]), int)  # GL rows, y up
+        for x, y, w, h in layer.blend_rects:
+            covered[y:y + h, x:x + w] += 1
+        assert covered.max() == 1, "a pixel drawn twice"
+        assert covered[64 - 30, 50] == 0, "the view between the side panels is drawn"
+        assert covered[:band].all() and covered[64 - 40, 10] and covered[64 - 40, 80]
+        images = []
+        for opaque in (0, band):
+            view.use()
+            view.clear(0.0, 0.0, 1.0, 1.0)
+            view.clear(1.0, 1.0, 0.0, 1.0, viewport=(0, 0, 96, band))  # stale rows
+            layer.composite(view, opaque_rows=opaque)
+            images.append(np.frombuffer(view_tex.read(), np.uint8).reshape(64, 96, 4))
+        assert np.array_equal(images[0][..., :3], images[1][..., :3])
+        assert np.allclose(images[1][5, 50, :3], (40, 60, 80), atol=1)  # the band
+        assert np.allclose(images[1][64 - 30, 50, :3], (0, 0, 255), atol=1)  # the view
+    finally:
+        gl.detect_framebuffer(0).use()
+        layer.release()
+        registry.release()
+        view.release()
+        view_tex.release()
+        white.release()
+
+
 WINDOW_SCRIPT = r"""
 import json, sys
 import numpy as np

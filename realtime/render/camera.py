@@ -29,12 +29,12 @@ class View:
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
     def view_matrix(self) -> np.ndarray:
-        eye, target = np.asarray(self.eye, float), np.asarray(self.target, float)
-        up = np.asarray(self.up, float)
-        forward = target - eye
-        if np.linalg.norm(np.cross(forward, up)) < 1e-9 * max(np.linalg.norm(forward), 1e-9):
-            up = np.array([0.0, 1.0, 0.0])  # looking straight down: screen up is world +Y
-        return pyrr.matrix44.create_look_at(eye, target, up, dtype=float).T
+        eye = tuple(float(v) for v in self.eye)
+        forward = tuple(float(t) - e for t, e in zip(self.target, eye, strict=True))
+        up = tuple(float(v) for v in self.up)
+        if _norm(_cross(forward, up)) < 1e-9 * max(_norm(forward), 1e-9):
+            up = (0.0, 1.0, 0.0)  # looking straight down: screen up is world +Y
+        return look_at(eye, forward, up)
 
     def projection(self, aspect: float) -> np.ndarray:
         return pyrr.matrix44.create_perspective_projection(
@@ -52,6 +52,33 @@ class View:
         px = (ndc[:, 0] * 0.5 + 0.5) * width
         py = (1.0 - (ndc[:, 1] * 0.5 + 0.5)) * height
         return np.stack([px, py], axis=1), ndc[:, 2]
+
+
+def _cross(a: tuple, b: tuple) -> tuple[float, float, float]:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _norm(a: tuple) -> float:
+    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+def _unit(a: tuple) -> tuple[float, float, float]:
+    n = _norm(a)
+    return (a[0] / n, a[1] / n, a[2] / n)
+
+
+def look_at(eye: tuple, forward: tuple, up: tuple) -> np.ndarray:
+    """World -> view matrix (column vectors) of a camera at ``eye`` looking along
+    ``forward``: pyrr's ``create_look_at`` (transposed), in plain floats, since a frame
+    asks for it every time and NumPy's calls on 3-vectors cost more than the arithmetic."""
+    f = _unit(forward)
+    side = _unit(_cross(f, up))
+    u = _unit(_cross(side, f))
+    dot = lambda a, b: a[0] * b[0] + a[1] * b[1] + a[2] * b[2]  # noqa: E731
+    return np.array(((side[0], side[1], side[2], -dot(side, eye)),
+                     (u[0], u[1], u[2], -dot(u, eye)),
+                     (-f[0], -f[1], -f[2], dot(f, eye)),
+                     (0.0, 0.0, 0.0, 1.0)))
 
 
 def gl_matrix(m: np.ndarray) -> bytes:

@@ -5,7 +5,7 @@ about as much as the 3D view, yet most frames they show what they showed a momen
 :class:`PanelLayer` draws a frame of imgui draw data into a window-sized texture with
 premultiplied alpha, only when the panels are rebuilt (the window's ``Ui`` decides
 when) and then only where they changed, and :meth:`composite` blends it over the window
-every frame, one textured rectangle per group of overlapping panels (on llvmpipe's fast 2D
+every frame, one textured rectangle per piece of their union (on llvmpipe's fast 2D
 path). ``rects`` are the panels' screen rectangles (pixels, y down) as last drawn, for
 telling whether the mouse is over them.
 
@@ -53,8 +53,8 @@ class PanelLayer:
         self._filter = (moderngl.LINEAR, moderngl.LINEAR)
         self._filters: dict[int, tuple | None] = {}  # the filter each texture was last given
         self.rects: list[tuple[float, float, float, float]] = []
-        # The rectangles ``composite`` blends (GL pixels, y up): the panels' rects in whole
-        # pixels, overlapping ones merged so that no pixel is blended twice.
+        # The rectangles ``composite`` draws (GL pixels, y up): the union of the panels'
+        # rects in whole pixels, as disjoint pieces, so that no pixel is blended twice.
         self.blend_rects: list[tuple[int, int, int, int]] = []
         self.drawn = False  # something was drawn since the last resize
         self._lists: list[_DrawnList] = []  # as last drawn, to find what changed
@@ -248,23 +248,34 @@ class PanelLayer:
         """Whether the texture holds panels drawn at this window size."""
         return self.drawn and self.size == (int(size[0]), int(size[1]))
 
-    def composite(self, dest: moderngl.Framebuffer) -> None:
-        """Blend the panels onto ``dest`` (premultiplied over): one textured rectangle per
-        group of overlapping panels (``blend_rects``), none where no panel drew."""
+    def composite(self, dest: moderngl.Framebuffer, opaque_rows: int = 0) -> None:
+        """Blend the panels onto ``dest`` (premultiplied over) where they drew: one textured
+        rectangle per piece of their union (``blend_rects``). ``opaque_rows``: window rows
+        at the bottom where the panels are opaque (the timeline), copied there without
+        blending (a copy costs a software rasteriser less than a blend)."""
         if self.texture is None or not self.drawn:
             return
         ctx = self.ctx
         dest.use()
-        ctx.enable_only(moderngl.BLEND)
-        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
         vao = self._vao("panels_over", False)
         self.texture.use(location=0)
         width, height = self.size
+        opaque_rows = min(max(int(opaque_rows), 0), height)
+        copied, blended = [], []
         for x, y, w, h in self.blend_rects:  # GL pixels, y up
-            ctx.viewport = (x, y, w, h)
-            set_uniforms(vao.program, u_panels=0,
-                         u_rect=(x / width, y / height, w / width, h / height))
-            vao.render(moderngl.TRIANGLES, vertices=6)
+            cut = min(max(opaque_rows - y, 0), h)
+            if cut:
+                copied.append((x, y, w, cut))
+            if h > cut:
+                blended.append((x, y + cut, w, h - cut))
+        ctx.blend_func = moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA
+        for pieces, flags in ((copied, moderngl.NOTHING), (blended, moderngl.BLEND)):
+            ctx.enable_only(flags)
+            for x, y, w, h in pieces:
+                ctx.viewport = (x, y, w, h)
+                set_uniforms(vao.program, u_panels=0,
+                             u_rect=(x / width, y / height, w / width, h / height))
+                vao.render(moderngl.TRIANGLES, vertices=6)
         ctx.viewport = (0, 0, width, height)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
         ctx.enable_only(moderngl.NOTHING)
@@ -391,25 +402,27 @@ def _cut(clip: tuple[float, float, float, float], height: int,
 
 def _merged(rects: list[tuple[float, float, float, float]], width: int, height: int
             ) -> list[tuple[int, int, int, int]]:
-    """Rectangles (pixels, y down, x0 y0 x1 y1) grown to whole pixels, overlapping or
-    touching ones merged into their bounds; returned as GL (x, y, w, h) with y up."""
-    boxes = [[max(int(math.floor(x0)) - 1, 0), max(int(math.floor(y0)) - 1, 0),
-              min(int(math.ceil(x1)) + 1, width), min(int(math.ceil(y1)) + 1, height)]
+    """The union of rectangles (pixels, y down, x0 y0 x1 y1), each grown to whole pixels,
+    as disjoint rectangles, GL (x, y, w, h) with y up: bands between the boxes' top and
+    bottom edges, each cut where no box covers it, bands of the same spans joined. No
+    pixel is blended twice, nor one between panels (a group's bounds would take in the
+    3D view between the side panels and the timeline)."""
+    boxes = [(max(int(math.floor(x0)) - 1, 0), max(int(math.floor(y0)) - 1, 0),
+              min(int(math.ceil(x1)) + 1, width), min(int(math.ceil(y1)) + 1, height))
              for x0, y0, x1, y1 in rects]
     boxes = [b for b in boxes if b[2] > b[0] and b[3] > b[1]]
-    merged = True
-    while merged:
-        merged = False
-        out: list[list[int]] = []
-        for box in boxes:
-            for other in out:
-                if box[0] <= other[2] and other[0] <= box[2] and box[1] <= other[3] \
-                        and other[1] <= box[3]:
-                    other[:] = [min(box[0], other[0]), min(box[1], other[1]),
-                                max(box[2], other[2]), max(box[3], other[3])]
-                    merged = True
-                    break
+    edges = sorted({b[1] for b in boxes} | {b[3] for b in boxes})
+    bands: list[list] = []  # [top, bottom, spans]
+    for top, bottom in zip(edges, edges[1:], strict=False):
+        spans: list[list[int]] = []
+        for x0, x1 in sorted((b[0], b[2]) for b in boxes if b[1] <= top and b[3] >= bottom):
+            if spans and x0 <= spans[-1][1]:
+                spans[-1][1] = max(spans[-1][1], x1)
             else:
-                out.append(box)
-        boxes = out
-    return [(x0, height - y1, x1 - x0, y1 - y0) for x0, y0, x1, y1 in boxes]
+                spans.append([x0, x1])
+        if bands and bands[-1][1] == top and bands[-1][2] == spans:
+            bands[-1][1] = bottom
+        elif spans:
+            bands.append([top, bottom, spans])
+    return [(x0, height - y1, x1 - x0, y1 - y0) for y0, y1, spans in bands
+            for x0, x1 in spans]

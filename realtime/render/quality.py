@@ -260,7 +260,7 @@ class ScaledView:
         self.renderer.render(view, fbo, size, hidden_rows=hidden)
         self.target.present(screen, (0, 0, *window_size), tier.fxaa, hidden_rows=hidden)
         if panels is not None:
-            panels.composite(screen)
+            panels.composite(screen, opaque_rows=covered_rows)
         self.renderer.timer.lap("post")
 
     def describe(self) -> str:

@@ -165,6 +165,7 @@ class LineLayer:
         self.levels: LineLevels = line_levels(np.zeros((0, 2, 3)), np.zeros((0, 2, 4)))
         self.count = 0  # indices to draw (2 per segment)
         self.drawn: np.ndarray | None = None  # indices in the index buffer
+        self._chosen: tuple[np.ndarray, np.ndarray] | None = None  # (seen, levels) drawn
         self.vao = self._vao(program)
 
     def _vao(self, program: moderngl.Program) -> moderngl.VertexArray:
@@ -189,7 +190,7 @@ class LineLayer:
             self.vbo.orphan(max(len(data), 2 * self.vbo.size))
         if data:
             self.vbo.write(data)
-        self.drawn, self.count = None, 0
+        self.drawn, self.count, self._chosen = None, 0, None
 
     def select(self, planes: np.ndarray, eye: np.ndarray, fov_deg: float, height_px: int,
                width_px: float, stats: dict[str, int]) -> None:
@@ -204,18 +205,24 @@ class LineLayer:
         # frustum whose edge still reaches the screen is kept.
         seen = spheres_visible(planes, lv.centre, lv.radius + 0.5 * width_px / ppm)
         level_of = select_levels(lv.errors, ppm, LINE_TOLERANCE_PX)
-        indices = lv.indices(seen, level_of)
         stats["line_chunks"] += lv.chunks
         stats["line_chunks_drawn"] += int(seen.sum())
-        stats["line_segments"] += len(indices) // 2
-        if self.drawn is None or not np.array_equal(indices, self.drawn):
-            data = indices.tobytes()
-            if len(data) > self.ibo.size:
-                self.ibo.orphan(max(len(data), 2 * self.ibo.size))
-            if data:
-                self.ibo.write(data)
-            self.drawn = indices
-        self.count = len(indices)
+        chosen = self._chosen
+        if chosen is None or not (np.array_equal(seen, chosen[0])
+                                  and np.array_equal(level_of, chosen[1])):
+            # The chunks or their levels changed (rarely from one frame to the next): the
+            # segment list again.
+            indices = lv.indices(seen, level_of)
+            if self.drawn is None or not np.array_equal(indices, self.drawn):
+                data = indices.tobytes()
+                if len(data) > self.ibo.size:
+                    self.ibo.orphan(max(len(data), 2 * self.ibo.size))
+                if data:
+                    self.ibo.write(data)
+                self.drawn = indices
+            self._chosen = (seen, level_of)
+        self.count = len(self.drawn)
+        stats["line_segments"] += self.count // 2
 
     def draw(self) -> None:
         if self.count:
@@ -372,14 +379,16 @@ class SceneRenderer:
             faces_all.append(faces + np.uint32(base))
             base, done = base + len(rows), done + len(faces)
         rows, faces = np.concatenate(rows_all), np.concatenate(faces_all).astype("u4")
-        return self.ctx.buffer(rows.tobytes()), self.ctx.buffer(faces.tobytes()), sides
+        lo = np.array([side[2] for side in sides]).reshape(-1, 3)
+        hi = np.array([side[3] for side in sides]).reshape(-1, 3)
+        return self.ctx.buffer(rows.tobytes()), self.ctx.buffer(faces.tobytes()), sides, lo, hi
 
     def _release_apron(self) -> None:
         for vao in self.apron_vaos.values():
             vao.release()
         self.apron_vaos.clear()
         if self.apron is not None:
-            for vbo, ibo, _ in self.apron.values():
+            for vbo, ibo, *_ in self.apron.values():
                 vbo.release()
                 ibo.release()
             self.apron = None
@@ -396,14 +405,12 @@ class SceneRenderer:
         if vao is None or vao.program is not program:
             if vao is not None:
                 vao.release()
-            vbo, ibo, _ = self.apron[kind]
+            vbo, ibo = self.apron[kind][:2]
             vao = self.apron_vaos[program_name] = self.ctx.vertex_array(
                 program, [(vbo, "3f 3f", "in_position", "in_normal")], ibo,
                 index_element_size=4)
-        sides = self.apron[kind][2]
-        seen = np.ones(len(sides), bool) if planes is None else boxes_visible(
-            planes, np.array([lo for _, _, lo, _ in sides]),
-            np.array([hi for _, _, _, hi in sides]))
+        sides, lo, hi = self.apron[kind][2:]
+        seen = np.ones(len(sides), bool) if planes is None else boxes_visible(planes, lo, hi)
         triangles = calls = 0
         for (first, count, _, _), shown in zip(sides, seen, strict=True):
             if shown:

@@ -103,9 +103,22 @@ class ShaderRegistry:
         self._files.clear()
 
 
+_KEPT = (bytes, tuple, float, int, str)  # values compared to the last one written
+
+
 def set_uniforms(program: moderngl.Program, **values: object) -> None:
-    """Set uniforms that the program uses; GLSL drops unused ones, so skip those."""
+    """Set uniforms that the program uses; GLSL drops unused ones, so skip those.
+
+    A program keeps its uniforms' values, so one equal to the last value written to it
+    here (kept in the program's ``extra``) is not written again: most of a frame's uniforms
+    (colours, fog, textures) do not change, and each write is a few microseconds of Python.
+    """
+    written = program.extra
+    if written is None:
+        written = program.extra = {}
     for key, value in values.items():
+        if type(value) in _KEPT and written.get(key) == value:
+            continue
         if key not in program:
             continue
         member = program[key]
@@ -113,3 +126,4 @@ def set_uniforms(program: moderngl.Program, **values: object) -> None:
             member.write(value)
         else:
             member.value = value
+        written[key] = value if type(value) in _KEPT else None
