@@ -166,6 +166,7 @@ class LineLayer:
         self.count = 0  # indices to draw (2 per segment)
         self.drawn: np.ndarray | None = None  # indices in the index buffer
         self._chosen: tuple[np.ndarray, np.ndarray] | None = None  # (seen, levels) drawn
+        self.version = 0  # counts ``set_levels`` calls
         self.vao = self._vao(program)
 
     def _vao(self, program: moderngl.Program) -> moderngl.VertexArray:
@@ -191,27 +192,28 @@ class LineLayer:
         if data:
             self.vbo.write(data)
         self.drawn, self.count, self._chosen = None, 0, None
+        self.version += 1
 
     def select(self, planes: np.ndarray, eye: np.ndarray, fov_deg: float, height_px: int,
                width_px: float, stats: dict[str, int]) -> None:
         """Cull chunks against the frustum ``planes``, pick levels, update the index buffer."""
-        lv = self.levels
-        if lv.chunks == 0:
+        if self.levels.chunks == 0:
             self.count = 0
             return
-        distance = np.linalg.norm(lv.centre - eye, axis=1) - lv.radius
-        ppm = pixels_per_metre(np.maximum(distance, 1e-2), fov_deg, height_px)
-        # Widen each sphere by the line's half width there, so a line just outside the
-        # frustum whose edge still reaches the screen is kept.
-        seen = spheres_visible(planes, lv.centre, lv.radius + 0.5 * width_px / ppm)
-        level_of = select_levels(lv.errors, ppm, LINE_TOLERANCE_PX)
+        seen, level_of = cull_lines(self.levels.centre, self.levels.radius,
+                                    np.full(self.levels.chunks, float(width_px)),
+                                    self.levels.errors, planes, eye, fov_deg, height_px)
+        self.choose(seen, level_of, stats)
+
+    def choose(self, seen: np.ndarray, level_of: np.ndarray, stats: dict[str, int]) -> None:
+        """Draw the chunks ``seen`` (C,) at ``level_of`` (C,): the index buffer is written
+        again only when that choice (rarely from one frame to the next) changes the list."""
+        lv = self.levels
         stats["line_chunks"] += lv.chunks
         stats["line_chunks_drawn"] += int(seen.sum())
         chosen = self._chosen
         if chosen is None or not (np.array_equal(seen, chosen[0])
                                   and np.array_equal(level_of, chosen[1])):
-            # The chunks or their levels changed (rarely from one frame to the next): the
-            # segment list again.
             indices = lv.indices(seen, level_of)
             if self.drawn is None or not np.array_equal(indices, self.drawn):
                 data = indices.tobytes()
@@ -283,6 +285,7 @@ class SceneRenderer:
         # the intent path wide underneath, the feasible path and gizmos on top of it.
         self.line_layers = {name: (LineLayer(ctx, self.shaders.get("line")), scale)
                             for name, scale in LINE_LAYERS.items()}
+        self._line_table: tuple | None = None  # every layer's chunks (``_select_lines``)
         self.draw_vehicles = True  # False: terrain and overlays only (tests, ground views)
         self.stats: dict[str, int] = dict.fromkeys(STAT_NAMES, 0)  # of the last render
         self.road_texture: moderngl.Texture | None = None
@@ -754,8 +757,8 @@ class SceneRenderer:
         ctx.enable_only(moderngl.DEPTH_TEST | moderngl.BLEND)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
         base_width = max(1.5, 2.4 * height / 720)
+        self._select_lines(camera_planes, eye, view.fov_deg, lod_height, base_width, stats)
         for batch, scale in self.line_layers.values():
-            batch.select(camera_planes, eye, view.fov_deg, lod_height, base_width * scale, stats)
             if batch.count:
                 self._set("line", u_view_proj=common["u_view_proj"],
                           u_viewport=(float(width), float(height)),
@@ -768,6 +771,39 @@ class SceneRenderer:
             fbo.scissor = None
             fbo.use()
         timer.lap("overlays")
+
+    def _select_lines(self, planes: np.ndarray, eye: np.ndarray, fov_deg: float,
+                      height_px: int, base_width: float, stats: dict[str, int]) -> None:
+        """Every line layer's chunks culled and given levels at once (one table of all
+        layers' chunks, rebuilt when a layer's lines change), then chosen per layer."""
+        layers = [(batch, scale) for batch, scale in self.line_layers.values()
+                  if batch.levels.chunks]
+        for batch, _ in self.line_layers.values():
+            if not batch.levels.chunks:
+                batch.count = 0
+        if not layers:
+            return
+        key = tuple((id(batch), batch.version) for batch, _ in layers) + (base_width,)
+        table = self._line_table
+        if table is None or table[0] != key:
+            depth = max(len(batch.levels.errors) for batch, _ in layers)
+            errors = []
+            for batch, _ in layers:
+                row = np.full(depth, np.inf)
+                row[:len(batch.levels.errors)] = batch.levels.errors
+                errors.append(np.broadcast_to(row, (batch.levels.chunks, depth)))
+            bounds = np.cumsum([0] + [batch.levels.chunks for batch, _ in layers])
+            table = self._line_table = (
+                key, np.concatenate([batch.levels.centre for batch, _ in layers]),
+                np.concatenate([batch.levels.radius for batch, _ in layers]),
+                np.concatenate([np.full(batch.levels.chunks, base_width * scale)
+                                for batch, scale in layers]),
+                np.concatenate(errors), list(zip(bounds[:-1], bounds[1:], strict=True)))
+        _, centre, radius, width, errors, slices = table
+        seen, level_of = cull_lines(centre, radius, width, errors, planes, eye, fov_deg,
+                                    height_px)
+        for (batch, _), (start, stop) in zip(layers, slices, strict=True):
+            batch.choose(seen[start:stop], level_of[start:stop], stats)
 
     def shadow_rects(self, texel_m: float) -> np.ndarray:
         """(R, 4) ground rectangles (x0, y0, x1, y1, metres), one per vehicle in the sun's
@@ -843,6 +879,19 @@ class SceneRenderer:
         self.shadow_map.release()
         if self._owns_shaders:
             self.shaders.release()
+
+
+def cull_lines(centre: np.ndarray, radius: np.ndarray, width_px: np.ndarray,
+               errors: np.ndarray, planes: np.ndarray, eye: np.ndarray, fov_deg: float,
+               height_px: int) -> tuple[np.ndarray, np.ndarray]:
+    """Line chunks' visibility (C,) and level (C,): each bounding sphere (``centre``,
+    ``radius``) widened by the line's half width there (``width_px``, pixels), so a line
+    just outside the frustum whose edge still reaches the screen is kept; each chunk at
+    the coarsest of ``errors`` ((L,) or (C, L), metres) within ``LINE_TOLERANCE_PX``."""
+    distance = np.linalg.norm(centre - eye, axis=1) - radius
+    ppm = pixels_per_metre(np.maximum(distance, 1e-2), fov_deg, height_px)
+    seen = spheres_visible(planes, centre, radius + 0.5 * width_px / ppm)
+    return seen, select_levels(errors, ppm, LINE_TOLERANCE_PX)
 
 
 def _rows_crop(fraction: float) -> np.ndarray:
