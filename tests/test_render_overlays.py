@@ -233,3 +233,39 @@ def test_overlay_selection_depends_only_on_the_camera(gl, scene):
         assert np.array_equal(_select(layer, views[0], stats), first)
     finally:
         sv.release()
+
+
+def test_all_layers_culled_at_once_draw_what_each_culled_alone_draws(gl):
+    """The renderer culls every layer's chunks in one table: each layer draws the segments
+    that culling it alone gives, from near, far and above, as the live layers change."""
+    from pathlib import Path
+
+    scene = load_scene(Path(__file__).resolve().parents[1] / "scenes" / "default")
+    sv = SceneView(gl, scene, solve_scene(scene), shadow_size=256)
+    renderer = sv.renderer
+    try:
+        names = ("intent", "overlay")
+        assert all(renderer.line_layers[n][0].levels.chunks > 1 for n in names)
+        for step, frame in enumerate(range(0, 600, 75)):
+            xyz = np.c_[np.linspace(0.0, 4.0 + step, 12), np.zeros(12), np.full(12, 0.1)]
+            renderer.set_polyline("live_tip", xyz, (0.2, 1.0, 0.4, 1.0))
+            for cam in (f"follow:{scene.tracks[0].name}", "overview", "top"):
+                view = sv.camera(cam, frame, W / H)
+                planes = frustum_planes(view.view_proj(W / H))
+                eye = np.asarray(view.eye, float)
+                together = dict.fromkeys(("line_segments", "line_chunks",
+                                          "line_chunks_drawn"), 0)
+                renderer._select_lines(planes, eye, view.fov_deg, H, 2.4, together)
+                drawn = {k: (b.count, None if b.drawn is None else b.drawn[:b.count].copy())
+                         for k, (b, _) in renderer.line_layers.items()}
+                alone = dict.fromkeys(together, 0)
+                for name, (batch, scale) in renderer.line_layers.items():
+                    batch._chosen = None
+                    batch.select(planes, eye, view.fov_deg, H, 2.4 * scale, alone)
+                    assert batch.count == drawn[name][0], (name, frame, cam)
+                    if batch.count:
+                        assert np.array_equal(batch.drawn[:batch.count], drawn[name][1])
+                assert together == alone
+                assert together["line_chunks_drawn"] > 0
+    finally:
+        sv.release()
