@@ -264,3 +264,36 @@ def test_the_software_tiers_shadow_map_fits_its_casters_with_the_texels_it_had(g
         renderer.__dict__.pop("shadow_rects", None)
         target.release()
         sv.release()
+
+
+def test_parts_whose_shadows_cannot_show_cast_none_and_the_picture_stays(gl):
+    """A part in the sun's frustum whose shadow cannot reach the camera's view (its
+    bounding sphere swept away from the sun down to the lowest ground, outside the view)
+    is left out of the shadow pass: fewer triangles there, the same picture."""
+    scene = load_scene(Path(__file__).resolve().parents[1] / "scenes" / "default")
+    sv = SceneView(gl, scene, solve_scene(scene), shadow_size=1024)
+    renderer = sv.renderer
+    target = OffscreenTarget(gl, W, H, samples=0)
+    renderer.apply_tier(tier_named("full"))
+    fewer = 0
+    try:
+        for frame in range(0, 600, 60):
+            view = sv.camera(f"follow:{scene.tracks[0].name}", frame, W / H)
+            images, triangles = [], []
+            for every in (False, True):
+                if every:  # every part in the sun's frustum casts
+                    renderer._shadows_seen = lambda centre, radius, planes, margin: \
+                        np.ones(len(radius), bool)
+                renderer.upload(sv.frames.pose(frame))
+                renderer.render(view, target.fbo, (W, H))
+                images.append(target.read())
+                triangles.append(renderer.stats["shadow_triangles"])
+                renderer.__dict__.pop("_shadows_seen", None)
+            assert np.array_equal(images[0], images[1]), frame
+            assert 0 < triangles[0] <= triangles[1]
+            fewer += triangles[0] < triangles[1]
+        assert fewer >= 2, "no view left a caster out"
+    finally:
+        renderer.__dict__.pop("_shadows_seen", None)
+        target.release()
+        sv.release()

@@ -549,11 +549,14 @@ class SceneRenderer:
         self._uploaded = None
 
     def _sort_instances(self, eye: np.ndarray, fov_deg: float, height_px: int,
-                        camera_planes: np.ndarray, light_planes: np.ndarray) -> None:
+                        camera_planes: np.ndarray, light_planes: np.ndarray,
+                        shadow_margin: float = 0.0) -> None:
         """Write each level's instance buffers: culled per pass, level by screen error.
 
         Culling and levels are judged for every instance at once; a level's buffer is
-        written only when it has instances or had some the frame before.
+        written only when it has instances or had some the frame before. A part casts a
+        shadow when it lies in the sun's frustum and its shadow can reach the camera's
+        (``_shadows_seen``, widened by ``shadow_margin`` metres for the filter).
         """
         stats = self.stats
         uploaded = self._uploaded if self.draw_vehicles else None
@@ -571,6 +574,9 @@ class SceneRenderer:
         level_of = select_levels(self._table["errors"], ppm, VEHICLE_TOLERANCE_PX).tolist()
         seen = spheres_visible(camera_planes, centre, radius)
         casts = spheres_visible(light_planes, centre, radius)
+        if casts.any():  # and only those whose shadows can reach the view
+            casts[casts] = self._shadows_seen(centre[casts], radius[casts], camera_planes,
+                                              shadow_margin)
         self._casters = (centre[casts], radius[casts], self._table["vehicle"][casts])
         casts = casts.tolist()
         stats["instances"] += len(level_of)
@@ -595,6 +601,22 @@ class SceneRenderer:
                     level.set_instances(data[rows], shadow=True)
                 elif level.shadow_count:
                     level.set_instances(_NO_ROWS, shadow=True)
+
+    def _shadows_seen(self, centre: np.ndarray, radius: np.ndarray, planes: np.ndarray,
+                      margin: float) -> np.ndarray:
+        """(N,) bool: parts (bounding spheres) whose shadows may show in the frustum
+        ``planes``: each sphere swept away from the sun down to the terrain's lowest point
+        holds every shadow it throws (on the ground or on another vehicle), and its box,
+        widened by ``margin``, is tested. A part whose shadow cannot be seen need not be
+        drawn into the shadow map (nor its shadow cells tapped)."""
+        sun = np.asarray(self.look.sun_dir, float)
+        sun = sun / np.linalg.norm(sun)
+        lowest = float(self.terrain.bounds[0][2]) if self.terrain is not None else 0.0
+        reach = np.maximum(centre[:, 2] + radius - lowest, 0.0) / max(sun[2], 0.05)
+        far = centre - sun[None] * reach[:, None]
+        grow = (radius + margin)[:, None]
+        return boxes_visible(planes, np.minimum(centre, far) - grow,
+                             np.maximum(centre, far) + grow)
 
     def light_view(self) -> np.ndarray:
         """World -> sun view matrix (looking along the sunlight), kept while the sun stays."""
@@ -669,8 +691,10 @@ class SceneRenderer:
         camera_planes = frustum_planes(_rows_crop(hidden_rows / height) @ view_proj)
         # Level of detail judges errors against the height scaled by the tier's detail.
         lod_height = max(int(round(height * self.detail)), 1)
+        # Two texels of the sphere's map (the fitted one's are no larger) for the filter.
         self._sort_instances(eye, view.fov_deg, lod_height, camera_planes,
-                             frustum_planes(light_vp))
+                             frustum_planes(light_vp),
+                             4.0 * shadow_radius / self.shadow_size + 0.05)
         rect = self.fitted_rect(shadow_radius) if self.shadow_fit else None
         if rect is not None:  # the same casters, on the texels of a smaller square
             light_vp = self.light_matrix(target, shadow_radius, rect)
