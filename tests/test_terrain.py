@@ -281,3 +281,27 @@ def test_contact_walk_gives_the_same_answer_when_its_scratch_overflows():
             answers.append(grid)
         assert overflowed  # the small scratch did
         assert np.ptp([a[0] for a in answers]) < 1e-12
+
+
+def test_a_few_points_get_the_heights_the_array_path_gives_bit_for_bit(monkeypatch):
+    """``HeightField.height`` answers a few points (the live car's probes) in plain floats:
+    the same bits and mask as the array path, on grid lines, edges, corners and off it."""
+    import realtime.terrain.heightfield as heightfield
+
+    field = rough_course()
+    x0, y0, x1, y1 = field.extent
+    rng = np.random.default_rng(7)
+    cases = [(np.array([x0, x1, x1 + 1e-10, x0 - 1e-8]), np.array([y0, y1, y1, y0])),
+             (np.array(0.5 * (x0 + x1)), np.array(0.5 * (y0 + y1)))]
+    for n in (1, 2, 3, 30, heightfield.SMALL):
+        for _ in range(40):
+            x, y = rng.uniform(x0 - 3, x1 + 3, n), rng.uniform(y0 - 3, y1 + 3, n)
+            x[: n // 2] = np.round(x[: n // 2])  # on grid lines
+            cases.append((x, y))
+    few = [field.height(x, y) for x, y in cases]
+    monkeypatch.setattr(heightfield, "SMALL", -1)  # the array path for every size
+    for (x, y), (z, inside) in zip(cases, few, strict=True):
+        z_all, inside_all = field.height(x, y)
+        assert z.shape == z_all.shape == np.shape(x)
+        assert np.array_equal(z, z_all) and np.array_equal(inside, inside_all)
+    assert any(not inside.all() for _, inside in few) and any(inside.all() for _, inside in few)

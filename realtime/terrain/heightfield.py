@@ -24,6 +24,7 @@ from realtime.model.atomic import atomic_files
 from realtime.model.bounds import MAX_COORD, MAX_GRID_SAMPLES, MAX_GRID_SIDE, MAX_HEIGHT
 
 HEIGHTFIELD_FORMAT = 1
+SMALL = 64  # ``HeightField.height`` answers this many points or fewer in plain floats
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,10 @@ class HeightField:
         """
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
+        if x.size <= SMALL and x.shape == y.shape:
+            fast = self._height_few(x, y)
+            if fast is not None:
+                return fast
         ny, nx = self.heights.shape
         gx = (x - self.origin[0]) / self.spacing[0]
         gy = (y - self.origin[1]) / self.spacing[1]
@@ -74,6 +79,40 @@ class HeightField:
         z = np.where(lower, h00 + s * (h10 - h00) + t * (h11 - h10),
                      h00 + t * (h01 - h00) + s * (h11 - h01))
         return np.where(inside, z, 0.0), inside
+
+    def _height_few(self, x: np.ndarray, y: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """``height`` for a few finite points in plain floats, the same operations in the
+        same order (so the same bits): the window's live car asks for two or three points
+        a step, where NumPy's calls cost far more than the arithmetic. None for a point
+        that is not finite (the array path answers those)."""
+        xs, ys = x.ravel().tolist(), y.ravel().tolist()
+        if not all(math.isfinite(v) for v in xs + ys):
+            return None
+        h = self.heights
+        ny, nx = h.shape
+        (ox, oy), (dx, dy) = self.origin, self.spacing
+        eps = 1e-9
+        zs, ins = [], []
+        for px, py in zip(xs, ys, strict=True):
+            gx, gy = (px - ox) / dx, (py - oy) / dy
+            inside = -eps <= gx <= nx - 1 + eps and -eps <= gy <= ny - 1 + eps
+            if not inside:
+                zs.append(0.0)
+                ins.append(False)
+                continue
+            j = int(min(max(math.floor(gx), 0), nx - 2))
+            i = int(min(max(math.floor(gy), 0), ny - 2))
+            s = min(max(gx - j, 0.0), 1.0)
+            t = min(max(gy - i, 0.0), 1.0)
+            h00, h10 = float(h[i, j]), float(h[i, j + 1])
+            h01, h11 = float(h[i + 1, j]), float(h[i + 1, j + 1])
+            if s >= t:
+                zs.append(h00 + s * (h10 - h00) + t * (h11 - h10))
+            else:
+                zs.append(h00 + t * (h01 - h00) + s * (h11 - h01))
+            ins.append(True)
+        return np.array(zs, float).reshape(x.shape), np.array(ins, bool).reshape(x.shape)
 
     def mesh_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """Vertices (ny*nx, 3) and faces (2*(ny-1)*(nx-1), 3), counter-clockwise from above."""
