@@ -24,7 +24,7 @@ from realtime.model.atomic import atomic_files
 from realtime.model.bounds import MAX_COORD, MAX_GRID_SAMPLES, MAX_GRID_SIDE, MAX_HEIGHT
 
 HEIGHTFIELD_FORMAT = 1
-SMALL = 64  # ``HeightField.height`` answers this many points or fewer in plain floats
+SMALL = 8  # ``HeightField.height`` answers this many points or fewer in plain floats
 
 
 @dataclass(frozen=True)
