@@ -27,6 +27,7 @@ camera alone, so any chunk of frames renders as it does in the full run.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -164,6 +165,8 @@ class LineLayer:
         self.levels: LineLevels = line_levels(np.zeros((0, 2, 3)), np.zeros((0, 2, 4)))
         self.count = 0  # indices to draw (2 per segment)
         self.drawn: np.ndarray | None = None  # indices in the index buffer
+        self._chosen: tuple[np.ndarray, np.ndarray] | None = None  # (seen, levels) drawn
+        self.version = 0  # counts ``set_levels`` calls
         self.vao = self._vao(program)
 
     def _vao(self, program: moderngl.Program) -> moderngl.VertexArray:
@@ -188,33 +191,40 @@ class LineLayer:
             self.vbo.orphan(max(len(data), 2 * self.vbo.size))
         if data:
             self.vbo.write(data)
-        self.drawn, self.count = None, 0
+        self.drawn, self.count, self._chosen = None, 0, None
+        self.version += 1
 
     def select(self, planes: np.ndarray, eye: np.ndarray, fov_deg: float, height_px: int,
                width_px: float, stats: dict[str, int]) -> None:
         """Cull chunks against the frustum ``planes``, pick levels, update the index buffer."""
-        lv = self.levels
-        if lv.chunks == 0:
+        if self.levels.chunks == 0:
             self.count = 0
             return
-        distance = np.linalg.norm(lv.centre - eye, axis=1) - lv.radius
-        ppm = pixels_per_metre(np.maximum(distance, 1e-2), fov_deg, height_px)
-        # Widen each sphere by the line's half width there, so a line just outside the
-        # frustum whose edge still reaches the screen is kept.
-        seen = spheres_visible(planes, lv.centre, lv.radius + 0.5 * width_px / ppm)
-        level_of = select_levels(lv.errors, ppm, LINE_TOLERANCE_PX)
-        indices = lv.indices(seen, level_of)
+        seen, level_of = cull_lines(self.levels.centre, self.levels.radius,
+                                    np.full(self.levels.chunks, float(width_px)),
+                                    self.levels.errors, planes, eye, fov_deg, height_px)
+        self.choose(seen, level_of, stats)
+
+    def choose(self, seen: np.ndarray, level_of: np.ndarray, stats: dict[str, int]) -> None:
+        """Draw the chunks ``seen`` (C,) at ``level_of`` (C,): the index buffer is written
+        again only when that choice (rarely from one frame to the next) changes the list."""
+        lv = self.levels
         stats["line_chunks"] += lv.chunks
         stats["line_chunks_drawn"] += int(seen.sum())
-        stats["line_segments"] += len(indices) // 2
-        if self.drawn is None or not np.array_equal(indices, self.drawn):
-            data = indices.tobytes()
-            if len(data) > self.ibo.size:
-                self.ibo.orphan(max(len(data), 2 * self.ibo.size))
-            if data:
-                self.ibo.write(data)
-            self.drawn = indices
-        self.count = len(indices)
+        chosen = self._chosen
+        if chosen is None or not (np.array_equal(seen, chosen[0])
+                                  and np.array_equal(level_of, chosen[1])):
+            indices = lv.indices(seen, level_of)
+            if self.drawn is None or not np.array_equal(indices, self.drawn):
+                data = indices.tobytes()
+                if len(data) > self.ibo.size:
+                    self.ibo.orphan(max(len(data), 2 * self.ibo.size))
+                if data:
+                    self.ibo.write(data)
+                self.drawn = indices
+            self._chosen = (seen, level_of)
+        self.count = len(self.drawn)
+        stats["line_segments"] += self.count // 2
 
     def draw(self) -> None:
         if self.count:
@@ -248,6 +258,11 @@ class SceneRenderer:
         self.terrain_shading = "full"
         self.detail = 1.0
         self.terrain_tolerance = 1.0  # multiplies the terrain's level-of-detail tolerances
+        # The sun's frustum fitted around the casters in it (``Tier.shadow_fit``), not the
+        # whole sphere around the camera's target; and the last frame's texel, metres.
+        self.shadow_fit = False
+        self.shadow_texel_m = 0.0
+        self._light_view: tuple[tuple, np.ndarray] | None = None  # (sun direction, matrix)
         # The fast shading's vertex arrays: with the shadow tap ("terrain_fast") and without
         # ("terrain_sunlit", for the cells no vehicle's shadow can reach).
         self.terrain_fast_vaos: dict[str, moderngl.VertexArray] = {}
@@ -270,6 +285,7 @@ class SceneRenderer:
         # the intent path wide underneath, the feasible path and gizmos on top of it.
         self.line_layers = {name: (LineLayer(ctx, self.shaders.get("line")), scale)
                             for name, scale in LINE_LAYERS.items()}
+        self._line_table: tuple | None = None  # every layer's chunks (``_select_lines``)
         self.draw_vehicles = True  # False: terrain and overlays only (tests, ground views)
         self.stats: dict[str, int] = dict.fromkeys(STAT_NAMES, 0)  # of the last render
         self.road_texture: moderngl.Texture | None = None
@@ -301,6 +317,7 @@ class SceneRenderer:
         self.terrain_shading = tier.terrain
         self.detail = float(tier.detail)
         self.terrain_tolerance = float(tier.terrain_tolerance)
+        self.shadow_fit = bool(tier.shadow_fit)
 
     # -- content ----------------------------------------------------------------------
 
@@ -365,14 +382,16 @@ class SceneRenderer:
             faces_all.append(faces + np.uint32(base))
             base, done = base + len(rows), done + len(faces)
         rows, faces = np.concatenate(rows_all), np.concatenate(faces_all).astype("u4")
-        return self.ctx.buffer(rows.tobytes()), self.ctx.buffer(faces.tobytes()), sides
+        lo = np.array([side[2] for side in sides]).reshape(-1, 3)
+        hi = np.array([side[3] for side in sides]).reshape(-1, 3)
+        return self.ctx.buffer(rows.tobytes()), self.ctx.buffer(faces.tobytes()), sides, lo, hi
 
     def _release_apron(self) -> None:
         for vao in self.apron_vaos.values():
             vao.release()
         self.apron_vaos.clear()
         if self.apron is not None:
-            for vbo, ibo, _ in self.apron.values():
+            for vbo, ibo, *_ in self.apron.values():
                 vbo.release()
                 ibo.release()
             self.apron = None
@@ -389,14 +408,12 @@ class SceneRenderer:
         if vao is None or vao.program is not program:
             if vao is not None:
                 vao.release()
-            vbo, ibo, _ = self.apron[kind]
+            vbo, ibo = self.apron[kind][:2]
             vao = self.apron_vaos[program_name] = self.ctx.vertex_array(
                 program, [(vbo, "3f 3f", "in_position", "in_normal")], ibo,
                 index_element_size=4)
-        sides = self.apron[kind][2]
-        seen = np.ones(len(sides), bool) if planes is None else boxes_visible(
-            planes, np.array([lo for _, _, lo, _ in sides]),
-            np.array([hi for _, _, _, hi in sides]))
+        sides, lo, hi = self.apron[kind][2:]
+        seen = np.ones(len(sides), bool) if planes is None else boxes_visible(planes, lo, hi)
         triangles = calls = 0
         for (first, count, _, _), shown in zip(sides, seen, strict=True):
             if shown:
@@ -532,11 +549,14 @@ class SceneRenderer:
         self._uploaded = None
 
     def _sort_instances(self, eye: np.ndarray, fov_deg: float, height_px: int,
-                        camera_planes: np.ndarray, light_planes: np.ndarray) -> None:
+                        camera_planes: np.ndarray, light_planes: np.ndarray,
+                        shadow_margin: float = 0.0) -> None:
         """Write each level's instance buffers: culled per pass, level by screen error.
 
         Culling and levels are judged for every instance at once; a level's buffer is
-        written only when it has instances or had some the frame before.
+        written only when it has instances or had some the frame before. A part casts a
+        shadow when it lies in the sun's frustum and its shadow can reach the camera's
+        (``_shadows_seen``, widened by ``shadow_margin`` metres for the filter).
         """
         stats = self.stats
         uploaded = self._uploaded if self.draw_vehicles else None
@@ -554,6 +574,9 @@ class SceneRenderer:
         level_of = select_levels(self._table["errors"], ppm, VEHICLE_TOLERANCE_PX).tolist()
         seen = spheres_visible(camera_planes, centre, radius)
         casts = spheres_visible(light_planes, centre, radius)
+        if casts.any():  # and only those whose shadows can reach the view
+            casts[casts] = self._shadows_seen(centre[casts], radius[casts], camera_planes,
+                                              shadow_margin)
         self._casters = (centre[casts], radius[casts], self._table["vehicle"][casts])
         casts = casts.tolist()
         stats["instances"] += len(level_of)
@@ -579,20 +602,72 @@ class SceneRenderer:
                 elif level.shadow_count:
                     level.set_instances(_NO_ROWS, shadow=True)
 
-    def light_matrix(self, focus: np.ndarray, radius: float) -> np.ndarray:
-        """World -> sun clip matrix covering a sphere around ``focus``, snapped to texels."""
+    def _shadows_seen(self, centre: np.ndarray, radius: np.ndarray, planes: np.ndarray,
+                      margin: float) -> np.ndarray:
+        """(N,) bool: parts (bounding spheres) whose shadows may show in the frustum
+        ``planes``: each sphere swept away from the sun down to the terrain's lowest point
+        holds every shadow it throws (on the ground or on another vehicle), and its box,
+        widened by ``margin``, is tested. A part whose shadow cannot be seen need not be
+        drawn into the shadow map (nor its shadow cells tapped)."""
         sun = np.asarray(self.look.sun_dir, float)
         sun = sun / np.linalg.norm(sun)
-        up = np.array([0.0, 0.0, 1.0]) if abs(sun[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
-        view = pyrr.matrix44.create_look_at(np.zeros(3), -sun, up, dtype=float).T
-        # Snap the focus to whole shadow texels in light space so shadows do not shimmer.
-        texel = 2 * radius / self.shadow_size
-        local = view[:3, :3] @ focus
+        lowest = float(self.terrain.bounds[0][2]) if self.terrain is not None else 0.0
+        reach = np.maximum(centre[:, 2] + radius - lowest, 0.0) / max(sun[2], 0.05)
+        far = centre - sun[None] * reach[:, None]
+        grow = (radius + margin)[:, None]
+        return boxes_visible(planes, np.minimum(centre, far) - grow,
+                             np.maximum(centre, far) + grow)
+
+    def light_view(self) -> np.ndarray:
+        """World -> sun view matrix (looking along the sunlight), kept while the sun stays."""
+        key = tuple(self.look.sun_dir)
+        if self._light_view is None or self._light_view[0] != key:
+            sun = np.asarray(key, float)
+            sun = sun / np.linalg.norm(sun)
+            up = np.array([0.0, 0.0, 1.0]) if abs(sun[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
+            view = pyrr.matrix44.create_look_at(np.zeros(3), -sun, up, dtype=float).T
+            self._light_view = (key, view)
+        return self._light_view[1]
+
+    def light_matrix(self, focus: np.ndarray, radius: float,
+                     rect: tuple[float, float, float] | None = None) -> np.ndarray:
+        """World -> sun clip matrix covering a sphere around ``focus``, snapped to texels.
+
+        ``rect`` = (x, y, half): cover instead the square of that centre and half width
+        in the sun's view (x, y across the sunlight), the depth range still the sphere's.
+        """
+        view = self.light_view()
+        local = view[:3, :3] @ np.asarray(focus, float)
+        half = radius if rect is None else rect[2]
+        if rect is not None:
+            local[:2] = rect[:2]
+        # Snap the centre to whole shadow texels in light space so shadows do not shimmer.
+        texel = 2 * half / self.shadow_size
         local[:2] = np.round(local[:2] / texel) * texel
         proj = pyrr.matrix44.create_orthogonal_projection(
-            local[0] - radius, local[0] + radius, local[1] - radius, local[1] + radius,
+            local[0] - half, local[0] + half, local[1] - half, local[1] + half,
             -local[2] - radius * 4, -local[2] + radius * 4, dtype=float).T
         return proj @ view
+
+    def fitted_rect(self, radius: float) -> tuple[float, float, float] | None:
+        """The square in the sun's view (centre x, y and half width, metres) that holds the
+        shadow casters found in the sun's frustum (``_sort_instances``), with two texels to
+        spare for the filter, or None where it would be no smaller than the sphere of
+        ``radius``. Its half width is at least half the radius (finer texels would only
+        cost fill) and goes up in steps of a fourth of an octave, so it holds still while
+        a car turns."""
+        centre, r, _ = self._casters
+        if not len(r):
+            return None
+        local = centre @ self.light_view()[:3, :3].T
+        lo = (local[:, :2] - r[:, None]).min(axis=0)
+        hi = (local[:, :2] + r[:, None]).max(axis=0)
+        half = float(np.max(hi - lo)) / 2 * (1 + 4.0 / self.shadow_size) + 0.05
+        half = max(2.0 ** (math.ceil(4 * math.log2(max(half, 0.5))) / 4), radius / 2)
+        if half >= radius:
+            return None
+        mid = (lo + hi) / 2
+        return float(mid[0]), float(mid[1]), half
 
     def render(self, view: View, fbo: moderngl.Framebuffer, size: tuple[int, int],
                shadow_radius: float | None = None, hidden_rows: int = 0) -> None:
@@ -611,6 +686,20 @@ class SceneRenderer:
         if shadow_radius is None:
             shadow_radius = float(np.clip(np.linalg.norm(target - eye) * 1.2, 25.0, 250.0))
         light_vp = self.light_matrix(target, shadow_radius)
+        ctx = self.ctx
+        stats = self.stats = dict.fromkeys(STAT_NAMES, 0)
+        camera_planes = frustum_planes(_rows_crop(hidden_rows / height) @ view_proj)
+        # Level of detail judges errors against the height scaled by the tier's detail.
+        lod_height = max(int(round(height * self.detail)), 1)
+        # Two texels of the sphere's map (the fitted one's are no larger) for the filter.
+        self._sort_instances(eye, view.fov_deg, lod_height, camera_planes,
+                             frustum_planes(light_vp),
+                             4.0 * shadow_radius / self.shadow_size + 0.05)
+        rect = self.fitted_rect(shadow_radius) if self.shadow_fit else None
+        if rect is not None:  # the same casters, on the texels of a smaller square
+            light_vp = self.light_matrix(target, shadow_radius, rect)
+        self.shadow_texel_m = 2 * (shadow_radius if rect is None else rect[2]) \
+            / self.shadow_size
         look = self.look
         sun = np.asarray(look.sun_dir, float)
         sun = tuple(sun / np.linalg.norm(sun))
@@ -621,13 +710,6 @@ class SceneRenderer:
             u_fog_color=tuple(float(c) ** 2.2 for c in look.horizon),
             u_fog_density=look.fog_density,
         )
-        ctx = self.ctx
-        stats = self.stats = dict.fromkeys(STAT_NAMES, 0)
-        camera_planes = frustum_planes(_rows_crop(hidden_rows / height) @ view_proj)
-        # Level of detail judges errors against the height scaled by the tier's detail.
-        lod_height = max(int(round(height * self.detail)), 1)
-        self._sort_instances(eye, view.fov_deg, lod_height, camera_planes,
-                             frustum_planes(light_vp))
         timer = self.timer
         timer.lap("upload")
         # 1. shadow pass
@@ -674,8 +756,7 @@ class SceneRenderer:
                           u_road_extent=self.road_extent, u_road_linear=_linear(look.road),
                           u_road_edge_linear=_linear(look.road_edge),
                           u_grid_linear=_linear(look.grid), u_grid_strength=look.grid_strength)
-            triangles, calls = self._draw_fast_terrain(ids, levels, ranges, shadow_radius,
-                                                       camera_planes)
+            triangles, calls = self._draw_fast_terrain(ids, levels, ranges, camera_planes)
         else:
             self._set("terrain", **common, u_ground_color=look.ground, u_slope_color=look.slope,
                       u_grid_color=look.grid, u_grid_strength=look.grid_strength, u_road=1,
@@ -700,8 +781,8 @@ class SceneRenderer:
         ctx.enable_only(moderngl.DEPTH_TEST | moderngl.BLEND)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
         base_width = max(1.5, 2.4 * height / 720)
+        self._select_lines(camera_planes, eye, view.fov_deg, lod_height, base_width, stats)
         for batch, scale in self.line_layers.values():
-            batch.select(camera_planes, eye, view.fov_deg, lod_height, base_width * scale, stats)
             if batch.count:
                 self._set("line", u_view_proj=common["u_view_proj"],
                           u_viewport=(float(width), float(height)),
@@ -715,11 +796,44 @@ class SceneRenderer:
             fbo.use()
         timer.lap("overlays")
 
-    def shadow_rects(self, shadow_radius: float) -> np.ndarray:
+    def _select_lines(self, planes: np.ndarray, eye: np.ndarray, fov_deg: float,
+                      height_px: int, base_width: float, stats: dict[str, int]) -> None:
+        """Every line layer's chunks culled and given levels at once (one table of all
+        layers' chunks, rebuilt when a layer's lines change), then chosen per layer."""
+        layers = [(batch, scale) for batch, scale in self.line_layers.values()
+                  if batch.levels.chunks]
+        for batch, _ in self.line_layers.values():
+            if not batch.levels.chunks:
+                batch.count = 0
+        if not layers:
+            return
+        key = tuple((id(batch), batch.version) for batch, _ in layers) + (base_width,)
+        table = self._line_table
+        if table is None or table[0] != key:
+            depth = max(len(batch.levels.errors) for batch, _ in layers)
+            errors = []
+            for batch, _ in layers:
+                row = np.full(depth, np.inf)
+                row[:len(batch.levels.errors)] = batch.levels.errors
+                errors.append(np.broadcast_to(row, (batch.levels.chunks, depth)))
+            bounds = np.cumsum([0] + [batch.levels.chunks for batch, _ in layers])
+            table = self._line_table = (
+                key, np.concatenate([batch.levels.centre for batch, _ in layers]),
+                np.concatenate([batch.levels.radius for batch, _ in layers]),
+                np.concatenate([np.full(batch.levels.chunks, base_width * scale)
+                                for batch, scale in layers]),
+                np.concatenate(errors), list(zip(bounds[:-1], bounds[1:], strict=True)))
+        _, centre, radius, width, errors, slices = table
+        seen, level_of = cull_lines(centre, radius, width, errors, planes, eye, fov_deg,
+                                    height_px)
+        for (batch, _), (start, stop) in zip(layers, slices, strict=True):
+            batch.choose(seen[start:stop], level_of[start:stop], stats)
+
+    def shadow_rects(self, texel_m: float) -> np.ndarray:
         """(R, 4) ground rectangles (x0, y0, x1, y1, metres), one per vehicle in the sun's
         frustum, that hold every shadow it can throw: its parts' bounding spheres swept away
-        from the sun down to the terrain's lowest point, widened by two shadow texels for
-        the filter."""
+        from the sun down to the terrain's lowest point, widened by two shadow texels
+        (``texel_m`` metres each) for the filter."""
         centre, radius, vehicle = self._casters
         if not len(radius):
             return np.zeros((0, 4))
@@ -728,7 +842,7 @@ class SceneRenderer:
         lowest = float(self.terrain.bounds[0][2]) if self.terrain is not None else 0.0
         reach = np.maximum(centre[:, 2] + radius - lowest, 0.0) / max(sun[2], 0.05)
         far = centre[:, :2] - sun[None, :2] * reach[:, None]
-        margin = radius + 4.0 * shadow_radius / self.shadow_size + 0.05
+        margin = radius + 2.0 * texel_m + 0.05
         lo = np.minimum(centre[:, :2], far) - margin[:, None]
         hi = np.maximum(centre[:, :2], far) + margin[:, None]
         owners, which = np.unique(vehicle, return_inverse=True)
@@ -739,8 +853,8 @@ class SceneRenderer:
         return rects
 
     def _draw_fast_terrain(self, ids: np.ndarray, levels: np.ndarray,
-                           ranges: list[tuple[int, int]], shadow_radius: float,
-                           planes: np.ndarray) -> tuple[int, int]:
+                           ranges: list[tuple[int, int]], planes: np.ndarray
+                           ) -> tuple[int, int]:
         """The fast terrain and the ground beyond its edge; returns (triangles, draw calls).
 
         With ``shadow_patches`` the cells the vehicles' shadows can reach
@@ -750,7 +864,7 @@ class SceneRenderer:
         at the cost of the sunlit one but for a few cells.
         """
         vaos = self.terrain_fast_vaos
-        rects = self.shadow_rects(shadow_radius) if self.shadow_patches else None
+        rects = self.shadow_rects(self.shadow_texel_m) if self.shadow_patches else None
         patches = None if rects is None else self.terrain.cell_indices(ids, levels, rects)
         if patches is None:  # not a grid terrain, or patches off: the shadow tap everywhere
             triangles, calls = self.terrain.draw_ranges(ranges, vaos["terrain_fast"])
@@ -789,6 +903,19 @@ class SceneRenderer:
         self.shadow_map.release()
         if self._owns_shaders:
             self.shaders.release()
+
+
+def cull_lines(centre: np.ndarray, radius: np.ndarray, width_px: np.ndarray,
+               errors: np.ndarray, planes: np.ndarray, eye: np.ndarray, fov_deg: float,
+               height_px: int) -> tuple[np.ndarray, np.ndarray]:
+    """Line chunks' visibility (C,) and level (C,): each bounding sphere (``centre``,
+    ``radius``) widened by the line's half width there (``width_px``, pixels), so a line
+    just outside the frustum whose edge still reaches the screen is kept; each chunk at
+    the coarsest of ``errors`` ((L,) or (C, L), metres) within ``LINE_TOLERANCE_PX``."""
+    distance = np.linalg.norm(centre - eye, axis=1) - radius
+    ppm = pixels_per_metre(np.maximum(distance, 1e-2), fov_deg, height_px)
+    seen = spheres_visible(planes, centre, radius + 0.5 * width_px / ppm)
+    return seen, select_levels(errors, ppm, LINE_TOLERANCE_PX)
 
 
 def _rows_crop(fraction: float) -> np.ndarray:
