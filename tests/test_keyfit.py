@@ -137,3 +137,19 @@ def test_a_drive_ending_moving_ends_its_last_key_on_a_frame():
     report = motion.key_report[-1]
     assert math.isfinite(report.lateness) and report.lateness < 0.01
     assert report.miss <= FitSettings().tolerance
+
+
+def test_the_warm_up_reaches_the_kernel_a_recording_runs():
+    """The window calls warm_up at start so that a first recording does not wait on the
+    fit's compile: it must go through the same kernel with the same argument types."""
+    from realtime.capture import keyfit
+
+    keyfit.warm_up()
+    warmed = set(keyfit.fit_segment.signatures)
+    assert warmed
+    fitter = keyfit.KeyFitter(rig())
+    for i in range(48):
+        fitter.push(i / 24.0, 0.0, 8.0 * i / 24.0, 0.0, 8.0)
+        fitter.advance()
+    fitter.finish()
+    assert set(keyfit.fit_segment.signatures) == warmed  # nothing new compiled

@@ -507,3 +507,22 @@ def fit_keys(samples: Samples, rig: Rig, settings: FitSettings | None = None) ->
     fitter = KeyFitter(rig, settings)
     fitter.push_samples(samples)
     return fitter.finish()
+
+
+def warm_up() -> None:
+    """Compile the fit's kernels, or load them from numba's cache: a short straight drive,
+    fitted as a recording fits one. A program calls it at start (in a thread), so that
+    the first recording does not stop the window while they compile (about a minute on
+    a first run)."""
+    from realtime.model.rig import Dimensions, Limits
+
+    rig = Rig(name="warm-up", dimensions=Dimensions(wheelbase=2.6, track_front=1.5,
+                                                     track_rear=1.5),
+              limits=Limits(max_speed_kmh=150, turning_circle=11.0, max_steer_rate_deg=40,
+                            max_accel=3.0, max_brake=8.0))
+    fitter = KeyFitter(rig)
+    for i in range(72):
+        t = i / 24.0
+        fitter.push(t, 0.0, 10.0 * t, 0.0, 10.0)
+        fitter.advance()
+    fitter.finish()

@@ -14,6 +14,7 @@ import argparse
 import json
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 from realtime.errors import RealtimeError
@@ -85,6 +86,10 @@ def run(args: argparse.Namespace) -> int:
     except NoDisplayError as exc:
         return _headless_preview(scene, args, str(exc))
     from realtime.app.loop import App
+    from realtime.capture.keyfit import warm_up
+
+    # (the first recording would otherwise stop the window while the fit's kernels load)
+    threading.Thread(target=warm_up, name="fit-warm-up", daemon=True).start()
 
     print(f"playing {scene.name}: {len(scene.tracks)} vehicles, {scene.frame_count} frames at "
           f"{scene.fps:g} fps (Space pauses, Enter drives, E edits keys, Esc quits)",
