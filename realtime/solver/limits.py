@@ -18,12 +18,15 @@ off the intent is a chain of small steps:
 - ``_steering``: curvature feed-forward of the reference plus critically damped feedback
   on lateral and heading error (pure pursuit when far off).
 - the arc step (:func:`~realtime.solver.kinematics.advance`), then ``_rejoins``: once
-  within a millimetre, a hundredth of a degree and 2 cm/s of a feasible intent, copy it.
+  within half a millimetre (and no more than 0.06 degrees beside the frame's step), a
+  hundredth of a degree and 2 cm/s of a feasible intent, copy it, where copying it keeps
+  every limit from the frame before.
 
 The tracker cannot see what a choice costs later, so its motion is then refined
 (``_refine``): each stretch where it leaves the intent is re-planned as the feasible
 motion closest to the intent (:mod:`realtime.solver.refine`), kept only where that is
-closer, within every limit and lands no worse.
+closer, within every limit and lands no worse; a stretch that pulls away from a cusp
+together with the way into it.
 
 Flags come from the state (:func:`_state_bits`): a limit is flagged on a frame only when
 the vehicle's speed, steering angle, steering rate, acceleration or braking is at it.
