@@ -12,6 +12,7 @@ import json
 import os
 import subprocess
 import sys
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import moderngl
@@ -88,16 +89,31 @@ def _quads(rects: list[tuple[float, float, float, float]], rgba: list[tuple[int,
     return _DrawData(_Vec(float(size[0]), float(size[1])), [draw_list])
 
 
-def test_panels_composite_as_if_drawn_straight_onto_the_view(gl: moderngl.Context):
-    """Two overlapping translucent quads over blue: the layer's composite equals blending
-    them onto the view in order (so its alpha is coverage, not alpha squared)."""
-    size = (64, 48)
+@contextmanager
+def _layer_on_view(gl: moderngl.Context, size: tuple[int, int]):
+    """A panel layer, a white texture for its quads and a view framebuffer of ``size``:
+    (white, layer, view, view texture), all released after."""
     white = gl.texture((1, 1), 4, bytes([255, 255, 255, 255]))
     registry = ShaderRegistry(gl)
     layer = PanelLayer(gl, registry)
     view_tex = gl.texture(size, 4)
     view = gl.framebuffer(view_tex)
     try:
+        yield white, layer, view, view_tex
+    finally:
+        gl.detect_framebuffer(0).use()  # not the view: a released framebuffer stays bound
+        layer.release()
+        registry.release()
+        view.release()
+        view_tex.release()
+        white.release()
+
+
+def test_panels_composite_as_if_drawn_straight_onto_the_view(gl: moderngl.Context):
+    """Two overlapping translucent quads over blue: the layer's composite equals blending
+    them onto the view in order (so its alpha is coverage, not alpha squared)."""
+    size = (64, 48)
+    with _layer_on_view(gl, size) as (white, layer, view, view_tex):
         red, green = (255, 0, 0, 128), (0, 255, 0, 128)
         data = _quads([(8, 8, 40, 40), (24, 16, 56, 44)], [red, green], white.glo, size)
         layer.draw(data, size)
@@ -118,13 +134,6 @@ def test_panels_composite_as_if_drawn_straight_onto_the_view(gl: moderngl.Contex
         assert np.allclose(at(60, 4), blue, atol=1 / 255), "no panel: the view unchanged"
         assert layer.covers(30, 30) and layer.covers(50, 40) and not layer.covers(4, 44)
         assert layer.ready(size) and not layer.ready((65, 48))
-    finally:
-        gl.detect_framebuffer(0).use()  # not the view: a released framebuffer stays bound
-        layer.release()
-        registry.release()
-        view.release()
-        view_tex.release()
-        white.release()
 
 
 def test_the_composite_copies_opaque_rows_and_blends_only_the_panels_union(gl):
@@ -132,12 +141,7 @@ def test_the_composite_copies_opaque_rows_and_blends_only_the_panels_union(gl):
     the union of the panels in disjoint pieces (not the 3D view between the side panels),
     and copying the band's rows without blending gives the picture blending them gives."""
     size = (96, 64)
-    white = gl.texture((1, 1), 4, bytes([255, 255, 255, 255]))
-    registry = ShaderRegistry(gl)
-    layer = PanelLayer(gl, registry)
-    view_tex = gl.texture(size, 4)
-    view = gl.framebuffer(view_tex)
-    try:
+    with _layer_on_view(gl, size) as (white, layer, view, view_tex):
         band = 20  # window rows at the bottom
         rects = [(0, 64 - band, 96, 64), (4, 8, 30, 50), (70, 30, 92, 50)]
         colours = [(40, 60, 80, 255), (200, 0, 0, 128), (0, 200, 0, 160)]
@@ -160,13 +164,6 @@ def test_the_composite_copies_opaque_rows_and_blends_only_the_panels_union(gl):
         assert np.array_equal(images[0][..., :3], images[1][..., :3])
         assert np.allclose(images[1][5, 50, :3], (40, 60, 80), atol=1)  # the band
         assert np.allclose(images[1][64 - 30, 50, :3], (0, 0, 255), atol=1)  # the view
-    finally:
-        gl.detect_framebuffer(0).use()
-        layer.release()
-        registry.release()
-        view.release()
-        view_tex.release()
-        white.release()
 
 
 WINDOW_SCRIPT = r"""

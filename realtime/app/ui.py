@@ -121,6 +121,18 @@ def place_labels(anchors: list[tuple[float, float]], sizes: list[tuple[float, fl
     return out
 
 
+# the question dialog per question: title, text, and its yes (Y) and no (N) buttons
+QUESTIONS = {
+    "quit": ("Unsaved changes", "{take} has unsaved changes.", "Save and quit (Y)",
+             "Quit without saving (N)"),
+    "recording": ("Recover the recording?", "An unfinished recording of {take} was found\n"
+                  "(the program did not close normally).", "Recover it as a new take (Y)",
+                  "Discard it (N)"),
+    "recover": ("Recover unsaved work?", "An autosave of {take} is newer than the file\n"
+                "(the program did not close normally).", "Recover it (Y)", "Discard it (N)"),
+}
+
+
 @dataclass(frozen=True)
 class UiView:
     """What the panels may read: a snapshot of the program, no handles to change it."""
@@ -495,8 +507,7 @@ class Ui:
         imgui = self.imgui
         if view.question is None:
             return
-        title = {"quit": "Unsaved changes", "recording": "Recover the recording?"}.get(
-            view.question, "Recover unsaved work?")
+        title, text, yes, no = QUESTIONS[view.question]
         imgui.open_popup(title)
         size = imgui.get_io().display_size
         imgui.set_next_window_pos((size.x / 2, size.y / 2), imgui.Cond_.always, (0.5, 0.5))
@@ -504,29 +515,12 @@ class Ui:
                                             imgui.WindowFlags_.always_auto_resize)
         if not opened:
             return
-        if view.question == "quit":
-            imgui.text(f"{view.take_name} has unsaved changes.")
-            if imgui.button("Save and quit (Y)"):
-                out.append(Request(Act.ANSWER_SAVE))
-            imgui.same_line()
-            if imgui.button("Quit without saving (N)"):
-                out.append(Request(Act.ANSWER_DISCARD))
-        elif view.question == "recording":
-            imgui.text(f"An unfinished recording of {view.take_name} was found\n"
-                       "(the program did not close normally).")
-            if imgui.button("Recover it as a new take (Y)"):
-                out.append(Request(Act.ANSWER_SAVE))
-            imgui.same_line()
-            if imgui.button("Discard it (N)"):
-                out.append(Request(Act.ANSWER_DISCARD))
-        else:
-            imgui.text(f"An autosave of {view.take_name} is newer than the file\n"
-                       "(the program did not close normally).")
-            if imgui.button("Recover it (Y)"):
-                out.append(Request(Act.ANSWER_SAVE))
-            imgui.same_line()
-            if imgui.button("Discard it (N)"):
-                out.append(Request(Act.ANSWER_DISCARD))
+        imgui.text(text.format(take=view.take_name))
+        if imgui.button(yes):
+            out.append(Request(Act.ANSWER_SAVE))
+        imgui.same_line()
+        if imgui.button(no):
+            out.append(Request(Act.ANSWER_DISCARD))
         if view.question == "quit":
             imgui.same_line()
             if imgui.button("Cancel (Esc)"):
