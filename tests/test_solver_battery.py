@@ -112,6 +112,21 @@ def test_lands_on_the_stop_key_where_there_is_room(solved, name):
 
 
 @pytest.mark.parametrize("name", NAMES)
+def test_rests_on_each_cusp_key(solved, name):
+    """Where the gear changes at a key the car comes to rest within 5 cm and 1 degree of
+    it (the refinement may rest it anywhere within that, to prepare the way out)."""
+    s, m = scenario(name), solved[name]
+    rests = np.flatnonzero(np.abs(m.speed) < 1e-9)
+    for key, after in zip(s.keys[1:-1], s.keys[2:], strict=True):
+        if key.reverse == after.reverse:
+            continue
+        miss = np.hypot(m.zero_xy[rests, 0] - key.x, m.zero_xy[rests, 1] - key.y)
+        at = rests[np.argmin(miss)]
+        turn = np.degrees(abs(np.angle(np.exp(1j * (m.heading[at] - key.heading)))))
+        assert miss.min() <= 0.05 and turn <= 1.0, (name, key, miss.min(), turn)
+
+
+@pytest.mark.parametrize("name", NAMES)
 def test_limit_flags_match_the_state_on_every_frame(solved, name):
     m, rig = solved[name], scenario(name).rig
     assert np.array_equal(m.limit_flags, _state_flags(m, rig))

@@ -12,15 +12,12 @@ from realtime.solver import solve
 from realtime.solver.optimum import optimum
 
 
-# The parking bay is left out of the ratio: the optimum that lands on the cusp and in the
-# bay stays within 3 cm of the intent, and the real-time motion, within 10 cm, is at
-# about 14x of it (issue 17 stays open on it).
 @pytest.mark.parametrize("name", ["hairpin", "chicane", "short_stop", "u_turn_one_key",
-                                  "slalom"])
+                                  "slalom", "parking"])
 def test_the_optimum_obeys_the_limits_and_improves_on_its_start(name):
     s = scenario(name)
     m = solve(s.rig, s.keys)
-    o = optimum(s.rig, s.keys, m, max_iterations=150)
+    o = optimum(s.rig, s.keys, m, max_iterations=300)
     dt = 1.0 / m.fps
     rig = s.rig
     tol = 1e-7  # (SLSQP stopped at its iteration cap: feasible within its tolerance)

@@ -49,16 +49,21 @@ REF_ROWS = 9
 ZS_SLOTS = 15
 
 # -- the refinement's state and controls per frame (solver/refine.py): the state
-#    (Q_SLOTS,) with the speed as a magnitude along the window's one gear; the controls
+#    (Q_SLOTS,) with the speed as a magnitude along the step's gear (W_GEAR); the controls
 #    (U_SLOTS,) are the speed's and the steering angle's change over one frame (control c
 #    drives state slot Q_SPEED + c; the pose slots come first)
 Q_X, Q_Y, Q_HEADING, Q_SPEED, Q_STEER = range(5)
 Q_SLOTS = 5
 U_ACCEL, U_RATE = range(2)
 U_SLOTS = 2
-# -- the intent at matched time per frame of a refinement window: (n + 1, W_SLOTS)
-W_X, W_Y, W_HEADING = range(3)
-W_SLOTS = 3
+# -- a refinement window's frames: (n + 1, W_SLOTS). The intent at matched time
+#    (W_X, W_Y, W_HEADING); W_GEAR: the gear (+1, -1) of the step from this frame to
+#    the next; W_TOP: the speed this frame may have at most (0 where the car must rest
+#    there, and below the top speed on the way into such a rest: the braking envelope);
+#    W_LAND_*: a pose the car must come within LAND_* of at this frame (a cusp key where
+#    it rests), W_LAND_WEIGHT its weight (0: none)
+W_X, W_Y, W_HEADING, W_GEAR, W_TOP, W_LAND_X, W_LAND_Y, W_LAND_HEADING, W_LAND_WEIGHT = range(9)
+W_SLOTS = 9
 
 # -- one wheel's contact ``best`` (B_*) and its candidate triangles ``cand`` (C_*) are
 #    named beside the kernels that fill them, in terrain/footprint.py (the terrain layer
@@ -81,8 +86,9 @@ from realtime.terrain.footprint import (  # noqa: E402
 
 __all__ = [
     "BEST_SLOTS", "B_ACROSS", "B_ALONG", "B_CONTACT_Z", "B_HEIGHT", "CAND_COLUMNS", "C_ACROSS",
-    "C_ALONG", "C_BOUND", "C_HEIGHT", "C_SIDE", "C_SLOPE_ACROSS", "C_SLOPE_ALONG", "W_HEADING",
-    "W_SLOTS", "W_X", "W_Y",
+    "C_ALONG", "C_BOUND", "C_HEIGHT", "C_SIDE", "C_SLOPE_ACROSS", "C_SLOPE_ALONG", "W_GEAR",
+    "W_HEADING", "W_LAND_HEADING", "W_LAND_WEIGHT", "W_LAND_X", "W_LAND_Y", "W_SLOTS", "W_TOP",
+    "W_X", "W_Y",
 ]
 
 # -- the ground fixed point's per-frame scratch (solver/ground_kernels.py): one block of

@@ -18,12 +18,15 @@ off the intent is a chain of small steps:
 - ``_steering``: curvature feed-forward of the reference plus critically damped feedback
   on lateral and heading error (pure pursuit when far off).
 - the arc step (:func:`~realtime.solver.kinematics.advance`), then ``_rejoins``: once
-  within a millimetre, a hundredth of a degree and 2 cm/s of a feasible intent, copy it.
+  within half a millimetre (and no more than 0.06 degrees beside the frame's step), a
+  hundredth of a degree and 2 cm/s of a feasible intent, copy it, where copying it keeps
+  every limit from the frame before.
 
 The tracker cannot see what a choice costs later, so its motion is then refined
 (``_refine``): each stretch where it leaves the intent is re-planned as the feasible
 motion closest to the intent (:mod:`realtime.solver.refine`), kept only where that is
-closer, within every limit and lands no worse.
+closer, within every limit and lands no worse; a stretch that pulls away from a cusp
+together with the way into it.
 
 Flags come from the state (:func:`_state_bits`): a limit is flagged on a frame only when
 the vehicle's speed, steering angle, steering rate, acceleration or braking is at it.
@@ -89,8 +92,14 @@ from realtime.solver.layout import (
     U_ACCEL,
     U_RATE,
     U_SLOTS,
+    W_GEAR,
     W_HEADING,
+    W_LAND_HEADING,
+    W_LAND_WEIGHT,
+    W_LAND_X,
+    W_LAND_Y,
     W_SLOTS,
+    W_TOP,
     W_X,
     W_Y,
     Z_HEADING,
@@ -123,6 +132,7 @@ from realtime.solver.search import bracket
 REJOIN_DISTANCE = 5e-4  # m
 REJOIN_HEADING = 1.5e-4  # rad (0.0086 deg)
 REJOIN_SPEED = 0.02  # m/s
+REJOIN_SLIP = 1e-3  # rad: and the snap onto it this small beside the frame's step (0.06 deg)
 CATCH_UP_GAIN = 1.5  # 1/s, how fast lateness is made up
 CATCH_UP_BRAKE = 3.0  # m/s^2, gentlest deceleration used to settle onto the intent
 AHEAD_TIME = 0.5  # s: a car ahead of the intent by this much of its speed waits for it
@@ -466,18 +476,26 @@ def _shadow_steering(intent: np.ndarray, j: int, state: np.ndarray, speed: float
 
 
 @njit(cache=True, inline="always")
-def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
-             table: np.ndarray, n: int, feasible: np.ndarray, dt: float) -> bool:
-    """Indistinguishable from a feasible intent at frame j (and the reference is on it)."""
+def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, sp0: float, steer0: float,
+             lim: np.ndarray, table: np.ndarray, n: int, feasible: np.ndarray,
+             dt: float) -> bool:
+    """Indistinguishable from a feasible intent at frame j (and the reference is on it),
+    and copying it there from frame j - 1's speed ``sp0`` and steering ``steer0`` keeps
+    every limit."""
+    step = 0.5 * (abs(sp0) + abs(intent[I_SPEED, j])) * dt
     if not (
-        math.hypot(state[ZS_X] - intent[I_X, j], state[ZS_Y] - intent[I_Y, j]) < REJOIN_DISTANCE
+        math.hypot(state[ZS_X] - intent[I_X, j], state[ZS_Y] - intent[I_Y, j])
+        < min(REJOIN_DISTANCE, REJOIN_SLIP * step)
         and abs(wrap_angle(state[ZS_HEADING] - intent[I_HEADING, j])) < REJOIN_HEADING
         and abs(state[ZS_SPEED] - intent[I_SPEED, j]) < REJOIN_SPEED
         and intent[I_DIRECTION, j] == state[ZS_DIRECTION]
     ):
         return False  # (checked first: the lookup below is only near the car)
     dref = math.atan(lim[L_WHEELBASE] * intent[I_CURVATURE, j])
-    if abs(dref) > lim[L_MAX_STEER] or abs(dref - state[ZS_STEER]) > lim[L_MAX_STEER_RATE] * dt:
+    if abs(dref) > lim[L_MAX_STEER] or abs(dref - steer0) > lim[L_MAX_STEER_RATE] * dt:
+        return False
+    change = abs(intent[I_SPEED, j]) - abs(sp0)
+    if change > lim[L_MAX_ACCEL] * dt or -change > lim[L_MAX_BRAKE] * dt:
         return False
     if abs(feasible[j] - dref) > EPS:
         return False  # inside a ramp the feasible steering is not the intent's
@@ -543,7 +561,7 @@ def _track(frm: np.ndarray, j_from: int, state: np.ndarray, locked: bool, lim: n
         else:
             _drive_step(frm, j, state, lim, table, n, stops, run_dir, run_rests, feasible,
                         marginal, dt)
-            if _rejoins(frm, j, state, lim, table, n, feasible, dt):
+            if _rejoins(frm, j, state, sp0, steer0, lim, table, n, feasible, dt):
                 locked = True
                 _copy_intent(frm, j, state, wb)
         _write(out, j, state)
@@ -572,6 +590,55 @@ def _window_start(out: np.ndarray, on: np.ndarray, j0: int, floor: int, lead: in
         a -= 1
         steps += 1
     return a
+
+
+@njit(cache=True, inline="always")
+def _cusp_start(out: np.ndarray, a: int, floor: int, lead: int) -> tuple:
+    """A window from a rest at a cusp (a: its last frame) may start up to ``lead`` frames
+    before the car comes to rest there (never back past ``floor``, the last kept window's
+    end), so that the way in prepares the way out: (that first frame, the first frame at
+    rest), or (a, -1) where the window cannot span the cusp."""
+    if _moving(out, a) or a <= floor or a + 1 >= out.shape[1]:
+        return a, -1
+    c = a
+    while c - 1 > floor and not _moving(out, c - 1):
+        c -= 1
+    if c - 1 <= floor:
+        return a, -1
+    gear = out[Z_SPEED, c - 1]
+    if gear * out[Z_SPEED, a + 1] >= 0.0:
+        return a, -1  # (a hold: the same gear on both sides)
+    s = c - 1
+    steps = 0
+    while (s > floor and steps < lead and _moving(out, s - 1)
+           and out[Z_SPEED, s - 1] * gear > 0.0):
+        s -= 1
+        steps += 1
+    if c - s < 2 * COARSE_STRIDE:
+        return a, -1
+    return s, c
+
+
+@njit(cache=True, inline="always")
+def _on_grid(out: np.ndarray, cusp: int, b: int, gear: float) -> int:
+    """The window end nearest b that puts the cusp's rest on the coarse grid, which
+    counts its frames back from the end in COARSE_STRIDE: earlier (the tracker then
+    lands what is left, as it does after a part window), or later where that leaves no
+    room and the motion goes on in ``gear``; -1 where neither does."""
+    frames = out.shape[1]
+    r = (b - cusp) % COARSE_STRIDE
+    if r == 0:
+        return b
+    earlier = b - r
+    if earlier >= cusp + 2 * COARSE_STRIDE:
+        return earlier
+    later = b + COARSE_STRIDE - r
+    if later > frames - 1:
+        return -1
+    for f in range(b + 1, later + 1):
+        if out[Z_SPEED, f] * gear < 0.0:
+            return -1
+    return later
 
 
 @njit(cache=True, inline="always")
@@ -621,18 +688,44 @@ def _stretch_end(out: np.ndarray, on: np.ndarray, j0: int, frames: int) -> int:
 
 
 @njit(cache=True, inline="always")
-def _load_window(frm: np.ndarray, out: np.ndarray, a: int, b: int, wb: float,
-                 zs: np.ndarray, us: np.ndarray, q: np.ndarray) -> None:
-    """The tracker's frames a..b as the refinement's states and controls, and the intent
-    at matched time."""
-    for k in range(b - a + 1):
+def _load_window(frm: np.ndarray, out: np.ndarray, snap: np.ndarray, a: int, b: int,
+                 cusp: int, lim: np.ndarray, table: np.ndarray, n: int, stops: np.ndarray,
+                 dt: float, state: np.ndarray, zs: np.ndarray, us: np.ndarray,
+                 q: np.ndarray) -> None:
+    """The tracker's frames a..b as the refinement's states and controls, and its frames:
+    the intent at matched time, each step's gear and each frame's speed cap. Where the
+    window spans a cusp (``cusp``: the first frame the tracker rests there, else -1) the
+    car rests on the frames the tracker rests, brakes within the limit on the way in and
+    pays for resting off the cusp's key (beyond refine.FREE_MISS and FREE_TURN)."""
+    steps = b - a
+    gear = 1.0 if out[Z_SPEED, a + 1] >= 0.0 else -1.0
+    for k in range(steps + 1):
         j = a + k
         zs[k, Q_X], zs[k, Q_Y], zs[k, Q_HEADING] = out[Z_X, j], out[Z_Y, j], out[Z_HEADING, j]
         zs[k, Q_SPEED], zs[k, Q_STEER] = abs(out[Z_SPEED, j]), out[Z_STEER, j]
         q[k, W_X], q[k, W_Y], q[k, W_HEADING] = frm[I_X, j], frm[I_Y, j], frm[I_HEADING, j]
+        if k < steps and out[Z_SPEED, j + 1] != 0.0:
+            gear = 1.0 if out[Z_SPEED, j + 1] > 0.0 else -1.0
+        q[k, W_GEAR] = gear
+        q[k, W_TOP] = lim[L_MAX_SPEED]
+        q[k, W_LAND_WEIGHT] = 0.0
         if k > 0:
             us[k - 1, U_ACCEL] = zs[k, Q_SPEED] - zs[k - 1, Q_SPEED]
             us[k - 1, U_RATE] = zs[k, Q_STEER] - zs[k - 1, Q_STEER]
+    if cusp < 0:
+        return
+    c = cusp - a
+    k = c
+    while k < steps and not _moving(out, a + k):
+        q[k, W_TOP] = 0.0
+        k += 1
+    for k in range(c):  # the braking envelope into the rest
+        q[k, W_TOP] = min(lim[L_MAX_SPEED], (c - k) * lim[L_MAX_BRAKE] * dt)
+    run = int(snap[cusp - 1, ZS_RUN])
+    px, py, ph, _, _, _, _ = _lookup(table, n, stops[run + 1], state)
+    q[c, W_LAND_X], q[c, W_LAND_Y] = px, py
+    q[c, W_LAND_HEADING] = frm[I_HEADING, cusp] + wrap_angle(ph - frm[I_HEADING, cusp])
+    q[c, W_LAND_WEIGHT] = STOP_WEIGHT
 
 
 @njit(cache=True, inline="always")
@@ -666,34 +759,38 @@ def _lands(zs: np.ndarray, n: int, target: np.ndarray, out: np.ndarray, b: int) 
 
 
 @njit(cache=True, inline="always")
-def _come_to_rest(zs: np.ndarray, us: np.ndarray, n: int, gear: float, lim: np.ndarray,
-                  dt: float, q: np.ndarray, target: np.ndarray, weight: float) -> float:
+def _come_to_rest(zs: np.ndarray, us: np.ndarray, n: int, lim: np.ndarray, dt: float,
+                  q: np.ndarray, target: np.ndarray, weight: float) -> float:
     """A window that stops ends at rest exactly: its last step brakes the last crawl (below
     LAND_SPEED) away where the braking limit allows. Returns the window's new cost (inf
     where it cannot)."""
     if zs[n, Q_SPEED] >= LAND_SPEED or zs[n - 1, Q_SPEED] > lim[L_MAX_BRAKE] * dt:
         return math.inf
     us[n - 1, U_ACCEL] = -zs[n - 1, Q_SPEED]
-    step_state(zs[n - 1], us[n - 1, U_ACCEL], us[n - 1, U_RATE], gear, lim[L_WHEELBASE], dt, zs[n])
+    step_state(zs[n - 1], us[n - 1, U_ACCEL], us[n - 1, U_RATE], q[n - 1, W_GEAR],
+               lim[L_WHEELBASE], dt, zs[n])
     zs[n, Q_SPEED] = 0.0
     return window_cost(zs, us, n, q, target, weight, lim, dt)
 
 
 @njit(cache=True, inline="always")
-def _store_window(frm: np.ndarray, zs: np.ndarray, a: int, b: int, gear: float, stop: bool,
-                  lim: np.ndarray, table: np.ndarray, n: int, stops: np.ndarray,
+def _store_window(frm: np.ndarray, zs: np.ndarray, q: np.ndarray, a: int, b: int,
+                  stop: bool, lim: np.ndarray, table: np.ndarray, n: int, stops: np.ndarray,
                   run_dir: np.ndarray, dt: float,
                   state: np.ndarray, out: np.ndarray, flags: np.ndarray, on: np.ndarray,
                   snap: np.ndarray) -> None:
     """The refined frames a + 1..b into the output, with their flags, progress (projected
-    onto the reference, as the tracker does) and whole state."""
+    onto the reference, as the tracker does; at rest at a cusp, arrived at its stop, and
+    on along the next run once the intent has taken it) and whole state."""
     state[:] = snap[a]
-    _next_run(frm, a + 1, state, stops, run_dir)  # (a window that pulls away from a stop)
-    run = int(state[ZS_RUN])
-    lo, hi = stops[run], stops[run + 1]
     for k in range(1, b - a + 1):
         j = a + k
-        sp0 = abs(state[ZS_SPEED])
+        _next_run(frm, j, state, stops, run_dir)  # (pulling away from a stop)
+        run = int(state[ZS_RUN])
+        lo, hi = stops[run], stops[run + 1]
+        gear = q[k - 1, W_GEAR]
+        v0 = state[ZS_SPEED]
+        sp0 = abs(v0)
         steer0 = state[ZS_STEER]
         state[ZS_X], state[ZS_Y] = zs[k, Q_X], zs[k, Q_Y]
         state[ZS_HEADING] = frm[I_HEADING, j] + wrap_angle(zs[k, Q_HEADING] - frm[I_HEADING, j])
@@ -702,10 +799,10 @@ def _store_window(frm: np.ndarray, zs: np.ndarray, a: int, b: int, gear: float, 
                                  / state[ZS_REF_STRETCH])
         _project(state, table, n, lo, hi, dt)
         state[ZS_SPEED], state[ZS_STEER] = gear * sp1, zs[k, Q_STEER]
-        if stop and k == b - a:
+        if (stop and k == b - a) or (k < b - a and q[k, W_TOP] == 0.0):
             state[ZS_PROGRESS] = hi  # landed: arrived at the stop
         _write(out, j, state)
-        flags[j] = _state_bits(gear * sp0, state[ZS_SPEED], steer0, state[ZS_STEER], lim, dt)
+        flags[j] = _state_bits(v0, state[ZS_SPEED], steer0, state[ZS_STEER], lim, dt)
         on[j] = False
         snap[j, :] = state
 
@@ -719,31 +816,42 @@ def _largest_error(zs: np.ndarray, q: np.ndarray, n: int) -> float:
 
 
 @njit(cache=True, inline="always")
-def _try_window(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray,
+def _rests_on_cusp(zs: np.ndarray, q: np.ndarray, c: int) -> bool:
+    """At rest at window frame c, within LAND_MISS and LAND_HEADING of the cusp's key."""
+    miss = math.hypot(zs[c, Q_X] - q[c, W_LAND_X], zs[c, Q_Y] - q[c, W_LAND_Y])
+    turn = abs(wrap_angle(zs[c, Q_HEADING] - q[c, W_LAND_HEADING]))
+    return zs[c, Q_SPEED] <= 1e-9 and miss <= LAND_MISS and turn <= LAND_HEADING
+
+
+@njit(cache=True, inline="always")
+def _try_window(frm: np.ndarray, a: int, b: int, cusp: int, lim: np.ndarray,
                 table: np.ndarray, n: int, stops: np.ndarray, run_dir: np.ndarray,
                 run_rests: np.ndarray, feasible: np.ndarray, marginal: np.ndarray, dt: float,
                 out: np.ndarray, flags: np.ndarray, on: np.ndarray, snap: np.ndarray,
                 window: tuple, scratch: tuple, state: np.ndarray, iterations: int) -> bool:
-    """Re-plan frames a..b (``window``: the refinement's states, controls, intent and
-    target; ``scratch``: :func:`~realtime.solver.refine.optimise`'s work arrays); keep
-    the result (and track on from b) where it costs less than the tracker's motion and,
-    where the window ends at a stop, lands there no worse."""
+    """Re-plan frames a..b (``window``: the refinement's states, controls, frames and
+    target; ``scratch``: :func:`~realtime.solver.refine.optimise`'s work arrays; ``cusp``:
+    the first frame the tracker rests at a cusp inside the window, else -1); keep the
+    result (and track on from b) where it costs less than the tracker's motion and, where
+    the window ends at a stop or spans a cusp, lands there no worse."""
     zs, us, q, target = window
     steps = b - a
-    _load_window(frm, out, a, b, lim[L_WHEELBASE], zs, us, q)
     state[ZS_HINT] = 0
+    _load_window(frm, out, snap, a, b, cusp, lim, table, n, stops, dt, state, zs, us, q)
     stop = _window_target(frm, out, on, snap, b, lim[L_WHEELBASE], table, n, stops, state,
                           target)
     weight = STOP_WEIGHT if stop else REJOIN_WEIGHT
     if _largest_error(zs, q, steps) <= SKIP_ERROR:
         return False  # as close as a capture's tolerance already: left as it is
-    before, after, _ = refine_window(zs, us, steps, q, target, weight, gear, lim, dt, scratch,
+    before, after, _ = refine_window(zs, us, steps, q, target, weight, lim, dt, scratch,
                                      iterations)
     if stop and after < before:
-        after = _come_to_rest(zs, us, steps, gear, lim, dt, q, target, weight)
+        after = _come_to_rest(zs, us, steps, lim, dt, q, target, weight)
     if not (after < before and (not stop or _lands(zs, steps, target, out, b))):
         return False
-    _store_window(frm, zs, a, b, gear, stop, lim, table, n, stops, run_dir, dt, state, out,
+    if cusp >= 0 and not _rests_on_cusp(zs, q, cusp - a):
+        return False
+    _store_window(frm, zs, q, a, b, stop, lim, table, n, stops, run_dir, dt, state, out,
                   flags, on, snap)
     if b + 1 < frm.shape[1]:
         state[:] = snap[b]
@@ -781,7 +889,7 @@ def _within_limits(out: np.ndarray, a: int, lim: np.ndarray, dt: float) -> bool:
 
 
 @njit(cache=True, inline="always")
-def _attempt(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray, table: np.ndarray,
+def _attempt(frm: np.ndarray, a: int, b: int, cusp: int, lim: np.ndarray, table: np.ndarray,
              n: int, stops: np.ndarray, run_dir: np.ndarray, run_rests: np.ndarray,
              feasible: np.ndarray, marginal: np.ndarray, dt: float, out: np.ndarray,
              flags: np.ndarray, on: np.ndarray, snap: np.ndarray, window: tuple,
@@ -794,7 +902,7 @@ def _attempt(frm: np.ndarray, a: int, b: int, gear: float, lim: np.ndarray, tabl
     keep_flags[:] = flags
     keep_on[:] = on
     keep_snap[:, :] = snap
-    if not _try_window(frm, a, b, gear, lim, table, n, stops, run_dir, run_rests, feasible,
+    if not _try_window(frm, a, b, cusp, lim, table, n, stops, run_dir, run_rests, feasible,
                        marginal, dt, out, flags, on, snap, window, scratch, state, iterations):
         return False
     last_run = int(frm[I_RUN, frm.shape[1] - 1])
@@ -823,27 +931,41 @@ def _refine(frm: np.ndarray, lim: np.ndarray, table: np.ndarray, n: int, stops: 
     where that brings the car closer to the intent (and lands it on a stop no worse): the
     part of the stretch up to TAIL_TIME after the intent last breaks a limit first (so an
     edit far along the take leaves the motion before it alone), and where that does not
-    pay, the whole stretch; the tracker then goes on from the new window's end."""
+    pay, the whole stretch; the tracker then goes on from the new window's end. A stretch
+    that pulls away from a cusp is first tried with the way into the cusp
+    (:func:`_cusp_start`)."""
     frames = frm.shape[1]
     lead, tail = int(LEAD_TIME / dt), int(TAIL_TIME / dt)
-    floor, j = 0, 1
+    floor, landed, j = 0, 0, 1  # (the last window's end, the last kept one's)
     while j < frames and iterations > 0:
         if on[j] or not _moving(out, j):
             j += 1
             continue
         a = _window_start(out, on, j, floor, lead)
-        gear = 1.0 if out[Z_SPEED, j] > 0.0 else -1.0
         whole = _stretch_end(out, on, j, frames)
         part = min(_quiet_end(frm, lim, j, tail, lead, dt), whole)
         b = part
-        if not _attempt(frm, a, part, gear, lim, table, n, stops, run_dir, run_rests,
-                        feasible, marginal, dt, out, flags, on, snap, window, scratch, keep,
-                        state, iterations):
-            if part < whole and _attempt(frm, a, whole, gear, lim, table, n, stops, run_dir,
-                                         run_rests, feasible, marginal, dt, out, flags, on,
-                                         snap, window, scratch, keep, state, iterations):
-                b = whole
+        kept = False
+        s, cusp = _cusp_start(out, a, landed, lead)
+        if cusp >= 0:
+            for end in (part, whole):
+                e = _on_grid(out, cusp, end, out[Z_SPEED, j])
+                if not kept and e > 0 and (end == part or part < whole):
+                    kept = _attempt(frm, s, e, cusp, lim, table, n, stops, run_dir, run_rests,
+                                    feasible, marginal, dt, out, flags, on, snap, window,
+                                    scratch, keep, state, iterations)
+                    b = e if kept else b
+        if not kept:
+            kept = _attempt(frm, a, part, -1, lim, table, n, stops, run_dir, run_rests,
+                            feasible, marginal, dt, out, flags, on, snap, window, scratch,
+                            keep, state, iterations)
+        if not kept and part < whole:
+            kept = _attempt(frm, a, whole, -1, lim, table, n, stops, run_dir, run_rests,
+                            feasible, marginal, dt, out, flags, on, snap, window, scratch,
+                            keep, state, iterations)
+            b = whole if kept else b
         floor, j = b, b + 1
+        landed = b if kept else landed
 
 
 @njit(cache=True, inline="always")

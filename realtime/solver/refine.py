@@ -13,12 +13,16 @@ from the tracker's motion:
 over the window's frames, ``q, theta`` the intent at matched time, ``z_n`` the whole state at
 the window's last frame and ``target`` where the car must be there (the intent's state
 where it rejoins, at rest on the stop key with any steering where it stops). The state is
-``(x, y, psi, speed, steer)`` (slots ``Q_*``, speed as a magnitude along the window's one
-gear) and the controls are the speed's and the steering's change per frame (``U_*``), so
-every limit is a bound on a control: ``-brake dt <= du_speed <= accel dt`` and
-``0 <= speed <= max_speed``, ``|du_steer| <= rate dt`` and ``|steer| <= max_steer``. The
-steps are the rig's own exact arcs (:func:`realtime.solver.kinematics.advance`), so the
-result is a motion the rig can make, with no lateral slip.
+``(x, y, psi, speed, steer)`` (slots ``Q_*``, speed as a magnitude along each step's gear,
+``W_GEAR``) and the controls are the speed's and the steering's change per frame (``U_*``),
+so every limit is a bound on a control: ``-brake dt <= du_speed <= accel dt`` and
+``0 <= speed <= top``, ``|du_steer| <= rate dt`` and ``|steer| <= max_steer``, where the
+frame's ``top`` (``W_TOP``) is the top speed, or less on the way into a rest inside the
+window (a cusp: the braking envelope, then 0 there). The steps are the rig's own exact
+arcs (:func:`realtime.solver.kinematics.advance`), so the result is a motion the rig can
+make, with no lateral slip. A window that spans a cusp also pays for resting more than
+``FREE_MISS`` and ``FREE_TURN`` off its key (``W_LAND_*``): within that it may rest where
+the reverse that follows is best prepared.
 
 The method is iterative LQR (Gauss-Newton differential dynamic programming) with box
 constraints on the controls solved exactly per step (a 2-D box QP), as in Tassa, Mansard
@@ -48,7 +52,6 @@ from realtime.solver.kinematics import advance
 from realtime.solver.layout import (
     L_MAX_ACCEL,
     L_MAX_BRAKE,
-    L_MAX_SPEED,
     L_MAX_STEER,
     L_MAX_STEER_RATE,
     L_WHEELBASE,
@@ -61,7 +64,13 @@ from realtime.solver.layout import (
     U_ACCEL,
     U_RATE,
     U_SLOTS,
+    W_GEAR,
     W_HEADING,
+    W_LAND_HEADING,
+    W_LAND_WEIGHT,
+    W_LAND_X,
+    W_LAND_Y,
+    W_TOP,
     W_X,
     W_Y,
 )
@@ -81,6 +90,8 @@ COARSE_STRIDE = 4  # frames per step of the coarse grid
 COARSE_MIN_STEPS = 8  # a window shorter than this many coarse steps is solved on frames
 COARSE_HARD_ITERATIONS = 40  # passes on the coarse grid with the rate limits hard
 FINE_ITERATIONS = 15  # passes on every frame (hard), after the coarse grid
+FREE_MISS = 0.04  # m: a landing pose (W_LAND_*) costs nothing this close
+FREE_TURN = math.radians(0.8)  # rad: nor this close in heading
 
 
 @njit(cache=True, inline="always")
@@ -95,18 +106,19 @@ def step_state(z: np.ndarray, ua: float, ur: float, gear: float, wb: float, dt: 
 
 
 @njit(cache=True, inline="always")
-def _box(z: np.ndarray, lim: np.ndarray, dt: float, penalty: float) -> tuple:
-    """The controls' bounds at state z: (ua_lo, ua_hi, ur_lo, ur_hi); the rate limits
-    (acceleration, braking, steering rate) only where they are HARD (else penalised)."""
+def _box(z: np.ndarray, top: float, lim: np.ndarray, dt: float, penalty: float) -> tuple:
+    """The controls' bounds at state z, the next frame's speed at most ``top``:
+    (ua_lo, ua_hi, ur_lo, ur_hi); the rate limits (acceleration, braking, steering rate)
+    only where they are HARD (else penalised)."""
     m, s = z[Q_SPEED], z[Q_STEER]
     brake, accel = lim[L_MAX_BRAKE] * dt, lim[L_MAX_ACCEL] * dt
-    top, rate = lim[L_MAX_STEER], lim[L_MAX_STEER_RATE] * dt
+    lock, rate = lim[L_MAX_STEER], lim[L_MAX_STEER_RATE] * dt
     if penalty != HARD:
         brake, accel, rate = math.inf, math.inf, math.inf
     ua_lo = max(-brake, -m)
-    ua_hi = max(min(accel, lim[L_MAX_SPEED] - m), ua_lo)
-    ur_lo = max(-rate, -top - s)
-    ur_hi = max(min(rate, top - s), ur_lo)
+    ua_hi = max(min(accel, top - m), ua_lo)
+    ur_lo = max(-rate, -lock - s)
+    ur_hi = max(min(rate, lock - s), ur_lo)
     return ua_lo, ua_hi, ur_lo, ur_hi
 
 
@@ -229,38 +241,75 @@ def _terminal_cost(z: np.ndarray, target: np.ndarray, weight: float, wb: float) 
     return weight * (dx * dx + dy * dy + wb * wb * (dh * dh + ds * ds) + dm * dm)
 
 
+@njit(cache=True, inline="always")
+def _land_cost(z: np.ndarray, row: np.ndarray, wb: float) -> float:
+    """The landing pose's cost at a frame: nothing within FREE_MISS and FREE_TURN of it,
+    then the square of the excess (heading per wheelbase), by its weight."""
+    d = math.hypot(z[Q_X] - row[W_LAND_X], z[Q_Y] - row[W_LAND_Y])
+    e = max(d - FREE_MISS, 0.0)
+    h = max(abs(z[Q_HEADING] - row[W_LAND_HEADING]) - FREE_TURN, 0.0)
+    return row[W_LAND_WEIGHT] * (e * e + wb * wb * h * h)
+
+
+@njit(cache=True, inline="always")
+def _land_terms(z: np.ndarray, row: np.ndarray, wb: float, vx: np.ndarray,
+                vxx: np.ndarray) -> None:
+    """The landing cost's gradient and (Gauss-Newton) Hessian into vx, vxx."""
+    w = row[W_LAND_WEIGHT]
+    dx, dy = z[Q_X] - row[W_LAND_X], z[Q_Y] - row[W_LAND_Y]
+    d = math.hypot(dx, dy)
+    if d > FREE_MISS:
+        e = d - FREE_MISS
+        ux, uy = dx / d, dy / d
+        vx[Q_X] += 2.0 * w * e * ux
+        vx[Q_Y] += 2.0 * w * e * uy
+        bend = e / d  # across the radius the excess grows as e / d per unit
+        vxx[Q_X, Q_X] += 2.0 * w * (ux * ux + bend * (1.0 - ux * ux))
+        vxx[Q_Y, Q_Y] += 2.0 * w * (uy * uy + bend * (1.0 - uy * uy))
+        vxx[Q_X, Q_Y] += 2.0 * w * (1.0 - bend) * ux * uy
+        vxx[Q_Y, Q_X] += 2.0 * w * (1.0 - bend) * ux * uy
+    dh = z[Q_HEADING] - row[W_LAND_HEADING]
+    if abs(dh) > FREE_TURN:
+        e = abs(dh) - FREE_TURN
+        vx[Q_HEADING] += 2.0 * w * wb * wb * e * (1.0 if dh > 0.0 else -1.0)
+        vxx[Q_HEADING, Q_HEADING] += 2.0 * w * wb * wb
+
+
 @njit(cache=True)
 def window_cost(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.ndarray,
                 weight: float, lim: np.ndarray, dt: float, penalty: float = HARD) -> float:
     """The cost of states zs (n + 1, Q_SLOTS) under controls us (n, U_SLOTS) against the
-    intent q (n + 1, 3: x, y, heading per frame) and the end target (Q_SLOTS,)."""
+    window's frames q (n + 1, W_SLOTS: the intent, landings) and the end target
+    (Q_SLOTS,)."""
     wb = lim[L_WHEELBASE]
     wh = HEADING_WEIGHT * wb * wb
     ca, cr = CONTROL_WEIGHT / dt, CONTROL_WEIGHT * wb * wb / dt
     total = 0.0
     for k in range(1, n + 1):
         total += _state_cost(zs[k], q[k, W_X], q[k, W_Y], q[k, W_HEADING], wh, dt)
+        if q[k, W_LAND_WEIGHT] > 0.0:
+            total += _land_cost(zs[k], q[k], wb)
         ua, ur = us[k - 1, U_ACCEL], us[k - 1, U_RATE]
         total += ca * ua * ua + cr * ur * ur + _penalty(ua, ur, lim, dt, penalty)[0]
     return total + _terminal_cost(zs[n], target, weight, wb)
 
 
 @njit(cache=True)
-def _rollout(zs: np.ndarray, us: np.ndarray, n: int, gear: float, lim: np.ndarray,
+def _rollout(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, lim: np.ndarray,
              dt: float) -> None:
     """States from zs[0] under the controls, each clamped to its bounds on the way."""
     wb = lim[L_WHEELBASE]
     for k in range(n):
-        ua_lo, ua_hi, ur_lo, ur_hi = _box(zs[k], lim, dt, HARD)
+        ua_lo, ua_hi, ur_lo, ur_hi = _box(zs[k], q[k + 1, W_TOP], lim, dt, HARD)
         us[k, U_ACCEL] = min(max(us[k, U_ACCEL], ua_lo), ua_hi)
         us[k, U_RATE] = min(max(us[k, U_RATE], ur_lo), ur_hi)
-        step_state(zs[k], us[k, U_ACCEL], us[k, U_RATE], gear, wb, dt, zs[k + 1])
+        step_state(zs[k], us[k, U_ACCEL], us[k, U_RATE], q[k, W_GEAR], wb, dt, zs[k + 1])
 
 
 @njit(cache=True)
 def _backward(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.ndarray,
-              weight: float, gear: float, lim: np.ndarray, dt: float, mu: float,
-              penalty: float, gains: np.ndarray, feedback: np.ndarray) -> bool:
+              weight: float, lim: np.ndarray, dt: float, mu: float, penalty: float,
+              gains: np.ndarray, feedback: np.ndarray) -> bool:
     """The backward pass: per step the feed-forward gains (n, U_SLOTS) and feedback
     (n, U_SLOTS, Q_SLOTS) of the local quadratic model; False where it is not convex."""
     wb = lim[L_WHEELBASE]
@@ -297,9 +346,11 @@ def _backward(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.
         vxx[Q_X, Q_X] += 2.0 * dt
         vxx[Q_Y, Q_Y] += 2.0 * dt
         vxx[Q_HEADING, Q_HEADING] += 2.0 * dt * wh
+        if q[k, W_LAND_WEIGHT] > 0.0:
+            _land_terms(z, q[k], wb, vx, vxx)
         j = k - 1
         ua, ur = us[j, U_ACCEL], us[j, U_RATE]
-        _jacobians(zs[j], ua, ur, gear, wb, lim[L_MAX_STEER], dt, a, b)
+        _jacobians(zs[j], ua, ur, q[j, W_GEAR], wb, lim[L_MAX_STEER], dt, a, b)
         # A and B differ from the identity only in the pose rows (x, y, heading) and on
         # the diagonal, so every product below sums over those rows and the diagonal.
         for r in range(Q_SLOTS):
@@ -352,7 +403,7 @@ def _backward(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.
         h11 += mu * (h11 + 1e-9)
         if h00 <= 0.0 or h00 * h11 - h01 * h01 <= 0.0:
             return False
-        ua_lo, ua_hi, ur_lo, ur_hi = _box(zs[j], lim, dt, penalty)
+        ua_lo, ua_hi, ur_lo, ur_hi = _box(zs[j], q[k, W_TOP], lim, dt, penalty)
         k0, k1, free0, free1 = _box_qp(h00, h01, h11, qu0, qu1, ua_lo - ua, ua_hi - ua,
                                        ur_lo - ur, ur_hi - ur)
         gains[j, 0], gains[j, 1] = k0, k1
@@ -388,7 +439,7 @@ def _backward(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.
 
 @njit(cache=True)
 def _forward(zs: np.ndarray, us: np.ndarray, n: int, gains: np.ndarray, feedback: np.ndarray,
-             step: float, gear: float, lim: np.ndarray, dt: float, penalty: float,
+             step: float, q: np.ndarray, lim: np.ndarray, dt: float, penalty: float,
              znew: np.ndarray, unew: np.ndarray) -> None:
     """The forward pass: the policy's controls along the exact dynamics, within bounds."""
     wb = lim[L_WHEELBASE]
@@ -400,15 +451,16 @@ def _forward(zs: np.ndarray, us: np.ndarray, n: int, gains: np.ndarray, feedback
             dz = znew[k, c] - zs[k, c]
             ua += feedback[k, 0, c] * dz
             ur += feedback[k, 1, c] * dz
-        ua_lo, ua_hi, ur_lo, ur_hi = _box(znew[k], lim, dt, penalty)
+        ua_lo, ua_hi, ur_lo, ur_hi = _box(znew[k], q[k + 1, W_TOP], lim, dt, penalty)
         unew[k, U_ACCEL] = min(max(ua, ua_lo), ua_hi)
         unew[k, U_RATE] = min(max(ur, ur_lo), ur_hi)
-        step_state(znew[k], unew[k, U_ACCEL], unew[k, U_RATE], gear, wb, dt, znew[k + 1])
+        step_state(znew[k], unew[k, U_ACCEL], unew[k, U_RATE], q[k, W_GEAR], wb, dt,
+                   znew[k + 1])
 
 
 @njit(cache=True)
 def _iterate(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.ndarray,
-             weight: float, gear: float, lim: np.ndarray, dt: float, penalty: float,
+             weight: float, lim: np.ndarray, dt: float, penalty: float,
              work_z: np.ndarray, work_u: np.ndarray, gains: np.ndarray, feedback: np.ndarray,
              iterations: int) -> tuple:
     """Up to ``iterations`` passes from the motion (zs, us), improved in place; the rate
@@ -418,21 +470,19 @@ def _iterate(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.n
     it = 0
     while it < iterations:
         it += 1
-        if not _backward(zs, us, n, q, target, weight, gear, lim, dt, mu, penalty, gains,
-                         feedback):
+        if not _backward(zs, us, n, q, target, weight, lim, dt, mu, penalty, gains, feedback):
             mu = max(mu * 10.0, RETRY_MU)
             if mu > 1e6:
                 break
             continue
-        best, best_step = cost, 0.0
-        for step in STEPS:  # every step is tried (a rollout costs little beside the pass)
-            _forward(zs, us, n, gains, feedback, step, gear, lim, dt, penalty, work_z, work_u)
+        best = cost
+        for step in STEPS:  # the longest step that lowers the cost
+            _forward(zs, us, n, gains, feedback, step, q, lim, dt, penalty, work_z, work_u)
             trial = window_cost(work_z, work_u, n, q, target, weight, lim, dt, penalty)
-            if trial < best:
-                best, best_step = trial, step
+            if trial < cost:
+                best = trial
+                break
         if best < cost:
-            _forward(zs, us, n, gains, feedback, best_step, gear, lim, dt, penalty, work_z,
-                     work_u)
             gain = (cost - best) / max(cost, 1e-12)
             zs[: n + 1] = work_z[: n + 1]
             us[:n] = work_u[:n]
@@ -449,7 +499,7 @@ def _iterate(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.n
 
 @njit(cache=True)
 def optimise(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.ndarray,
-             weight: float, gear: float, lim: np.ndarray, dt: float, work: tuple,
+             weight: float, lim: np.ndarray, dt: float, work: tuple,
              soft_iterations: int, hard_iterations: int) -> tuple:
     """Improve the window's controls us (n, U_SLOTS) from the start state zs[0] in place;
     zs (n + 1, Q_SLOTS) is rolled out from them first and holds the result's states.
@@ -459,39 +509,40 @@ def optimise(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.n
     track) and on with them HARD, from that or from the start motion, whichever costs
     less. Returns (cost before, cost after, passes)."""
     work_z, work_u, gains, feedback, seed_z, seed_u = work
-    _rollout(zs, us, n, gear, lim, dt)
+    _rollout(zs, us, n, q, lim, dt)
     first = window_cost(zs, us, n, q, target, weight, lim, dt)
     seed_z[: n + 1] = zs[: n + 1]
     seed_u[:n] = us[:n]
     passes = 0
     if soft_iterations > 0:
         for penalty in PENALTIES:
-            _, made = _iterate(zs, us, n, q, target, weight, gear, lim, dt, penalty, work_z,
-                               work_u, gains, feedback, soft_iterations)
+            _, made = _iterate(zs, us, n, q, target, weight, lim, dt, penalty, work_z, work_u,
+                               gains, feedback, soft_iterations)
             passes += made
-        if _backward(zs, us, n, q, target, weight, gear, lim, dt, 1e-9, PENALTIES[-1], gains,
+        if _backward(zs, us, n, q, target, weight, lim, dt, 1e-9, PENALTIES[-1], gains,
                      feedback):
             gains[:n] = 0.0
-            _forward(zs, us, n, gains, feedback, 0.0, gear, lim, dt, HARD, work_z, work_u)
+            _forward(zs, us, n, gains, feedback, 0.0, q, lim, dt, HARD, work_z, work_u)
         else:
             work_z[: n + 1] = zs[: n + 1]
             work_u[:n] = us[:n]
-            _rollout(work_z, work_u, n, gear, lim, dt)
+            _rollout(work_z, work_u, n, q, lim, dt)
         if window_cost(work_z, work_u, n, q, target, weight, lim, dt) < first:
             zs[: n + 1] = work_z[: n + 1]
             us[:n] = work_u[:n]
         else:
             zs[: n + 1] = seed_z[: n + 1]
             us[:n] = seed_u[:n]
-    cost, made = _iterate(zs, us, n, q, target, weight, gear, lim, dt, HARD, work_z, work_u,
-                          gains, feedback, hard_iterations)
+    cost, made = _iterate(zs, us, n, q, target, weight, lim, dt, HARD, work_z, work_u, gains,
+                          feedback, hard_iterations)
     return first, cost, passes + made
 
 
 @njit(cache=True, inline="always")
 def _coarsen(zs: np.ndarray, q: np.ndarray, first: int, nc: int, stride: int, zc: np.ndarray,
              uc: np.ndarray, qc: np.ndarray) -> None:
-    """Every ``stride``-th frame from ``first`` as the coarse grid's states, intent and
+    """Every ``stride``-th frame from ``first`` as the coarse grid's states, frames (the
+    intent, gears and speed caps there; a landing only where it falls on the grid) and
     controls (the speed's and steering's change over ``stride`` frames)."""
     for k in range(nc + 1):
         j = first + k * stride
@@ -504,7 +555,7 @@ def _coarsen(zs: np.ndarray, q: np.ndarray, first: int, nc: int, stride: int, zc
 
 @njit(cache=True, inline="always")
 def _spread(zs: np.ndarray, us: np.ndarray, uc: np.ndarray, first: int, nc: int, stride: int,
-            gear: float, lim: np.ndarray, dt: float) -> None:
+            q: np.ndarray, lim: np.ndarray, dt: float) -> None:
     """The coarse controls spread evenly over their frames and rolled out on every frame
     (the frames before ``first`` keep theirs). Speed and steering then change linearly
     over each coarse step as they did in it, so every frame keeps the limits the coarse
@@ -514,12 +565,12 @@ def _spread(zs: np.ndarray, us: np.ndarray, uc: np.ndarray, first: int, nc: int,
         for i in range(stride):
             us[first + k * stride + i, U_ACCEL] = uc[k, U_ACCEL] / stride
             us[first + k * stride + i, U_RATE] = uc[k, U_RATE] / stride
-    _rollout(zs, us, first + nc * stride, gear, lim, dt)
+    _rollout(zs, us, first + nc * stride, q, lim, dt)
 
 
 @njit(cache=True)
 def refine_window(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target: np.ndarray,
-                  weight: float, gear: float, lim: np.ndarray, dt: float, scratch: tuple,
+                  weight: float, lim: np.ndarray, dt: float, scratch: tuple,
                   iterations: int) -> tuple:
     """:func:`optimise` from coarse to fine: first on every ``COARSE_STRIDE``-th frame (a
     pass there costs that much less, so it can take the many passes a motion far from
@@ -532,21 +583,21 @@ def refine_window(zs: np.ndarray, us: np.ndarray, n: int, q: np.ndarray, target:
     zc, uc, qc, seed_u = coarse
     nc = n // COARSE_STRIDE
     if nc < COARSE_MIN_STEPS:
-        return optimise(zs, us, n, q, target, weight, gear, lim, dt, work, iterations,
+        return optimise(zs, us, n, q, target, weight, lim, dt, work, iterations,
                         FINE_ITERATIONS)
     first = n - nc * COARSE_STRIDE  # (the frames before it keep the seed's controls)
-    _rollout(zs, us, n, gear, lim, dt)
+    _rollout(zs, us, n, q, lim, dt)
     before = window_cost(zs, us, n, q, target, weight, lim, dt)
     seed_u[:n] = us[:n]
     _coarsen(zs, q, first, nc, COARSE_STRIDE, zc, uc, qc)
-    _, _, coarse_passes = optimise(zc, uc, nc, qc, target, weight, gear, lim,
-                                   COARSE_STRIDE * dt, work, iterations, COARSE_HARD_ITERATIONS)
-    _spread(zs, us, uc, first, nc, COARSE_STRIDE, gear, lim, dt)
-    _, after, passes = optimise(zs, us, n, q, target, weight, gear, lim, dt, work, 0,
+    _, _, coarse_passes = optimise(zc, uc, nc, qc, target, weight, lim, COARSE_STRIDE * dt,
+                                   work, iterations, COARSE_HARD_ITERATIONS)
+    _spread(zs, us, uc, first, nc, COARSE_STRIDE, q, lim, dt)
+    _, after, passes = optimise(zs, us, n, q, target, weight, lim, dt, work, 0,
                                 FINE_ITERATIONS)
     if after >= before:
         us[:n] = seed_u[:n]
-        _, after, more = optimise(zs, us, n, q, target, weight, gear, lim, dt, work, 0,
+        _, after, more = optimise(zs, us, n, q, target, weight, lim, dt, work, 0,
                                   FINE_ITERATIONS)
         passes += more
     return before, after, passes + coarse_passes / COARSE_STRIDE
