@@ -43,10 +43,13 @@ REF_ROWS = 9
 #    ZS_HINT: the reference table interval last looked up (lookups walk from it);
 #    ZS_REF_*: the reference at the progress, as the last projection found it;
 #    ZS_SHADOW: 1 while the car, having left the intent for a marginal steering excess
-#    only, shadows the intent's feasible steering (0: it follows the reference)
+#    only, shadows the intent's feasible steering (0: it follows the reference);
+#    ZS_GAP_*: on the intent, how far the car still is beside it (the fraction of a
+#    millimetre it rejoined from, closed a little each frame rather than at once)
 (ZS_X, ZS_Y, ZS_HEADING, ZS_SPEED, ZS_STEER, ZS_PROGRESS, ZS_DIRECTION, ZS_RUN, ZS_HINT,
- ZS_REF_X, ZS_REF_Y, ZS_REF_HEADING, ZS_REF_STRETCH, ZS_REF_TOP, ZS_SHADOW) = range(15)
-ZS_SLOTS = 15
+ ZS_REF_X, ZS_REF_Y, ZS_REF_HEADING, ZS_REF_STRETCH, ZS_REF_TOP, ZS_SHADOW, ZS_GAP_X,
+ ZS_GAP_Y) = range(17)
+ZS_SLOTS = 17
 
 # -- the refinement's state and controls per frame (solver/refine.py): the state
 #    (Q_SLOTS,) with the speed as a magnitude along the step's gear (W_GEAR); the controls

@@ -18,9 +18,10 @@ off the intent is a chain of small steps:
 - ``_steering``: curvature feed-forward of the reference plus critically damped feedback
   on lateral and heading error (pure pursuit when far off).
 - the arc step (:func:`~realtime.solver.kinematics.advance`), then ``_rejoins``: once
-  within half a millimetre (and no more than 0.06 degrees beside the frame's step), a
-  hundredth of a degree and 2 cm/s of a feasible intent, copy it, where copying it keeps
-  every limit from the frame before.
+  within half a millimetre, a hundredth of a degree and 2 cm/s of a feasible intent, take
+  on its motion, where that keeps every limit from the frame before; the car is then the
+  intent shifted by the sub-millimetre gap it rejoined from, which closes by a thousandth
+  of each step (``_close_gap``: no sideways jump).
 
 The tracker cannot see what a choice costs later, so its motion is then refined
 (``_refine``): each stretch where it leaves the intent is re-planned as the feasible
@@ -110,6 +111,8 @@ from realtime.solver.layout import (
     Z_Y,
     ZERO_ROWS,
     ZS_DIRECTION,
+    ZS_GAP_X,
+    ZS_GAP_Y,
     ZS_HEADING,
     ZS_HINT,
     ZS_PROGRESS,
@@ -132,7 +135,7 @@ from realtime.solver.search import bracket
 REJOIN_DISTANCE = 5e-4  # m
 REJOIN_HEADING = 1.5e-4  # rad (0.0086 deg)
 REJOIN_SPEED = 0.02  # m/s
-REJOIN_SLIP = 1e-3  # rad: and the snap onto it this small beside the frame's step (0.06 deg)
+GAP_CLOSE = 1e-3  # of each step: how fast the rest of a rejoin's gap closes (0.06 deg slip)
 CATCH_UP_GAIN = 1.5  # 1/s, how fast lateness is made up
 CATCH_UP_BRAKE = 3.0  # m/s^2, gentlest deceleration used to settle onto the intent
 AHEAD_TIME = 0.5  # s: a car ahead of the intent by this much of its speed waits for it
@@ -319,11 +322,26 @@ def _intent_breaks(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarra
 
 @njit(cache=True, inline="always")
 def _copy_intent(intent: np.ndarray, j: int, state: np.ndarray, wb: float) -> None:
-    state[ZS_X], state[ZS_Y] = intent[I_X, j], intent[I_Y, j]
+    """Intent frame j as the state, beside it by the gap still open (see _close_gap)."""
+    state[ZS_X], state[ZS_Y] = intent[I_X, j] + state[ZS_GAP_X], intent[I_Y, j] + state[ZS_GAP_Y]
     state[ZS_HEADING] = intent[I_HEADING, j]
     state[ZS_SPEED], state[ZS_STEER] = intent[I_SPEED, j], math.atan(wb * intent[I_CURVATURE, j])
     state[ZS_PROGRESS], state[ZS_DIRECTION] = intent[I_DISTANCE, j], intent[I_DIRECTION, j]
     state[ZS_RUN] = intent[I_RUN, j]
+
+
+@njit(cache=True, inline="always")
+def _close_gap(state: np.ndarray, sp0: float, sp1: float, dt: float) -> None:
+    """Narrow the gap between car and intent by GAP_CLOSE of this frame's step: a rejoin
+    starts on the intent's motion where the car is, a fraction of a millimetre beside it,
+    and drifts onto it without a sideways jump (none at rest)."""
+    gap = math.hypot(state[ZS_GAP_X], state[ZS_GAP_Y])
+    if gap == 0.0:
+        return
+    close = GAP_CLOSE * 0.5 * (abs(sp0) + abs(sp1)) * dt
+    scale = max(gap - close, 0.0) / gap
+    state[ZS_GAP_X] *= scale
+    state[ZS_GAP_Y] *= scale
 
 
 @njit(cache=True, inline="always")
@@ -479,13 +497,11 @@ def _shadow_steering(intent: np.ndarray, j: int, state: np.ndarray, speed: float
 def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, sp0: float, steer0: float,
              lim: np.ndarray, table: np.ndarray, n: int, feasible: np.ndarray,
              dt: float) -> bool:
-    """Indistinguishable from a feasible intent at frame j (and the reference is on it),
-    and copying it there from frame j - 1's speed ``sp0`` and steering ``steer0`` keeps
-    every limit."""
-    step = 0.5 * (abs(sp0) + abs(intent[I_SPEED, j])) * dt
+    """Within a fraction of a millimetre of a feasible intent at frame j (and the
+    reference is on it), and taking on its motion there from frame j - 1's speed ``sp0``
+    and steering ``steer0`` keeps every limit."""
     if not (
-        math.hypot(state[ZS_X] - intent[I_X, j], state[ZS_Y] - intent[I_Y, j])
-        < min(REJOIN_DISTANCE, REJOIN_SLIP * step)
+        math.hypot(state[ZS_X] - intent[I_X, j], state[ZS_Y] - intent[I_Y, j]) < REJOIN_DISTANCE
         and abs(wrap_angle(state[ZS_HEADING] - intent[I_HEADING, j])) < REJOIN_HEADING
         and abs(state[ZS_SPEED] - intent[I_SPEED, j]) < REJOIN_SPEED
         and intent[I_DIRECTION, j] == state[ZS_DIRECTION]
@@ -504,6 +520,13 @@ def _rejoins(intent: np.ndarray, j: int, state: np.ndarray, sp0: float, steer0: 
 
 
 @njit(cache=True, inline="always")
+def _parked(intent: np.ndarray, state: np.ndarray, hi: float) -> bool:
+    """Arrived at the end of the last run: the path has nothing after it."""
+    return (int(state[ZS_RUN]) >= int(intent[I_RUN, intent.shape[1] - 1])
+            and state[ZS_PROGRESS] >= hi - AT_STOP)
+
+
+@njit(cache=True, inline="always")
 def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
                 table: np.ndarray, n: int, stops: np.ndarray, run_dir: np.ndarray,
                 run_rests: np.ndarray, feasible: np.ndarray, marginal: np.ndarray,
@@ -517,7 +540,9 @@ def _drive_step(intent: np.ndarray, j: int, state: np.ndarray, lim: np.ndarray,
     sp1 = _timing(intent, j, state, lim, table, n, hi, run_rests[run] > 0, dt)
     if not marginal[j]:  # far off the limits: follow the reference until it rejoins
         state[ZS_SHADOW] = 0.0
-    if state[ZS_SHADOW] > 0.0 and _near_intent(intent, j, state, table, n):
+    if sp0 == 0.0 and sp1 == 0.0 and _parked(intent, state, hi):
+        steer1 = steer0  # nothing left to steer for
+    elif state[ZS_SHADOW] > 0.0 and _near_intent(intent, j, state, table, n):
         steer1 = _shadow_steering(intent, j, state, sp1, lim, feasible, marginal, dt)
     else:
         steer1 = _steering(state, sp1, lim, table, n, hi, run_rests[run] > 0, dt)
@@ -557,12 +582,15 @@ def _track(frm: np.ndarray, j_from: int, state: np.ndarray, locked: bool, lim: n
                 locked = False
                 state[ZS_SHADOW] = 1.0 if why == 1 else 0.0
         if locked:
+            _close_gap(state, sp0, frm[I_SPEED, j], dt)
             _copy_intent(frm, j, state, wb)
         else:
             _drive_step(frm, j, state, lim, table, n, stops, run_dir, run_rests, feasible,
                         marginal, dt)
             if _rejoins(frm, j, state, sp0, steer0, lim, table, n, feasible, dt):
                 locked = True
+                state[ZS_GAP_X] = state[ZS_X] - frm[I_X, j]
+                state[ZS_GAP_Y] = state[ZS_Y] - frm[I_Y, j]
                 _copy_intent(frm, j, state, wb)
         _write(out, j, state)
         flags[j] = _state_bits(sp0, state[ZS_SPEED], steer0, state[ZS_STEER], lim, dt)
@@ -783,6 +811,7 @@ def _store_window(frm: np.ndarray, zs: np.ndarray, q: np.ndarray, a: int, b: int
     onto the reference, as the tracker does; at rest at a cusp, arrived at its stop, and
     on along the next run once the intent has taken it) and whole state."""
     state[:] = snap[a]
+    state[ZS_GAP_X], state[ZS_GAP_Y] = 0.0, 0.0
     for k in range(1, b - a + 1):
         j = a + k
         _next_run(frm, j, state, stops, run_dir)  # (pulling away from a stop)
