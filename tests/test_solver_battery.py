@@ -266,3 +266,15 @@ def test_a_stop_with_no_room_is_reported_as_missed():
     report = m.key_report[-1]
     assert off > 0.05
     assert report.miss > 0.05 and report.miss == pytest.approx(off, abs=0.01)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_parked_at_the_end_the_wheels_hold_still(solved, name):
+    """Once the car rests at its path's end for good, nothing turns its wheels (solved
+    on for two seconds past the frame it settles on)."""
+    s = scenario(name)
+    m = solve(s.rig, s.keys, frames=solved[name].frame_count + 48)
+    moving = np.flatnonzero(np.abs(m.speed) >= 1e-9)
+    rest = moving[-1] + 2 if moving.size else 1  # (the frame after it stops may steer)
+    assert rest < m.frame_count - 1
+    assert np.ptp(m.steer[rest:]) == 0.0
