@@ -32,12 +32,10 @@ def _ackermann(steer: np.ndarray, wheelbase: np.ndarray, half: np.ndarray, blend
         wb = wheelbase[v]
         for f in range(n_f):
             delta = steer[v, f]
-            out[v, f] = 0.0
-            if delta == 0.0:
-                continue
             kappa = math.tan(delta) / wb
             for w in range(4):
-                if not front[w]:
+                out[v, f, w] = 0.0  # (one slot at a time: a row view per frame costs more)
+                if delta == 0.0 or not front[w]:
                     continue
                 ideal = math.atan2(wb * kappa, 1.0 + kappa * half[v, w])
                 # past 90 deg the centre lies inside the track: keep the wheel's near branch
