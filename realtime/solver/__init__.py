@@ -13,7 +13,7 @@ from dataclasses import replace
 import numpy as np
 
 from realtime.errors import InputError, SolveError
-from realtime.model.bounds import MAX_FPS, MAX_FRAMES, frame_limit_problem
+from realtime.model.bounds import MAX_FPS, MAX_FRAMES, MIN_MOVING_SPEED, frame_limit_problem
 from realtime.model.conventions import KMH
 from realtime.model.motion import KeyReport, Motion
 from realtime.model.rig import Rig
@@ -104,9 +104,6 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
     # always a stretch of the same motion (a refined window sees the whole manoeuvre).
     count = max(frame_count_for(keys_list, fps), 0 if frames is None else int(frames))
     time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, count)
-    if settled.max() >= count:  # someone is still on the way: run on
-        cap = count + int(np.ceil(SETTLE_CAP * fps))
-        time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, cap)
     end = min(int(settled.max()) + 1, time.shape[0]) if frames is None else int(frames)
     if end < time.shape[0]:
         time, out, flags = time[:end], out[..., :end], flags[:, :end]
@@ -265,14 +262,62 @@ def _budget(keep: np.ndarray, budget: int, playhead: int | None,
 
 
 def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, fps: float,
-              frames: int) -> tuple:
-    time = np.arange(frames) / fps
+              count: int) -> tuple:
+    """``(time, block, out, flags, settled)``: the zero rig of every vehicle over ``count``
+    frames, or, where one has not come to rest by then, of every vehicle over ``count`` +
+    ``SETTLE_CAP`` s (the run-on).
+
+    Every vehicle runs over the one range: the refinement sees the whole range (its costs
+    sum to the range's end, a landing is judged there, the wheels straighten at rest), so
+    a motion over a longer range is not the shorter one's held at rest. What does not
+    depend on the range is computed once: the reference, and where a track's intent runs
+    on past the range (a last key that pins a speed), the intent over the run-on's range
+    (frame by frame, so its first ``count`` frames are the shorter range's). Its vehicle is
+    then tried first, on its own: where it is still on the way at ``count``, everyone runs
+    on without the shorter pass; otherwise its answer is remembered for that pass
+    (:mod:`realtime.solver.zerocache`).
+    """
     dt = 1.0 / fps
-    block = intent_block(keys_list, time, np.minimum(COAST_DECEL, arrays.max_brake))
+    cap = count + int(np.ceil(SETTLE_CAP * fps))
+    coast = np.minimum(COAST_DECEL, arrays.max_brake)
+    ends = _intent_ends(keys_list, coast)
+    runs_on = int(np.argmax(ends)) if ends.max() * fps > count - 1 + 1e-9 else None
+    long = None if runs_on is None else intent_block(keys_list, np.arange(cap) / fps, coast)
+    block = long if long is not None else intent_block(keys_list, np.arange(count) / fps, coast)
     reference = reference_table(block, limits, dt)
-    out, flags, settled = zero_rig(dt, block.frames, reference, block.table_count,
-                                   block.run_start, block.run_direction, block.run_rests, limits)
-    return time, block, out, flags, settled
+    short = _cut(block, count)
+    if runs_on is None or _zero_rig_of(short, reference, limits, dt, [runs_on])[2][0] < count:
+        out, flags, settled = _zero_rig_of(short, reference, limits, dt)
+        if settled.max() < count:
+            return np.arange(count) / fps, short, out, flags, settled
+    if long is None:
+        long = intent_block(keys_list, np.arange(cap) / fps, coast)
+    out, flags, settled = _zero_rig_of(long, reference, limits, dt)
+    return np.arange(cap) / fps, long, out, flags, settled
+
+
+def _intent_ends(keys_list: Sequence[Keys], coast: np.ndarray) -> np.ndarray:
+    """About when each track's intent comes to rest (V,), s: at its last key, or after
+    rolling on from a pinned speed there at ``coast`` (an upper bound: see intent.py)."""
+    ends = np.zeros(len(keys_list))
+    for v, keys in enumerate(keys_list):
+        if len(keys):
+            speed = keys[-1].speed
+            roll = speed / coast[v] if speed is not None and speed >= MIN_MOVING_SPEED else 0.0
+            ends[v] = keys[-1].t + roll
+    return ends
+
+
+def _zero_rig_of(block: IntentBlock, reference: np.ndarray, limits: np.ndarray, dt: float,
+                 pick: list[int] | None = None) -> tuple:
+    """:func:`~realtime.solver.zerocache.zero_rig` over the block's frames, for the vehicles
+    ``pick`` (default: all)."""
+    if pick is None:
+        return zero_rig(dt, block.frames, reference, block.table_count, block.run_start,
+                        block.run_direction, block.run_rests, limits)
+    return zero_rig(dt, block.frames[pick], reference[pick], block.table_count[pick],
+                    block.run_start[pick], block.run_direction[pick], block.run_rests[pick],
+                    limits[pick])
 
 
 def _cut(block: IntentBlock, frames: int) -> IntentBlock:

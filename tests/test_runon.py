@@ -1,0 +1,133 @@
+"""The run-on (a vehicle not at rest by the default range's end): computed with less work,
+the same motions as the plain way (a pass over the default range, then every vehicle again
+over the longer one)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from solver_cases import GENTLE, HAIRPIN, ROOMY, SEDAN
+
+import realtime.solver as solver
+from realtime.bench.limits_cases import scenario
+from realtime.model.take import DriverKey as K
+from realtime.solver.intent import intent_block
+from realtime.solver.preview import reference_table
+from realtime.solver.zerocache import forget
+
+FPS = 24.0
+
+
+def _plain_zero_rig(keys_list, arrays, limits, fps, count):
+    """The zero rig as computed before: every stage over ``count`` frames, and where a
+    vehicle has not come to rest by then, every stage again over the run-on's range."""
+    def over(frames: int) -> tuple:
+        time = np.arange(frames) / fps
+        block = intent_block(keys_list, time, np.minimum(solver.COAST_DECEL, arrays.max_brake))
+        reference = reference_table(block, limits, 1.0 / fps)
+        out, flags, settled = solver.zero_rig(1.0 / fps, block.frames, reference,
+                                              block.table_count, block.run_start,
+                                              block.run_direction, block.run_rests, limits)
+        return time, block, out, flags, settled
+
+    answer = over(count)
+    if answer[4].max() >= count:
+        answer = over(count + int(np.ceil(solver.SETTLE_CAP * fps)))
+    return answer
+
+
+def _assert_same_motions(got, want) -> None:
+    assert len(got) == len(want)
+    for a, b in zip(got, want, strict=True):
+        for f in dataclasses.fields(a):
+            x, y = getattr(a, f.name), getattr(b, f.name)
+            if isinstance(x, np.ndarray):
+                assert x.shape == y.shape and np.array_equal(x, y), (a.name, f.name)
+            else:
+                assert x == y, (a.name, f.name)
+
+
+def _solve_both(rigs, takes, monkeypatch, frames=None) -> tuple[list, list]:
+    forget()  # every zero rig computed, in both
+    got = solver.solve_many(rigs, takes, fps=FPS, frames=frames)
+    forget()
+    with monkeypatch.context() as m:
+        m.setattr(solver, "_zero_rig", _plain_zero_rig)
+        want = solver.solve_many(rigs, takes, fps=FPS, frames=frames)
+    return got, want
+
+
+# a hairpin the sedan cannot steer, at 0.8 of its time: it comes to rest after its last key
+LATE = tuple(replace(k, t=k.t * 0.8) for k in HAIRPIN[:4])
+# ends at 40 km/h, 10 s in: its intent rolls on to a stop past the other tracks' last keys
+ROLLS_ON = (*HAIRPIN[:3], K(10.0, -7.0, -40.0, 180.0, speed_kmh=40))
+# on time (at rest at its last key, 12 s in), but with a motion over the run-on's range that
+# is not the one over the default range held at rest: the refinement sees the whole range
+U_TURN = scenario("u_turn_one_key")
+# ends with a high pinned speed over a short last stretch (the timing caps it), so its
+# intent stops long before the estimate from the pinned speed says; on time
+CAPPED = (K(0.0, 0.0, 0.0, 0.0, speed_kmh=20), K(4.0, 0.0, 22.0, 0.0),
+          K(5.0, 0.0, 23.0, 0.0, speed_kmh=100))
+
+
+def _gentle(scale: float, dx: float = 30.0) -> tuple:
+    """A drive with one braking limit at its stop (at 8 s times ``scale``): it comes to rest
+    at its last key, a frame after it unless the key falls on a frame, as at 9 s."""
+    return tuple(replace(k, t=k.t * scale, x=k.x + dx) for k in GENTLE[:3])
+
+
+def test_the_intent_over_a_longer_range_begins_as_the_shorter_one() -> None:
+    takes = [LATE, ROLLS_ON, _gentle(0.5)]
+    coast = np.full(3, solver.COAST_DECEL)
+    short = intent_block(takes, np.arange(200) / FPS, coast)
+    long = intent_block(takes, np.arange(900) / FPS, coast)
+    assert np.array_equal(long.frames[..., :200], short.frames)
+    for f in dataclasses.fields(short):
+        if f.name != "frames":
+            assert np.array_equal(getattr(long, f.name), getattr(short, f.name), equal_nan=True)
+
+
+@pytest.mark.parametrize("case", ["rolls_on", "late_at_a_stop", "guess_on_time", "on_time",
+                                  "looks_late", "range_asked"])
+def test_the_run_on_gives_the_plain_way_s_motions(case, monkeypatch) -> None:
+    """A late vehicle among vehicles on time: every motion, bit for bit, as the plain way.
+    Whichever way the run-on is found: a track whose intent rolls on past the range (tried
+    first and late: no pass over the default range), a vehicle late at a stop key (found
+    by that pass), a track that looks as if it rolls on but is on time (its answer from
+    that pass is reused) beside a late one or with nobody late, nobody late, a range asked
+    for. (The vehicles on time run on too: over the longer range a motion can differ, the
+    u-turn's by about 0.01 mm, so holding one at rest would not give the same.)"""
+    rigs = [SEDAN, ROOMY, ROOMY]
+    frames = None
+    if case == "rolls_on":
+        takes = [ROLLS_ON, _gentle(1.1), _gentle(0.8, 60.0), U_TURN.keys]
+        rigs = [SEDAN, ROOMY, ROOMY, U_TURN.rig]
+    elif case == "late_at_a_stop":
+        takes = [_gentle(0.8), LATE, _gentle(0.6, 60.0)]
+        rigs = [ROOMY, SEDAN, ROOMY]
+    elif case == "guess_on_time":
+        takes = [CAPPED, LATE]
+        rigs = [ROOMY, SEDAN]
+        # the capped track looks the latest to come to rest, and is on time on its own
+        coast = np.minimum(solver.COAST_DECEL, np.array([r.limits.max_brake for r in rigs]))
+        ends = solver._intent_ends(takes, coast)
+        assert np.argmax(ends) == 0 and ends[0] > LATE[-1].t
+        assert solver.solve(ROOMY, CAPPED).frame_count < LATE[-1].t * FPS
+    elif case == "looks_late":  # the capped track tried first; nobody runs on
+        takes = [_gentle(1.125), CAPPED]
+        rigs = [ROOMY, ROOMY]
+    elif case == "on_time":
+        takes = [_gentle(1.125), _gentle(0.8, 60.0), _gentle(1.0, 90.0)]
+        rigs = [ROOMY, ROOMY, ROOMY]
+    else:
+        takes = [ROLLS_ON, _gentle(1.1), _gentle(0.8, 60.0), U_TURN.keys]
+        rigs = [SEDAN, ROOMY, ROOMY, U_TURN.rig]
+        frames = 150
+    got, want = _solve_both(rigs, takes, monkeypatch, frames)
+    last = max(k[-1].t for k in takes)
+    ran_on = got[0].frame_count > int(last * FPS) + 1
+    assert ran_on == (case not in ("on_time", "looks_late", "range_asked"))
+    _assert_same_motions(got, want)
