@@ -270,23 +270,24 @@ def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, 
     Every vehicle runs over the one range: the refinement sees the whole range (its costs
     sum to the range's end, a landing is judged there, the wheels straighten at rest), so
     a motion over a longer range is not the shorter one's held at rest. What does not
-    depend on the range is computed once: the reference, and where a track's intent runs
-    on past the range (a last key that pins a speed), the intent over the run-on's range
-    (frame by frame, so its first ``count`` frames are the shorter range's). Its vehicle is
-    then tried first, on its own: where it is still on the way at ``count``, everyone runs
-    on without the shorter pass; otherwise its answer is remembered for that pass
-    (:mod:`realtime.solver.zerocache`).
+    depend on the range is computed once: the reference, and where a track's intent rolls
+    on past the range (its last key pins a speed), the intent over the run-on's range
+    (frame by frame, so its first ``count`` frames are the shorter range's). The vehicle
+    whose intent comes to rest last, where that is at the range's last frame or later, is
+    tried first, on its own: where it is still on the way at ``count``, everyone runs on
+    without the pass over the shorter range; otherwise its answer is remembered for that
+    pass (:mod:`realtime.solver.zerocache`).
     """
     dt = 1.0 / fps
     cap = count + int(np.ceil(SETTLE_CAP * fps))
     coast = np.minimum(COAST_DECEL, arrays.max_brake)
-    ends = _intent_ends(keys_list, coast)
-    runs_on = int(np.argmax(ends)) if ends.max() * fps > count - 1 + 1e-9 else None
-    long = None if runs_on is None else intent_block(keys_list, np.arange(cap) / fps, coast)
+    ends = _intent_ends(keys_list, coast) * fps - (count - 1)  # frames past the range's last
+    last = int(np.argmax(ends))
+    long = intent_block(keys_list, np.arange(cap) / fps, coast) if ends[last] > 1e-6 else None
     block = long if long is not None else intent_block(keys_list, np.arange(count) / fps, coast)
     reference = reference_table(block, limits, dt)
     short = _cut(block, count)
-    if runs_on is None or _zero_rig_of(short, reference, limits, dt, [runs_on])[2][0] < count:
+    if ends[last] < -1e-6 or _zero_rig_of(short, reference, limits, dt, [last])[2][0] < count:
         out, flags, settled = _zero_rig_of(short, reference, limits, dt)
         if settled.max() < count:
             return np.arange(count) / fps, short, out, flags, settled
