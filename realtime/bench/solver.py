@@ -3,21 +3,28 @@
 Each vehicle drives 300 frames at 24 fps (the thesis's 12.5 s "Chase!" shot) through a
 hairpin tighter than its steering allows, with speed, acceleration and steering-rate
 limits, on flat ground. Prints the median ms per call and the ratio to the thesis's
-0.41 s per vehicle per 300 frames.
+0.41 s per vehicle per 300 frames. ``--split`` adds where the largest size's call spends
+its CPU time, stage by stage (the zero-rig kernel's time on every thread apart from the
+rest, which runs on the calling thread).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import os
 import statistics
+import threading
 import time
+from collections.abc import Iterator
 
 import numpy as np
 
+import realtime.solver as solver
 from realtime.model.rig import Dimensions, Limits, Rig
 from realtime.model.take import DriverKey as K
-from realtime.solver import solve_many
+from realtime.solver import solve_many, zerocache
 from realtime.solver.zerocache import forget
 
 THESIS_SECONDS_PER_VEHICLE = 0.41
@@ -63,9 +70,88 @@ def time_solve(count: int, repeats: int) -> list[float]:
     return samples
 
 
+# The stages ``--split`` times: (module, function, label), the calling thread's CPU time
+# inside each call; a stage's calls to those listed after it count in both.
+STAGES = (
+    (solver, "check_keys", "key checks"),
+    (solver, "intent_block", "intent"),
+    (solver, "reference_table", "reference"),
+    (zerocache, "_digest", "zero-rig cache: digests"),
+    (solver, "zero_rig", "zero-rig cache: all (kernel on this thread too)"),
+    (solver, "ackermann", "pose: Ackermann"),
+    (solver, "ground_stage", "pose: ground"),
+    (solver, "secondary_angles", "pose: secondary"),
+    (solver, "assemble", "pose: assemble"),
+    (solver, "_pose", "pose: all"),
+    (solver, "key_report_kernel", "key report kernel"),
+    (solver, "_key_report", "key reports"),
+    (solver, "_motion", "motions"),
+    (solver, "batch_finite", "finite guard"),
+)
+KERNEL = (zerocache, "integrate_zero_rig")  # the zero-rig kernel (every thread)
+
+
+@contextlib.contextmanager
+def _timed(spent: dict[str, float]) -> Iterator[None]:
+    """Each stage's thread CPU time summed into ``spent`` while inside (by label; the
+    kernel's under "kernel")."""
+    saved = []
+    lock = threading.Lock()
+
+    def wrap(module, name: str, label: str) -> None:
+        original = getattr(module, name, None)
+        if original is None:
+            return
+
+        @functools.wraps(original)
+        def timed(*args, **kwargs):
+            start = time.thread_time()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                with lock:
+                    spent[label] = spent.get(label, 0.0) + time.thread_time() - start
+
+        saved.append((module, name, original))
+        setattr(module, name, timed)
+
+    for module, name, label in STAGES:
+        wrap(module, name, label)
+    wrap(*KERNEL, "kernel")
+    try:
+        yield
+    finally:
+        for module, name, original in reversed(saved):
+            setattr(module, name, original)
+
+
+def split(count: int, repeats: int) -> list[tuple[str, float]]:
+    """Median CPU ms per stage of a ``count``-vehicle call, then the call's process CPU
+    time, the kernel's, and the rest (everything outside the zero-rig kernel)."""
+    rigs, takes = bench_vehicles(count)
+    solve_many(rigs, takes, fps=FPS, frames=FRAMES)
+    rows: list[dict[str, float]] = []
+    for _ in range(repeats):
+        forget()
+        spent: dict[str, float] = {}
+        with _timed(spent):
+            start = time.process_time()
+            solve_many(rigs, takes, fps=FPS, frames=FRAMES)
+            spent["call (process CPU)"] = time.process_time() - start
+        spent["outside the zero-rig kernel"] = spent["call (process CPU)"] - spent.get("kernel",
+                                                                                       0.0)
+        rows.append(spent)
+    labels = [label for _, _, label in STAGES] + ["kernel", "call (process CPU)",
+                                                  "outside the zero-rig kernel"]
+    return [(label, statistics.median(r.get(label, 0.0) for r in rows) * 1e3)
+            for label in labels if any(label in r for r in rows)]
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=30, help="timed calls per size")
     parser.add_argument("--sizes", default="1,10,100", help="vehicle counts, comma-separated")
+    parser.add_argument("--split", action="store_true",
+                        help="also the largest size's CPU time per stage")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -81,4 +167,10 @@ def run(args: argparse.Namespace) -> int:
         thesis = THESIS_SECONDS_PER_VEHICLE * n
         print(f"{n:>8} {med * 1e3:>10.2f} {min(samples) * 1e3:>11.2f} {med * 1e3 / n:>11.3f} "
               f"{thesis / med:>9.0f}x")
+    if args.split:
+        n = max(sizes)
+        print(f"CPU ms per {n}-vehicle call, by stage (median of {args.repeats}; load "
+              f"{os.getloadavg()[0]:.2f})")
+        for label, ms in split(n, args.repeats):
+            print(f"  {label:<48} {ms:>9.2f}")
     return 0
