@@ -289,6 +289,16 @@ def _hold_curvature(seg: int, t: float, times: np.ndarray, control: np.ndarray,
     return k0 + (k1 - k0) * w
 
 
+@njit(cache=True, inline="always")
+def _same_frame(out: np.ndarray, f: int) -> bool:
+    """Frame f of (FRAME_ROWS, F) is frame f - 1's, bit for bit (a zero's sign too)."""
+    for row in range(FRAME_ROWS):
+        a, b = out[row, f], out[row, f - 1]
+        if a != b or math.copysign(1.0, a) != math.copysign(1.0, b):
+            return False
+    return True
+
+
 @njit(cache=True)
 def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time: np.ndarray,
                   frames: np.ndarray, table: np.ndarray, table_count: np.ndarray,
@@ -322,10 +332,19 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
         run_start[v, n_stops - 1:] = start[stop_keys[n_stops - 1]]
         run_direction[v, n_stops - 1:] = run_direction[v, n_stops - 2]
         run_rests[v, n_stops - 1:] = run_rests[v, n_stops - 2]
-        # Frames.
+        # Frames. Past the last key each frame is computed from the same inputs and the
+        # heading before it, so once two such frames are the same, so is every later one:
+        # those are copied.
         run = 0
         prev_heading = kv[0, K_HEADING]
+        out = frames[v]
+        t_end = times[count - 1]
+        fixed = False
         for f in range(time.shape[0]):
+            if fixed and time[f] > t_end:
+                for row in range(FRAME_ROWS):
+                    out[row, f] = out[row, f - 1]
+                continue
             s, ds, _, seg_t = eased(time[f], times, start, slope, ease_in, ease_out, count)
             while run < n_stops - 2 and time[f] >= times[stop_keys[run + 1]]:
                 run += 1
@@ -346,11 +365,11 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
                                             count)
             heading = _unwrap(prev_heading, heading)
             prev_heading = heading
-            out = frames[v]
             out[I_X, f], out[I_Y, f], out[I_HEADING, f] = x, y, heading
             out[I_CURVATURE, f] = curvature
             out[I_SPEED, f] = ds * direction[seg_t]
             out[I_DISTANCE, f], out[I_DIRECTION, f], out[I_RUN, f] = s, direction[seg_t], run
+            fixed = f > 0 and time[f] > t_end and time[f - 1] > t_end and _same_frame(out, f)
         # The path at its table points, for lookups off the intent.
         m = 0
         prev_heading = kv[0, K_HEADING]
@@ -377,7 +396,7 @@ def intent_block(keys_list: Sequence[Sequence[DriverKey]], time: np.ndarray,
     """Every vehicle's intent at ``time`` (F,); ``names`` name the tracks in errors."""
     packed, counts = pack_keys(keys_list, names)
     n_v, k_max = packed.shape[:2]
-    frames = np.zeros((n_v, FRAME_ROWS, len(time)))
+    frames = np.empty((n_v, FRAME_ROWS, len(time)))  # (the kernel writes every frame)
     table = np.zeros((n_v, TABLE_ROWS, (k_max - 1) * TABLE_SAMPLES))
     table_count = np.zeros(n_v, dtype=np.int64)
     key_distance = np.zeros((n_v, k_max))
