@@ -4,8 +4,8 @@ Each vehicle drives 300 frames at 24 fps (the thesis's 12.5 s "Chase!" shot) thr
 hairpin tighter than its steering allows, with speed, acceleration and steering-rate
 limits, on flat ground. Prints the median ms per call and the ratio to the thesis's
 0.41 s per vehicle per 300 frames. ``--split`` adds where the largest size's call spends
-its CPU time, stage by stage (the zero-rig kernel's time on every thread apart from the
-rest, which runs on the calling thread).
+its CPU time, stage by stage: the zero-rig kernel's on every thread, the zero-rig cache's
+around it, and the other stages (on the calling thread).
 """
 
 from __future__ import annotations
@@ -77,7 +77,6 @@ STAGES = (
     (solver, "intent_block", "intent"),
     (solver, "reference_table", "reference"),
     (zerocache, "_digest", "zero-rig cache: digests"),
-    (solver, "zero_rig", "zero-rig cache: all (kernel on this thread too)"),
     (solver, "ackermann", "pose: Ackermann"),
     (solver, "ground_stage", "pose: ground"),
     (solver, "secondary_angles", "pose: secondary"),
@@ -88,23 +87,31 @@ STAGES = (
     (solver, "_motion", "motions"),
     (solver, "batch_finite", "finite guard"),
 )
-KERNEL = (zerocache, "integrate_zero_rig")  # the zero-rig kernel (every thread)
+ZERO_RIG = (solver, "zero_rig")  # the cached zero rig, on the calling thread
+PART = (zerocache, "_integrate")  # a part of it, on the cache's worker threads
+KERNEL = (zerocache, "integrate_zero_rig")  # the zero-rig kernel, on any thread
+CALL, OUTSIDE = "call (process CPU)", "outside the zero-rig kernel"
+CACHE = "zero-rig cache: outside the kernel (every thread)"
 
 
 @contextlib.contextmanager
 def _timed(spent: dict[str, float]) -> Iterator[None]:
-    """Each stage's thread CPU time summed into ``spent`` while inside (by label; the
-    kernel's under "kernel")."""
+    """Each stage's thread CPU time summed into ``spent`` while inside (by label), the
+    kernel's under "kernel", the zero rig's on the calling thread and its parts' on the
+    others under "zero rig"."""
     saved = []
     lock = threading.Lock()
+    caller = threading.get_ident()
 
-    def wrap(module, name: str, label: str) -> None:
+    def wrap(module, name: str, label: str, others: bool = False) -> None:
         original = getattr(module, name, None)
         if original is None:
             return
 
         @functools.wraps(original)
         def timed(*args, **kwargs):
+            if others and threading.get_ident() == caller:
+                return original(*args, **kwargs)
             start = time.thread_time()
             try:
                 return original(*args, **kwargs)
@@ -117,6 +124,8 @@ def _timed(spent: dict[str, float]) -> Iterator[None]:
 
     for module, name, label in STAGES:
         wrap(module, name, label)
+    wrap(*ZERO_RIG, "zero rig")
+    wrap(*PART, "zero rig", others=True)
     wrap(*KERNEL, "kernel")
     try:
         yield
@@ -126,8 +135,9 @@ def _timed(spent: dict[str, float]) -> Iterator[None]:
 
 
 def split(count: int, repeats: int) -> list[tuple[str, float]]:
-    """Median CPU ms per stage of a ``count``-vehicle call, then the call's process CPU
-    time, the kernel's, and the rest (everything outside the zero-rig kernel)."""
+    """Median CPU ms per stage of a ``count``-vehicle call, then the zero-rig cache's
+    outside the kernel, the kernel's, the call's process CPU time, and everything outside
+    the zero-rig kernel."""
     rigs, takes = bench_vehicles(count)
     solve_many(rigs, takes, fps=FPS, frames=FRAMES)
     rows: list[dict[str, float]] = []
@@ -137,12 +147,12 @@ def split(count: int, repeats: int) -> list[tuple[str, float]]:
         with _timed(spent):
             start = time.process_time()
             solve_many(rigs, takes, fps=FPS, frames=FRAMES)
-            spent["call (process CPU)"] = time.process_time() - start
-        spent["outside the zero-rig kernel"] = spent["call (process CPU)"] - spent.get("kernel",
-                                                                                       0.0)
+            spent[CALL] = time.process_time() - start
+        kernel = spent.get("kernel", 0.0)
+        spent[CACHE] = spent.get("zero rig", kernel) - kernel
+        spent[OUTSIDE] = spent[CALL] - kernel
         rows.append(spent)
-    labels = [label for _, _, label in STAGES] + ["kernel", "call (process CPU)",
-                                                  "outside the zero-rig kernel"]
+    labels = [label for _, _, label in STAGES] + [CACHE, "kernel", CALL, OUTSIDE]
     return [(label, statistics.median(r.get(label, 0.0) for r in rows) * 1e3)
             for label in labels if any(label in r for r in rows)]
 
