@@ -94,13 +94,13 @@ def test_the_intent_over_a_longer_range_begins_as_the_shorter_one() -> None:
                                   "on_time", "looks_late", "range_asked"])
 def test_the_run_on_gives_the_plain_way_s_motions(case, monkeypatch) -> None:
     """A late vehicle among vehicles on time: every motion, bit for bit, as the plain way.
-    Whichever way the run-on is found: the vehicle whose intent comes to rest last, tried
-    first, is late (its intent rolls on past the range, or it is late at a stop key: no
-    pass over the default range), or it is on time (its answer from that pass is reused)
-    and another is late, or nobody is; a track that only looks as if it rolls on; a range
-    asked for. (The vehicles on time run on too: over the longer range a motion can
-    differ, the u-turn's by about 0.01 mm, so holding one at rest would not give the
-    same.)"""
+    Whichever way the run-on is found: a track whose intent rolls on past the range (tried
+    first, late: no pass over the default range); a vehicle late at a stop key (found by
+    that pass), also behind another whose last key is later; a track that only looks as
+    if it rolls on, tried first and on time (its answer from that pass is reused), beside
+    a late one or with nobody late; nobody late; a range asked for. (The vehicles on time
+    run on too: over the longer range a motion can differ, the u-turn's by about 0.01 mm,
+    so holding one at rest would not give the same.)"""
     rigs = [SEDAN, ROOMY, ROOMY]
     frames = None
     if case == "rolls_on":
@@ -109,7 +109,7 @@ def test_the_run_on_gives_the_plain_way_s_motions(case, monkeypatch) -> None:
     elif case == "late_at_a_stop":
         takes = [_gentle(0.8), LATE, _gentle(0.6, 60.0)]
         rigs = [ROOMY, SEDAN, ROOMY]
-    elif case == "late_behind":  # the last to come to rest is on time, at 9 s on a frame
+    elif case == "late_behind":  # the last key (9 s, on a frame) is on time
         takes = [LATE, _gentle(1.125)]
         rigs = [SEDAN, ROOMY]
     elif case == "guess_on_time":

@@ -124,9 +124,10 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
                          reuse=None if previous is None or terrain is None else reuse)
     lateness, miss = key_report_kernel(time, progress, x, y, block.key_distance, block.keys,
                                        block.key_input_count)
+    late, off = lateness.tolist(), miss.tolist()
     motions = [_motion(names[i], fps, time, pose, i, block.frames[i, I_X:I_Y + 1].T,
                        block.frames[i, I_HEADING], flags[i],
-                       _key_report(keys_list[i], lateness[i], miss[i]), pending[i])
+                       _key_report(keys_list[i], late[i], off[i]), pending[i])
                for i in range(v)]
     if not batch_finite(pose, ground):
         for m in motions:
@@ -134,9 +135,8 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
     return motions
 
 
-def _key_report(keys: Keys, lateness: np.ndarray, miss: np.ndarray) -> list[KeyReport]:
-    """One vehicle's reports from its rows (K,) of :func:`key_report_kernel`'s answer."""
-    late, off = lateness.tolist(), miss.tolist()
+def _key_report(keys: Keys, late: list[float], off: list[float]) -> list[KeyReport]:
+    """One vehicle's reports from its rows of :func:`key_report_kernel`'s answer (lists)."""
     return [KeyReport(k, key.t, late[k], off[k]) for k, key in enumerate(keys)]
 
 
@@ -270,13 +270,13 @@ def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, 
     Every vehicle runs over the one range: the refinement sees the whole range (its costs
     sum to the range's end, a landing is judged there, the wheels straighten at rest), so
     a motion over a longer range is not the shorter one's held at rest. What does not
-    depend on the range is computed once: the reference, and where a track's intent rolls
-    on past the range (its last key pins a speed), the intent over the run-on's range
-    (frame by frame, so its first ``count`` frames are the shorter range's). The vehicle
-    whose intent comes to rest last, where that is at the range's last frame or later, is
-    tried first, on its own: where it is still on the way at ``count``, everyone runs on
-    without the pass over the shorter range; otherwise its answer is remembered for that
-    pass (:mod:`realtime.solver.zerocache`).
+    depend on the range is computed once: the reference, and where a track's intent is
+    still on the way at the range's last frame (its last key lies past it, or pins a speed
+    there), the intent over the run-on's range (frame by frame, so its first ``count``
+    frames are the shorter range's). That vehicle (the last to come to rest) is then tried
+    first, on its own: where it is still on the way at ``count``, as it nearly always is,
+    everyone runs on without the pass over the shorter range; otherwise its answer is
+    remembered for that pass (:mod:`realtime.solver.zerocache`).
     """
     dt = 1.0 / fps
     cap = count + int(np.ceil(SETTLE_CAP * fps))
@@ -287,7 +287,7 @@ def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, 
     block = long if long is not None else intent_block(keys_list, np.arange(count) / fps, coast)
     reference = reference_table(block, limits, dt)
     short = _cut(block, count)
-    if ends[last] < -1e-6 or _zero_rig_of(short, reference, limits, dt, [last])[2][0] < count:
+    if long is None or _zero_rig_of(short, reference, limits, dt, [last])[2][0] < count:
         out, flags, settled = _zero_rig_of(short, reference, limits, dt)
         if settled.max() < count:
             return np.arange(count) / fps, short, out, flags, settled
