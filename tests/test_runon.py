@@ -21,9 +21,9 @@ from realtime.solver.zerocache import forget
 FPS = 24.0
 
 
-def _plain_zero_rig(keys_list, arrays, limits, fps, count):
+def _plain_zero_rig(keys_list, arrays, limits, fps, count, cap):
     """The zero rig as computed before: every stage over ``count`` frames, and where a
-    vehicle has not come to rest by then, every stage again over the run-on's range."""
+    vehicle has not come to rest by then, every stage again over the run-on's ``cap``."""
     def over(frames: int) -> tuple:
         time = np.arange(frames) / fps
         block = intent_block(keys_list, time, np.minimum(solver.COAST_DECEL, arrays.max_brake))
@@ -35,7 +35,7 @@ def _plain_zero_rig(keys_list, arrays, limits, fps, count):
 
     answer = over(count)
     if answer[4].max() >= count:
-        answer = over(count + int(np.ceil(solver.SETTLE_CAP * fps)))
+        answer = over(cap)
     return answer
 
 
@@ -64,8 +64,8 @@ def _solve_both(rigs, takes, monkeypatch, frames=None) -> tuple[list, list]:
 LATE = tuple(replace(k, t=k.t * 0.8) for k in HAIRPIN[:4])
 # ends at 40 km/h, 10 s in: its intent rolls on to a stop past the other tracks' last keys
 ROLLS_ON = (*HAIRPIN[:3], K(10.0, -7.0, -40.0, 180.0, speed_kmh=40))
-# on time (at rest at its last key, 12 s in), but with a motion over the run-on's range that
-# is not the one over the default range held at rest: the refinement sees the whole range
+# on time (at rest at its last key, 12 s in), with refined windows near its end (its motion
+# over a range that ended a few frames after its last key once differed from this one)
 U_TURN = scenario("u_turn_one_key")
 # ends with a high pinned speed over a short last stretch (the timing caps it), so its
 # intent stops long before the estimate from the pinned speed says; on time
@@ -135,3 +135,28 @@ def test_the_run_on_gives_the_plain_way_s_motions(case, monkeypatch) -> None:
     ran_on = got[0].frame_count > int(last * FPS) + 1
     assert ran_on == (case not in ("on_time", "looks_late", "range_asked"))
     _assert_same_motions(got, want)
+
+
+RANGE_CASES = [("hairpin", 0.8), ("hairpin", 0.9), ("parking", 1.2), ("slalom", 1.0),
+               ("short_stop", 1.0)]
+
+
+@pytest.mark.parametrize(("name", "scale"), RANGE_CASES)
+def test_a_motion_is_the_same_over_any_longer_range_and_beside_any_vehicle(name, scale):
+    """Solved alone, over longer ranges asked for, and beside a vehicle that runs on far
+    past its keys, a vehicle's motion is the same on every frame they share: where the
+    range ends (or who is solved with it) changes nothing the refinement chooses. (The
+    hairpin at 0.8x and 0.9x its time and the parking bay at 1.2x once chose different
+    windows when the range ended a few frames later.)"""
+    s = scenario(name)
+    keys = tuple(replace(k, t=k.t * scale) for k in s.keys)
+    alone = solver.solve(s.rig, keys)
+    rushed = (K(0.0, 100.0, 0.0, 0.0), K(keys[-1].t, 100.0, 400.0, 0.0))  # 400 m: far late
+    beside = solver.solve_many([s.rig, s.rig], [keys, rushed])[0]
+    assert beside.frame_count > alone.frame_count + 24, "the other vehicle is not late"
+    n = alone.frame_count
+    for m in [solver.solve(s.rig, keys, frames=n + extra) for extra in (1, 6, 25, 61)] + [beside]:
+        assert np.array_equal(m.zero_xy[:n], alone.zero_xy)
+        assert np.array_equal(m.steer[:n], alone.steer)
+        assert np.array_equal(m.speed[:n], alone.speed)
+        assert np.all(m.speed[n:] == 0.0) and np.ptp(m.steer[n - 1:]) == 0.0  # parked

@@ -22,7 +22,7 @@ from realtime.solver.assemble import assemble
 from realtime.solver.ground import GroundPose, ground_stage
 from realtime.solver.intent import IntentBlock, check_keys, intent_block
 from realtime.solver.layout import I_HEADING, I_X, I_Y
-from realtime.solver.limits import limit_rows
+from realtime.solver.limits import limit_rows, range_margin
 from realtime.solver.preview import reference_table
 from realtime.solver.report import key_report_kernel
 from realtime.solver.rigarrays import RigArrays
@@ -99,12 +99,16 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
     arrays = RigArrays.from_rigs(list(rigs))
     limits = limit_rows(arrays.wheelbase, arrays.max_speed, arrays.max_steer,
                         arrays.max_steer_rate, arrays.max_accel, arrays.max_brake)
-    # The zero rig runs over the default range (or the one asked, if longer), on until
-    # every vehicle rests; a range asked for is then cut from that, so that a range is
-    # always a stretch of the same motion (a refined window sees the whole manoeuvre).
-    count = max(frame_count_for(keys_list, fps), 0 if frames is None else int(frames))
-    time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, count)
-    end = min(int(settled.max()) + 1, time.shape[0]) if frames is None else int(frames)
+    # The zero rig runs over the default range and a margin past it (or the range asked,
+    # if longer), on until every vehicle rests; a range asked for is then cut from that.
+    # So a range is always a stretch of the same motion, whichever vehicles are solved
+    # together: each vehicle's answer is the same over any range that long.
+    base, margin = frame_count_for(keys_list, fps), range_margin(fps)
+    settle = base + int(np.ceil(SETTLE_CAP * fps))  # the default range's last end
+    count = max(base + margin, 0 if frames is None else int(frames))
+    time, block, out, flags, settled = _zero_rig(keys_list, arrays, limits, fps, count,
+                                                 max(count, settle + margin))
+    end = min(int(settled.max()) + 1, settle, time.shape[0]) if frames is None else int(frames)
     if end < time.shape[0]:
         time, out, flags = time[:end], out[..., :end], flags[:, :end]
         block = _cut(block, end)
@@ -262,24 +266,24 @@ def _budget(keep: np.ndarray, budget: int, playhead: int | None,
 
 
 def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, fps: float,
-              count: int) -> tuple:
+              count: int, cap: int) -> tuple:
     """``(time, block, out, flags, settled)``: the zero rig of every vehicle over ``count``
-    frames, or, where one has not come to rest by then, of every vehicle over ``count`` +
-    ``SETTLE_CAP`` s (the run-on).
+    frames, or, where one has not come to rest by then, of every vehicle over ``cap``
+    frames (the run-on).
 
-    Every vehicle runs over the one range: the refinement sees the whole range (its costs
-    sum to the range's end, a landing is judged there, the wheels straighten at rest), so
-    a motion over a longer range is not the shorter one's held at rest. What does not
-    depend on the range is computed once: the reference, and where a track's intent is
-    still on the way at the range's last frame (its last key lies past it, or pins a speed
-    there), the intent over the run-on's range (frame by frame, so its first ``count``
+    Every vehicle runs over the one range. (A vehicle's answer is the same over any range
+    that reaches ``range_margin`` past its last key, as ``count`` does, unless a longer
+    one sees more: a track rolling on past its last key at a pinned speed, or a refined
+    window whose motion would come to rest only past the shorter range's end.)
+    What does not depend on the range is computed once: the reference, and where a track's
+    intent is still on the way at the range's last frame (its last key lies past it, or
+    pins a speed there), the intent over the run-on's range (frame by frame, so its first ``count``
     frames are the shorter range's). That vehicle (the last to come to rest) is then tried
     first, on its own: where it is still on the way at ``count``, as it nearly always is,
     everyone runs on without the pass over the shorter range; otherwise its answer is
     remembered for that pass (:mod:`realtime.solver.zerocache`).
     """
     dt = 1.0 / fps
-    cap = count + int(np.ceil(SETTLE_CAP * fps))
     coast = np.minimum(COAST_DECEL, arrays.max_brake)
     ends = _intent_ends(keys_list, coast) * fps - (count - 1)  # frames past the range's last
     last = int(np.argmax(ends))
@@ -289,7 +293,7 @@ def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, 
     short = _cut(block, count)
     if long is None or _zero_rig_of(short, reference, limits, dt, [last])[2][0] < count:
         out, flags, settled = _zero_rig_of(short, reference, limits, dt)
-        if settled.max() < count:
+        if settled.max() < count or cap <= count:
             return np.arange(count) / fps, short, out, flags, settled
     if long is None:
         long = intent_block(keys_list, np.arange(cap) / fps, coast)

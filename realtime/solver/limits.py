@@ -890,10 +890,10 @@ def _try_window(frm: np.ndarray, a: int, b: int, cusp: int, lim: np.ndarray,
 
 
 @njit(cache=True, inline="always")
-def _error_from(frm: np.ndarray, out: np.ndarray, a: int) -> float:
-    """Sum of squared distances from the intent at matched time, frames a on."""
+def _error_from(frm: np.ndarray, out: np.ndarray, a: int, h: int) -> float:
+    """Sum of squared distances from the intent at matched time, frames a..h - 1."""
     total = 0.0
-    for j in range(a, out.shape[1]):
+    for j in range(a, h):
         dx, dy = out[Z_X, j] - frm[I_X, j], out[Z_Y, j] - frm[I_Y, j]
         total += dx * dx + dy * dy
     return total
@@ -922,7 +922,8 @@ def _attempt(frm: np.ndarray, a: int, b: int, cusp: int, lim: np.ndarray, table:
              n: int, stops: np.ndarray, run_dir: np.ndarray, run_rests: np.ndarray,
              feasible: np.ndarray, marginal: np.ndarray, dt: float, out: np.ndarray,
              flags: np.ndarray, on: np.ndarray, snap: np.ndarray, window: tuple,
-             scratch: tuple, keep: tuple, state: np.ndarray, iterations: int) -> bool:
+             scratch: tuple, keep: tuple, state: np.ndarray, iterations: int,
+             still: int) -> bool:
     """:func:`_try_window`, undone where the motion it leaves (the tracker going on from the
     window's end) is not closer to the intent from the window on, breaks a limit, or does
     not come to rest at the path's end as well as before."""
@@ -937,17 +938,43 @@ def _attempt(frm: np.ndarray, a: int, b: int, cusp: int, lim: np.ndarray, table:
     last_run = int(frm[I_RUN, frm.shape[1] - 1])
     end = stops[last_run + 1]
     state[ZS_HINT] = 0
-    if (_error_from(frm, out, a) < _error_from(frm, keep_out, a)
+    settled, was = _settled(out, snap, last_run, end), _settled(keep_out, keep_snap, last_run, end)
+    # (from the frame both cars and the intent rest on, nothing changes: the sums stop
+    # there, so the choice is the same over any range that long)
+    h = min(frm.shape[1], max(settled, was, still) + 1)
+    if (_error_from(frm, out, a, h) < _error_from(frm, keep_out, a, h)
             and _within_limits(out, a, lim, dt)
-            and _ends_as_well(out, keep_out, _settled(out, snap, last_run, end),
-                              _settled(keep_out, keep_snap, last_run, end), table, n, end,
-                              state)):
+            and _ends_as_well(out, keep_out, settled, was, table, n, end, state)):
         return True
     out[:, :] = keep_out
     flags[:] = keep_flags
     on[:] = keep_on
     snap[:, :] = keep_snap
     return False
+
+
+@njit(cache=True, inline="always")
+def _lead_tail(dt: float) -> tuple:
+    return int(LEAD_TIME / dt), int(TAIL_TIME / dt)
+
+
+def range_margin(fps: float) -> int:
+    """Frames the zero rig needs past the last key for its answer not to depend on where
+    the range ends (a window may reach TAIL_TIME past the intent's last limit bite, and
+    only ends there if LEAD_TIME more is quiet)."""
+    lead, tail = _lead_tail(1.0 / fps)
+    return lead + tail + 3
+
+
+@njit(cache=True, inline="always")
+def _intent_still_from(frm: np.ndarray) -> int:
+    """The first frame from which the intent holds its last pose."""
+    f = frm.shape[1] - 1
+    j = f
+    while (j > 0 and frm[I_SPEED, j - 1] == 0.0 and frm[I_X, j - 1] == frm[I_X, f]
+           and frm[I_Y, j - 1] == frm[I_Y, f] and frm[I_HEADING, j - 1] == frm[I_HEADING, f]):
+        j -= 1
+    return j
 
 
 @njit(cache=True)
@@ -964,7 +991,8 @@ def _refine(frm: np.ndarray, lim: np.ndarray, table: np.ndarray, n: int, stops: 
     that pulls away from a cusp is first tried with the way into the cusp
     (:func:`_cusp_start`)."""
     frames = frm.shape[1]
-    lead, tail = int(LEAD_TIME / dt), int(TAIL_TIME / dt)
+    lead, tail = _lead_tail(dt)
+    still = _intent_still_from(frm)
     floor, landed, j = 0, 0, 1  # (the last window's end, the last kept one's)
     while j < frames and iterations > 0:
         if on[j] or not _moving(out, j):
@@ -982,16 +1010,16 @@ def _refine(frm: np.ndarray, lim: np.ndarray, table: np.ndarray, n: int, stops: 
                 if not kept and e > 0 and (end == part or part < whole):
                     kept = _attempt(frm, s, e, cusp, lim, table, n, stops, run_dir, run_rests,
                                     feasible, marginal, dt, out, flags, on, snap, window,
-                                    scratch, keep, state, iterations)
+                                    scratch, keep, state, iterations, still)
                     b = e if kept else b
         if not kept:
             kept = _attempt(frm, a, part, -1, lim, table, n, stops, run_dir, run_rests,
                             feasible, marginal, dt, out, flags, on, snap, window, scratch,
-                            keep, state, iterations)
+                            keep, state, iterations, still)
         if not kept and part < whole:
             kept = _attempt(frm, a, whole, -1, lim, table, n, stops, run_dir, run_rests,
                             feasible, marginal, dt, out, flags, on, snap, window, scratch,
-                            keep, state, iterations)
+                            keep, state, iterations, still)
             b = whole if kept else b
         floor, j = b, b + 1
         landed = b if kept else landed
