@@ -160,7 +160,12 @@ def test_the_fast_tiers_ground_beyond_the_edge_has_no_cracks_and_keeps_the_edge_
         renderer.apply_tier(tier_named("software"))
         x0, y0, x1, y1 = scene.terrain.heightfield.extent
         fast, full = renderer.apron["fast"], renderer.apron["full"]
-        assert len(fast[2]) == 8 and len(full[2]) == 4  # a near band and the rest, per side
+        # Each band's pieces (culled one by one) follow each other over all its triangles.
+        for _, ibo, pieces, _, _ in (fast, full):
+            ends = [(first, first + count) for first, count, *_ in pieces]
+            assert ends[0][0] == 0 and ends[-1][1] == ibo.size // 4
+            assert all(a[1] == b[0] for a, b in zip(ends, ends[1:], strict=False))
+        assert len(full[2]) > 4 and len(fast[2]) > len(full[2])  # a near band and the rest
         for eye, look in (((x1 - 8.0, (y0 + y1) / 2 - 3, 2.5), (x1 + 10.0, (y0 + y1) / 2, 0.0)),
                           ((x1 - 3.0, y1 - 3.0, 1.5), (x1 + 30.0, y1 + 20.0, -1.0))):
             z = float(scene.terrain.edge_height(np.array([eye[0]]), np.array([eye[1]]))[0])

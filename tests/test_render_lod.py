@@ -16,6 +16,7 @@ from realtime.render.culling import (
 )
 from realtime.render.lod import build_levels
 from realtime.render.offscreen import OffscreenTarget
+from realtime.render.quality import tier_named
 from realtime.render.sceneview import SceneView, vehicle_parts
 from realtime.render.terrain_chunks import chunk_heightfield, chunk_mesh
 from realtime.solver.scene import solve_scene
@@ -164,9 +165,15 @@ def test_terrain_chunks_cover_the_whole_terrain_at_every_level():
     # Each chunk's box holds its own triangles (skirts included), the basis of culling.
     for c in range(chunks.chunk_count):
         for level in range(chunks.level_count):
-            idx = chunks.indices[chunks.first[c, level]:][:chunks.count[c, level]]
+            idx = np.concatenate([chunks.indices[chunks.first[c, level]:][:chunks.count[c, level]]]
+                                 + [chunks.indices[f:f + n] for f, n in zip(
+                                     chunks.skirt_first[c, level], chunks.skirt_count[c, level],
+                                     strict=True)])
             pts = chunks.rows[idx, :3]
             assert np.all(pts >= chunks.lo[c] - 1e-4) and np.all(pts <= chunks.hi[c] + 1e-4)
+    # Every inner edge has a skirt on each side, the outline none.
+    inner = chunks.neighbours >= 0
+    assert np.all((chunks.skirt_count > 0) == inner[:, None, :])
     # Level 0 draws the original triangles; errors grow with the level.
     level0 = np.concatenate([chunks.indices[f:f + n] for f, n in
                              zip(chunks.first[:, 0], chunks.count[:, 0], strict=True)])
@@ -175,6 +182,79 @@ def test_terrain_chunks_cover_the_whole_terrain_at_every_level():
     assert flat.sum() == len(faces)
     assert np.all(np.diff(chunks.errors, axis=1) >= 0) and chunks.errors[:, 0].max() == 0.0
     assert chunks.errors[:, -1].max() > 0.01
+
+
+def test_skirts_are_drawn_only_between_neighbours_at_other_levels_and_no_crack_shows(gl):
+    """A skirt is drawn on a chunk's side only where the chunk across it is drawn at
+    another level; the low view across a hilly terrain whose chunks sit at every level
+    looks as it does with every inner edge skirted, and without skirts it would show the
+    sky through cracks."""
+    from realtime.render.meshes import CELL_MAX_PX, HEIGHT_TOLERANCE_PX, TerrainMesh
+    from realtime.render.renderer import SceneRenderer
+    from realtime.render.terrain_chunks import skirt_ranges
+    from realtime.terrain import Terrain
+
+    ys, xs = np.mgrid[0:201, 0:201]
+    heights = 3.0 * np.sin(xs / 9.0) * np.cos(ys / 13.0) + 0.3 * np.sin(xs * 0.9 + ys * 0.4)
+    terrain = Terrain.from_heightfield(HeightField(heights, (-100.0, -100.0), (1.0, 1.0)))
+    renderer = SceneRenderer(gl, shadow_size=256)
+    renderer.set_terrain(terrain)
+    target = OffscreenTarget(gl, 480, 270, samples=0)
+    mesh: TerrainMesh = renderer.terrain
+    chunks = mesh.chunks
+    view = View((-95.0, -95.0, 9.0), (40.0, 40.0, -2.0), fov_deg=60.0)
+    select, ranges = mesh.select, mesh.ranges
+    try:
+        # Which sides get a skirt, on a made-up choice of levels with one chunk undrawn.
+        ids = np.arange(chunks.chunk_count)[1:]
+        levels = (ids // 3) % chunks.level_count
+        first, count = skirt_ranges(chunks, ids, levels)
+        want = set()
+        for c, level in zip(ids.tolist(), levels.tolist(), strict=True):
+            for side, other in enumerate(chunks.neighbours[c].tolist()):
+                if other > 0 and levels[other - 1] != level:
+                    want.add((int(chunks.skirt_first[c, level, side]),
+                              int(chunks.skirt_count[c, level, side])))
+        assert set(zip(first.tolist(), count.tolist(), strict=True)) == want and want
+        # The software tier's levels in this view: every level shows.
+        renderer.draw_vehicles = False
+        renderer.apply_tier(tier_named("software"))
+        tolerance = renderer.terrain_tolerance
+        drawn_levels = select(frustum_planes(view.view_proj(480 / 270)), np.array(view.eye),
+                              view.fov_deg, round(270 * renderer.detail),
+                              cell_px=CELL_MAX_PX * tolerance,
+                              error_px=HEIGHT_TOLERANCE_PX * tolerance)[1]
+        assert len(set(drawn_levels.tolist())) == chunks.level_count
+
+        def every_skirt(ids, levels):
+            sides = chunks.neighbours[ids] >= 0
+            extra = [(int(f), int(n)) for f, n in zip(chunks.skirt_first[ids, levels][sides],
+                                                      chunks.skirt_count[ids, levels][sides],
+                                                      strict=True)]
+            return sorted(ranges(ids, levels) + extra)
+
+        def no_skirt(ids, levels):
+            return [(int(f), int(n)) for f, n in zip(chunks.first[ids, levels],
+                                                     chunks.count[ids, levels], strict=True)]
+
+        images = {}
+        for name, pick in (("needed", ranges), ("every", every_skirt), ("none", no_skirt)):
+            mesh.ranges = pick
+            renderer.render(view, target.fbo, (480, 270))
+            images[name] = target.read().astype(int)
+        mesh.ranges = ranges
+        sky = {name: image[..., 2] > image[..., 1] + 4 for name, image in images.items()}
+
+        def cracks(name):  # sky under ground: a crack (a silhouette has sky above it)
+            return int((sky[name][2:] & ~sky[name][:-2]).sum())
+
+        assert cracks("none") > cracks("every") + 20, "the view shows no crack to close"
+        assert cracks("needed") <= cracks("every")
+        assert np.abs(images["needed"] - images["every"]).max(axis=2).mean() < 0.05
+    finally:
+        mesh.ranges = ranges
+        target.release()
+        renderer.release()
 
 
 def test_mesh_terrain_chunks_hold_every_face_once():

@@ -15,7 +15,12 @@ import numpy as np
 import trimesh
 
 from realtime.render.culling import boxes_visible, pixels_per_metre, select_levels
-from realtime.render.terrain_chunks import chunk_heightfield, chunk_mesh, upward_normals
+from realtime.render.terrain_chunks import (
+    chunk_heightfield,
+    chunk_mesh,
+    skirt_ranges,
+    upward_normals,
+)
 
 CREASE_DEG = 35.0
 INSTANCE_FLOATS = 20  # mat4 + vec4 tint
@@ -202,7 +207,8 @@ def apron_rows(ring: list[np.ndarray], reach: float = APRON_REACH_M
     ``ring``: the terrain's outline as four sides (P, 3) in order bottom (y min, x rising),
     right (x max, y rising), top (y max, x falling), left (x min, y falling), each side
     ending where the next begins. Returns rows (N, 6) position + up normal and faces (M, 3):
-    one strip per side pushed ``reach`` outwards, and a square at each corner.
+    one strip per side pushed ``reach`` outwards (two triangles per edge segment, in order
+    along the side), and a square at each corner (after its side's strip).
     """
     outward = [np.array([0.0, -1.0]), np.array([1.0, 0.0]), np.array([0.0, 1.0]),
                np.array([-1.0, 0.0])]
@@ -215,7 +221,9 @@ def apron_rows(ring: list[np.ndarray], reach: float = APRON_REACH_M
         k = len(inner)
         a, b = count + np.arange(k - 1), count + np.arange(1, k)
         oa, ob = a + k, b + k
-        faces += [np.stack([a, oa, ob], 1), np.stack([a, ob, b], 1)]
+        # Each segment's two triangles side by side, so a run of segments is one range.
+        faces.append(np.stack([np.stack([a, oa, ob], 1), np.stack([a, ob, b], 1)], 1)
+                     .reshape(-1, 3))
         points += [inner, outer]
         count += 2 * k
         # The corner where this side ends and the next begins.
@@ -323,9 +331,15 @@ class TerrainMesh:
         return ids, select_levels(self.level_error(cell_px, error_px)[ids], ppm, 1.0)
 
     def ranges(self, ids: np.ndarray, levels: np.ndarray) -> list[tuple[int, int]]:
-        """Index ranges (first, count) for chunks at levels, touching ranges merged."""
+        """Index ranges (first, count) for chunks at levels, with the skirts their
+        neighbours' levels call for (``terrain_chunks.skirt_ranges``), touching ranges
+        merged."""
         first = self.chunks.first[ids, levels]
         count = self.chunks.count[ids, levels]
+        skirt_first, skirt_count = skirt_ranges(self.chunks, ids, levels)
+        if len(skirt_first):
+            first = np.concatenate([first, skirt_first])
+            count = np.concatenate([count, skirt_count])
         order = np.argsort(first, kind="stable")
         merged: list[list[int]] = []
         for f, n in zip(first[order].tolist(), count[order].tolist(), strict=True):

@@ -84,6 +84,8 @@ WHEEL_DEFAULT = (0.12, 0.12, 0.13)
 # then from the outline simplified to this tolerance (metres).
 APRON_NEAR_M = 4.0
 APRON_FAST_TOLERANCE_M = 0.005
+# Edge segments per culled piece of the ground beyond the edge.
+APRON_PIECE = 32
 # The most a vehicle level of detail may move a silhouette on screen, in pixels.
 VEHICLE_TOLERANCE_PX = 1.0
 _NO_ROWS = np.zeros((0, INSTANCE_FLOATS), "f4")
@@ -344,8 +346,9 @@ class SceneRenderer:
                                   for name in ("terrain_fast", "terrain_sunlit")}
 
     def _set_apron(self, ring: list[np.ndarray] | None) -> None:
-        """The ground continuing beyond the terrain's edge, flat at the edge height: one
-        index range per side (its strip and the corner after it), culled on its own.
+        """The ground continuing beyond the terrain's edge, flat at the edge height: index
+        ranges of pieces of each side's strip (the corner after it in the last), culled on
+        their own.
 
         The fast terrain shading draws a band of ``APRON_NEAR_M`` from every edge vertex
         (the seam with the terrain exact), over the whole apron drawn from the outline
@@ -367,17 +370,25 @@ class SceneRenderer:
                                                    (far, APRON_REACH_M)])}
 
     def _apron_buffers(self, bands: list[tuple[list[np.ndarray], float]]) -> tuple:
-        """Buffers of apron bands (an outline and its reach) and their sides' ranges."""
+        """Buffers of apron bands (an outline and its reach) and the ranges of their pieces:
+        each side cut into runs of ``APRON_PIECE`` edge segments (the corner with the
+        last), each culled on its own box, so a view along one stretch of the edge draws
+        that stretch."""
         rows_all, faces_all, sides, base, done = [], [], [], 0, 0
         for ring, reach in bands:
             rows, faces = apron_rows(ring, reach)
-            counts = [2 * (len(side) - 1) + 2 for side in ring]  # apron_rows' per side
-            starts = np.cumsum([0, *counts[:-1]])
             corners = rows[faces.reshape(-1), :3].reshape(-1, 3, 3)
-            sides += [((done + int(first)) * 3, int(n) * 3,
-                       corners[first:first + n].reshape(-1, 3).min(axis=0),
-                       corners[first:first + n].reshape(-1, 3).max(axis=0))
-                      for first, n in zip(starts, counts, strict=True) if n]
+            start = 0
+            for side in ring:
+                n = 2 * (len(side) - 1) + 2  # apron_rows' triangles per side
+                cuts = list(range(start, start + n - 2, 2 * APRON_PIECE)) + [start + n]
+                if len(cuts) > 2 and cuts[-1] - cuts[-2] <= 2:
+                    del cuts[-2]  # the corner alone joins the piece before it
+                for first, end in zip(cuts[:-1], cuts[1:], strict=True):
+                    points = corners[first:end].reshape(-1, 3)
+                    sides.append(((done + first) * 3, (end - first) * 3, points.min(axis=0),
+                                  points.max(axis=0)))
+                start += n
             rows_all.append(rows)
             faces_all.append(faces + np.uint32(base))
             base, done = base + len(rows), done + len(faces)
@@ -414,12 +425,16 @@ class SceneRenderer:
                 index_element_size=4)
         sides, lo, hi = self.apron[kind][2:]
         seen = np.ones(len(sides), bool) if planes is None else boxes_visible(planes, lo, hi)
-        triangles = calls = 0
-        for (first, count, _, _), shown in zip(sides, seen, strict=True):
+        runs: list[list[int]] = []  # pieces in view, those that follow each other merged
+        for (first, count, _, _), shown in zip(sides, seen.tolist(), strict=True):
             if shown:
-                vao.render(moderngl.TRIANGLES, vertices=count, first=first)
-                triangles, calls = triangles + count // 3, calls + 1
-        return triangles, calls
+                if runs and runs[-1][0] + runs[-1][1] == first:
+                    runs[-1][1] += count
+                else:
+                    runs.append([first, count])
+        for first, count in runs:
+            vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+        return sum(count for _, count in runs) // 3, len(runs)
 
     def _set_road(self, cover: np.ndarray | None, field: object | None) -> None:
         """The road cover texture (heightfield vertex grid; a 1 x 1 zero texture for none)."""

@@ -7,11 +7,14 @@ contiguous run of indices. Each chunk and level records its exact height error (
 furthest any original grid point lies from the coarser surface). Where neighbouring
 chunks sit at different levels the shared edge may leave a hairline crack, so inner
 chunk edges carry a skirt: a strip hanging below the edge, deeper than any error, that
-is hidden under the surface except through such a crack. Other meshes are chunked by
-face centroid with one level.
+is hidden under the surface except through such a crack. Neighbours at the same level
+share their edge's vertices and leave no crack, so a skirt is drawn only where the
+chunk across the edge is drawn at another level (:func:`skirt_ranges`). Other meshes are
+chunked by face centroid with one level.
 
 Indices are laid out level by level and, within a level, chunk by chunk in rows, so
-neighbouring chunks drawn at the same level merge into one draw call.
+neighbouring chunks drawn at the same level merge into one draw call; the skirts follow
+all of them, chunk by chunk and side by side.
 """
 
 from __future__ import annotations
@@ -62,9 +65,13 @@ class ChunkedTerrain:
     """Vertex rows, indices and per-chunk draw ranges of a chunked terrain.
 
     ``rows`` (N, 6) float32 position + normal; ``indices`` (I,) uint32 triangles;
-    ``lo``/``hi`` (C, 3) chunk bounds; ``first``/``count`` (C, L) index ranges per chunk
-    and level; ``errors`` (C, L) height error (m) and ``spacing`` (L,) grid spacing (m)
-    per level. A mesh terrain has L = 1.
+    ``lo``/``hi`` (C, 3) chunk bounds (skirts included); ``first``/``count`` (C, L) index
+    ranges of each chunk's surface per level; ``errors`` (C, L) height error (m) and
+    ``spacing`` (L,) grid spacing (m) per level. A mesh terrain has L = 1 and no skirts.
+    Grid terrains: ``skirt_first``/``skirt_count`` (C, L, 4) the index range of each
+    chunk's skirt per level and side (bottom, top, left, right: rows before, rows after,
+    columns before, columns after; count 0 on the terrain's outline) and ``neighbours``
+    (C, 4) the chunk across each side (-1: none).
     """
 
     rows: np.ndarray
@@ -76,6 +83,9 @@ class ChunkedTerrain:
     errors: np.ndarray
     spacing: np.ndarray
     grid: GridLayout | None = None  # where each chunk's cells lie (grid terrains only)
+    skirt_first: np.ndarray | None = None
+    skirt_count: np.ndarray | None = None
+    neighbours: np.ndarray | None = None
 
     @property
     def chunk_count(self) -> int:
@@ -169,20 +179,30 @@ def chunk_heightfield(vertices: np.ndarray, shape: tuple[int, int],
                 coarse = _coarse_heights(heights, rows, cols, ii.ravel(), jj.ravel())
                 errors[c, level] = float(np.max(np.abs(coarse - heights[ii, jj].ravel())))
             # Inner edges of this chunk (not the terrain's outline) get a skirt.
-            edges[level][c] = [line for line, inner in (
+            edges[level][c] = [line if inner else None for line, inner in (
                 (base[0, :], r0 > 0), (base[-1, :], r1 < ny - 1),
-                (base[:, 0], c0 > 0), (base[:, -1], c1 < nx - 1)) if inner]
+                (base[:, 0], c0 > 0), (base[:, -1], c1 < nx - 1))]
     errors = np.maximum.accumulate(errors, axis=1)  # a coarser level never claims less error
     depth = float(errors.max()) + 0.05
     rows_out = np.concatenate(vertex_blocks).astype("f4")
     skirt_rows, index_blocks = [], []
     first = np.zeros((n_chunks, levels), dtype=np.int64)
     count = np.zeros((n_chunks, levels), dtype=np.int64)
+    skirt_first = np.zeros((n_chunks, levels, 4), dtype=np.int64)
+    skirt_count = np.zeros((n_chunks, levels, 4), dtype=np.int64)
     cursor, next_vertex = 0, len(rows_out)
     for level in range(levels):
         for c in range(n_chunks):
-            faces = [chunk_faces[level][c]]
-            for line in edges[level][c]:
+            block = chunk_faces[level][c].reshape(-1)
+            first[c, level], count[c, level] = cursor, len(block)
+            index_blocks.append(block)
+            cursor += len(block)
+    for level in range(levels):
+        for c in range(n_chunks):
+            for side, line in enumerate(edges[level][c]):
+                skirt_first[c, level, side] = cursor
+                if line is None:
+                    continue
                 top = rows_out[line]
                 bottom = top.copy()
                 bottom[:, 2] -= depth
@@ -190,11 +210,15 @@ def chunk_heightfield(vertices: np.ndarray, shape: tuple[int, int],
                 down = next_vertex + np.arange(len(line))
                 next_vertex += len(line)
                 quads = np.stack([line[:-1], line[1:], down[1:], down[:-1]], axis=1)
-                faces.append(np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]]))
-            block = np.concatenate(faces).reshape(-1)
-            first[c, level], count[c, level] = cursor, len(block)
-            index_blocks.append(block)
-            cursor += len(block)
+                block = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]]).reshape(-1)
+                skirt_count[c, level, side] = len(block)
+                index_blocks.append(block)
+                cursor += len(block)
+    across = len(col_starts)
+    index = np.arange(n_chunks).reshape(len(row_starts), across)
+    neighbours = np.full((len(row_starts), across, 4), -1, dtype=np.int64)
+    neighbours[1:, :, 0], neighbours[:-1, :, 1] = index[:-1], index[1:]
+    neighbours[:, 1:, 2], neighbours[:, :-1, 3] = index[:, :-1], index[:, 1:]
     lo[:, 2] -= depth
     cell = max(abs(grid[0, 1, 0] - grid[0, 0, 0]), abs(grid[1, 0, 1] - grid[0, 0, 1]))
     spacing = cell * 2.0 ** np.arange(levels)
@@ -204,7 +228,26 @@ def chunk_heightfield(vertices: np.ndarray, shape: tuple[int, int],
     if np.all(np.diff(xs) > 0) and np.all(np.diff(ys) > 0):
         layout = _layout(xs, ys, level_rows, level_cols, span, first)
     return ChunkedTerrain(all_rows.astype("f4"), np.concatenate(index_blocks).astype("u4"),
-                          lo, hi, first, count, errors, spacing, layout)
+                          lo, hi, first, count, errors, spacing, layout, skirt_first,
+                          skirt_count, neighbours.reshape(n_chunks, 4))
+
+
+def skirt_ranges(chunks: ChunkedTerrain, ids: np.ndarray, levels: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Index ranges (first, count) of the skirts that chunks ``ids`` drawn at ``levels``
+    need: on each side whose neighbour is drawn too, at another level (a crack can open
+    there only). Same-level neighbours share their edge's vertices; an undrawn neighbour
+    lies outside the view, and its side with it."""
+    if chunks.neighbours is None or not len(ids):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    drawn = np.full(chunks.chunk_count, -1, np.int64)
+    drawn[ids] = levels
+    across = chunks.neighbours[ids]
+    other = np.where(across >= 0, drawn[np.maximum(across, 0)], -1)
+    need = (other >= 0) & (other != levels[:, None])
+    first = chunks.skirt_first[ids, levels][need]
+    count = chunks.skirt_count[ids, levels][need]
+    return first, count
 
 
 def _layout(xs: np.ndarray, ys: np.ndarray, level_rows: list[np.ndarray],
