@@ -23,7 +23,7 @@ for size, scale, wall in json.loads(sys.argv[1]):
                               wall_clock=wall, scale=scale)
     row = window_case(scene, tuple(size), args)
     out.append({k: row[k] for k in ("sim", "split_sim", "median", "frames", "ratio", "state",
-                                    "split")})
+                                    "split", "split_state")})
 print(json.dumps(out))
 """
 
@@ -54,3 +54,5 @@ def test_runs_at_different_frame_rates_time_the_same_simulated_frames(xvfb):
     times = [s[0] for s in wall["sim"]]
     assert 6 / 60 < times[0] <= 6 / 60 + 0.25 and times[-1] >= 18 / 60 - 1e-9
     assert all(t < 18 / 60 - 1e-9 for t in times[:-1]) and wall["ratio"] > 0
+    # The governor is free there; the per-pass split's drive holds the view where it ended.
+    assert wall["split_state"] == wall["state"]

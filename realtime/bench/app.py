@@ -14,9 +14,10 @@ scripted weave, panels and HUD on, and prints:
   with other work inflates it far less than the wall time) and the share of frames that
   rebuilt the panels;
 - a per-pass split, mean wall and CPU ms per frame, from a second run over the same
-  stretch of the drive whose passes each end in ``ctx.finish()`` (so its total is a
-  little above the plain frame time); a pass that runs on some frames only (the panels'
-  rebuild) is spread over all of them, so the passes add up to a frame.
+  stretch of the drive, the 3D view held where the first left it, whose passes each end
+  in ``ctx.finish()`` (so its total is a little above the plain frame time); a pass
+  that runs on some frames only (the panels' rebuild) is spread over all of them, so
+  the passes add up to a frame.
 
 The timed stretch is a fixed stretch of the drive whatever the frame rate: by default
 each displayed frame advances the simulation by exactly ``--frame-dt`` (1 / the target
@@ -118,7 +119,8 @@ def window_case(scene, size: tuple[int, int], args: argparse.Namespace) -> dict:
         drive = scene.tracks[0].name
     try:
         row = _timed_drive(window, scene, drive, args, split=False)
-        split = _timed_drive(window, scene, drive, args, split=True)
+        # The split's drive holds the view where the timed drive's governor left it.
+        split = _timed_drive(window, scene, drive, args, split=True, hold=row["hold"])
     finally:
         window.close()
     frame_ms = sorted(row["frame_ms"])
@@ -126,7 +128,8 @@ def window_case(scene, size: tuple[int, int], args: argparse.Namespace) -> dict:
             "p90": frame_ms[int(0.9 * (len(frame_ms) - 1))], "ratio": row["ratio"],
             "state": row["state"], "split": split["split"], "split_cpu": split["split_cpu"],
             "vehicle": drive, "cpu": row["cpu"], "rebuilds": row["rebuilds"],
-            "frames": len(frame_ms), "sim": row["sim"], "split_sim": split["sim"]}
+            "frames": len(frame_ms), "sim": row["sim"], "split_sim": split["sim"],
+            "split_state": split["state"]}
 
 
 def frame_dt(args: argparse.Namespace) -> float:
@@ -182,9 +185,11 @@ class _Stretch:
         pass
 
 
-def _timed_drive(window, scene, drive: str, args: argparse.Namespace, split: bool) -> dict:
+def _timed_drive(window, scene, drive: str, args: argparse.Namespace, split: bool,
+                 hold: tuple[float, int] | None = None) -> dict:
     """One drive from the start in ``window``: the warm-up, then the timed stretch (with
-    per-pass waits when ``split``)."""
+    per-pass waits when ``split``). ``hold``: the governor's (scale, tier index) to hold
+    instead of ``--scale``."""
     from realtime.app.input import ControlScript
     from realtime.app.loop import App
 
@@ -194,9 +199,11 @@ def _timed_drive(window, scene, drive: str, args: argparse.Namespace, split: boo
         scaled = getattr(app, "scaled", None)  # absent: a build before the governor
         if scaled is not None and args.target_fps:
             scaled.governor.set_target_fps(args.target_fps)
-        if scaled is not None and args.scale:
+        if scaled is not None and (args.scale or hold):
             governor = scaled.governor
-            governor.scale = governor.min_scale = min(max(args.scale, 0.5), 1.0)
+            scale, tier = hold or (min(max(args.scale, 0.5), 1.0), governor.tier_index)
+            governor.scale = governor.min_scale = scale
+            governor.tier_index = tier
             governor.frame = lambda ms: False  # held: neither scale nor tier moves
         stretch = app.trace = _Stretch(app, args, dt, split)
         app.run(fixed_frame_dt=None if args.wall_clock else dt)
@@ -210,8 +217,10 @@ def _timed_drive(window, scene, drive: str, args: argparse.Namespace, split: boo
         n = len(stamps) - 1
         wall = stamps[-1][0] - stamps[0][0]
         state = scaled.describe() if scaled is not None else f"{size_of(window)} -"
+        held = (scaled.governor.scale, scaled.governor.tier_index) if scaled is not None \
+            else None
         return {"frame_ms": [(stamps[i + 1][0] - stamps[i][0]) * 1000.0 for i in range(n)],
-                "sim": sim, "state": state,
+                "sim": sim, "state": state, "hold": held,
                 "cpu": (stamps[-1][1] - stamps[0][1]) * 1000.0 / n,
                 "rebuilds": (stamps[-1][2] - stamps[0][2]) / n,
                 "ratio": (sim[-1][0] - stretch.sim0) / wall if args.wall_clock else None,
