@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 CHUNK_CELLS = 32  # grid cells per chunk side (a multiple of the coarsest stride)
-LEVELS = 4  # strides 1, 2, 4, 8
+LEVELS = 5  # strides 1, 2, 4, 8, 16
 MESH_CHUNK_M = 32.0  # chunk size for terrains that are not a grid
 
 
