@@ -203,7 +203,7 @@ def test_skirts_are_drawn_only_between_neighbours_at_other_levels_and_no_crack_s
     mesh: TerrainMesh = renderer.terrain
     chunks = mesh.chunks
     view = View((-95.0, -95.0, 9.0), (40.0, 40.0, -2.0), fov_deg=60.0)
-    select, ranges = mesh.select, mesh.ranges
+    select, skirts = mesh.select, mesh.skirt_indices
     try:
         # Which sides get a skirt, on a made-up choice of levels with one chunk undrawn.
         ids = np.arange(chunks.chunk_count)[1:]
@@ -216,6 +216,11 @@ def test_skirts_are_drawn_only_between_neighbours_at_other_levels_and_no_crack_s
                     want.add((int(chunks.skirt_first[c, level, side]),
                               int(chunks.skirt_count[c, level, side])))
         assert set(zip(first.tolist(), count.tolist(), strict=True)) == want and want
+        # Gathered for one draw call: the same indices, the same array while the choice holds.
+        gathered = skirts(ids, levels)
+        assert np.array_equal(gathered, np.concatenate([chunks.indices[f:f + n] for f, n in
+                                                        zip(first, count, strict=True)]))
+        assert skirts(ids, levels) is gathered
         # The software tier's levels in this view: every level shows.
         renderer.draw_vehicles = False
         renderer.apply_tier(tier_named("software"))
@@ -228,21 +233,19 @@ def test_skirts_are_drawn_only_between_neighbours_at_other_levels_and_no_crack_s
 
         def every_skirt(ids, levels):
             sides = chunks.neighbours[ids] >= 0
-            extra = [(int(f), int(n)) for f, n in zip(chunks.skirt_first[ids, levels][sides],
-                                                      chunks.skirt_count[ids, levels][sides],
-                                                      strict=True)]
-            return sorted(ranges(ids, levels) + extra)
+            return np.concatenate([chunks.indices[f:f + n] for f, n in zip(
+                chunks.skirt_first[ids, levels][sides], chunks.skirt_count[ids, levels][sides],
+                strict=True)])
 
         def no_skirt(ids, levels):
-            return [(int(f), int(n)) for f, n in zip(chunks.first[ids, levels],
-                                                     chunks.count[ids, levels], strict=True)]
+            return np.zeros(0, np.uint32)
 
         images = {}
-        for name, pick in (("needed", ranges), ("every", every_skirt), ("none", no_skirt)):
-            mesh.ranges = pick
+        for name, pick in (("needed", skirts), ("every", every_skirt), ("none", no_skirt)):
+            mesh.skirt_indices = pick
             renderer.render(view, target.fbo, (480, 270))
             images[name] = target.read().astype(int)
-        mesh.ranges = ranges
+        mesh.skirt_indices = skirts
         sky = {name: image[..., 2] > image[..., 1] + 4 for name, image in images.items()}
 
         def cracks(name):  # sky under ground: a crack (a silhouette has sky above it)
@@ -252,7 +255,7 @@ def test_skirts_are_drawn_only_between_neighbours_at_other_levels_and_no_crack_s
         assert cracks("needed") <= cracks("every")
         assert np.abs(images["needed"] - images["every"]).max(axis=2).mean() < 0.05
     finally:
-        mesh.ranges = ranges
+        mesh.skirt_indices = skirts
         target.release()
         renderer.release()
 

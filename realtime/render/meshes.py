@@ -287,9 +287,10 @@ class TerrainMesh:
         self.bounds = (np.asarray(vertices).min(axis=0), np.asarray(vertices).max(axis=0))
         self._level_errors: dict[tuple[float, float], np.ndarray] = {}  # ``level_error``
         self.vao = self._vao(program)
-        # Indices gathered per frame (``draw_indices``) and a vertex array on them.
-        self.patch_ibo = ctx.buffer(reserve=64 * 1024, dynamic=True)
-        self._patch_vao: tuple[moderngl.Program, moderngl.VertexArray] | None = None
+        # Indices gathered per frame (``draw_indices``), per use: a buffer, the array last
+        # written to it, and a vertex array on it for one program.
+        self._gathered: dict[str, list] = {}
+        self._skirts: tuple[np.ndarray, np.ndarray] | None = None  # ``skirt_indices``
 
     def _vao(self, program: moderngl.Program,
              ibo: moderngl.Buffer | None = None) -> moderngl.VertexArray:
@@ -331,15 +332,10 @@ class TerrainMesh:
         return ids, select_levels(self.level_error(cell_px, error_px)[ids], ppm, 1.0)
 
     def ranges(self, ids: np.ndarray, levels: np.ndarray) -> list[tuple[int, int]]:
-        """Index ranges (first, count) for chunks at levels, with the skirts their
-        neighbours' levels call for (``terrain_chunks.skirt_ranges``), touching ranges
-        merged."""
+        """Index ranges (first, count) of the surfaces of chunks at levels, touching ranges
+        merged (the skirts: ``skirt_indices``)."""
         first = self.chunks.first[ids, levels]
         count = self.chunks.count[ids, levels]
-        skirt_first, skirt_count = skirt_ranges(self.chunks, ids, levels)
-        if len(skirt_first):
-            first = np.concatenate([first, skirt_first])
-            count = np.concatenate([count, skirt_count])
         order = np.argsort(first, kind="stable")
         merged: list[list[int]] = []
         for f, n in zip(first[order].tolist(), count[order].tolist(), strict=True):
@@ -348,6 +344,24 @@ class TerrainMesh:
             else:
                 merged.append([f, n])
         return [(f, n) for f, n in merged]
+
+    def skirt_indices(self, ids: np.ndarray, levels: np.ndarray) -> np.ndarray:
+        """The indices (flat) of the skirts that chunks ``ids`` at ``levels`` need (those
+        beside a neighbour drawn at another level, ``terrain_chunks.skirt_ranges``),
+        gathered for one draw call (a few dozen short ranges cost a software rasteriser
+        more in calls than in triangles). The same array while the choice holds, so
+        ``draw_indices`` need not write it again."""
+        first, count = skirt_ranges(self.chunks, ids, levels)
+        held = self._skirts
+        if held is not None and np.array_equal(held[0], first):
+            return held[1]
+        if len(first):
+            index = np.repeat(first - np.cumsum(count) + count, count) + np.arange(count.sum())
+            indices = self.chunks.indices[index]
+        else:
+            indices = np.zeros(0, np.uint32)
+        self._skirts = (first, indices)
+        return indices
 
     def cell_indices(self, ids: np.ndarray, levels: np.ndarray,
                      rects: np.ndarray) -> np.ndarray | None:
@@ -376,7 +390,10 @@ class TerrainMesh:
         """Draw what the camera sees (through ``vao``, another program on this mesh's
         buffers, if given); returns (triangles drawn, draw calls)."""
         ids, levels = self.select(planes, eye, fov_deg, height_px)
-        return self.draw_ranges(self.ranges(ids, levels), vao)
+        triangles, calls = self.draw_ranges(self.ranges(ids, levels), vao)
+        more, more_calls = self.draw_indices(self.skirt_indices(ids, levels),
+                                             (vao or self.vao).program, "skirts")
+        return triangles + more, calls + more_calls
 
     def draw_ranges(self, ranges: list[tuple[int, int]],
                     vao: moderngl.VertexArray | None = None) -> tuple[int, int]:
@@ -388,25 +405,38 @@ class TerrainMesh:
             triangles += count // 3
         return triangles, len(ranges)
 
-    def draw_indices(self, indices: np.ndarray, program: moderngl.Program) -> tuple[int, int]:
-        """Draw triangles given by their indices (from ``cell_indices``) with ``program``;
-        returns (triangles drawn, draw calls)."""
+    def draw_indices(self, indices: np.ndarray, program: moderngl.Program,
+                     use: str = "patches") -> tuple[int, int]:
+        """Draw triangles given by their indices (from ``cell_indices`` or
+        ``skirt_indices``) with ``program``, through the buffer kept for ``use`` (written
+        only when ``indices`` is another array than last time); returns (triangles drawn,
+        draw calls)."""
         if not len(indices):
             return 0, 0
-        data = np.ascontiguousarray(indices, np.uint32).tobytes()
-        if len(data) > self.patch_ibo.size:
-            self.patch_ibo.orphan(max(len(data), 2 * self.patch_ibo.size))
-        self.patch_ibo.write(data)
-        if self._patch_vao is None or self._patch_vao[0] is not program:
-            if self._patch_vao is not None:
-                self._patch_vao[1].release()
-            self._patch_vao = (program, self._vao(program, self.patch_ibo))
-        self._patch_vao[1].render(moderngl.TRIANGLES, vertices=len(indices))
+        held = self._gathered.get(use)
+        if held is None:
+            held = self._gathered[use] = [self.ctx.buffer(reserve=64 * 1024, dynamic=True),
+                                          None, None]
+        ibo = held[0]
+        if held[1] is not indices:
+            data = np.ascontiguousarray(indices, np.uint32).tobytes()
+            if len(data) > ibo.size:
+                ibo.orphan(max(len(data), 2 * ibo.size))
+            ibo.write(data)
+            held[1] = indices
+        if held[2] is None or held[2][0] is not program:
+            if held[2] is not None:
+                held[2][1].release()
+            held[2] = (program, self._vao(program, ibo))
+        held[2][1].render(moderngl.TRIANGLES, vertices=len(indices))
         return len(indices) // 3, 1
 
     def release(self) -> None:
-        if self._patch_vao is not None:
-            self._patch_vao[1].release()
-        for obj in (self.vao, self.vbo, self.ibo, self.patch_ibo):
+        for ibo, _, vao in self._gathered.values():
+            if vao is not None:
+                vao[1].release()
+            ibo.release()
+        self._gathered.clear()
+        for obj in (self.vao, self.vbo, self.ibo):
             obj.release()
 

@@ -778,6 +778,9 @@ class SceneRenderer:
                       u_road_origin=self.road_origin, u_road_extent=self.road_extent,
                       u_road_color=look.road, u_road_edge_color=look.road_edge)
             triangles, calls = self.terrain.draw_ranges(ranges)
+            skirts, skirt_calls = self.terrain.draw_indices(
+                self.terrain.skirt_indices(ids, levels), self.shaders.get("terrain"), "skirts")
+            triangles, calls = triangles + skirts, calls + skirt_calls
             apron, apron_calls = self._draw_apron("terrain", camera_planes)
             triangles, calls = triangles + apron, calls + apron_calls
         stats["terrain_triangles"] += triangles
@@ -881,13 +884,20 @@ class SceneRenderer:
         vaos = self.terrain_fast_vaos
         rects = self.shadow_rects(self.shadow_texel_m) if self.shadow_patches else None
         patches = None if rects is None else self.terrain.cell_indices(ids, levels, rects)
+        skirts = self.terrain.skirt_indices(ids, levels)
         if patches is None:  # not a grid terrain, or patches off: the shadow tap everywhere
             triangles, calls = self.terrain.draw_ranges(ranges, vaos["terrain_fast"])
+            more, more_calls = self.terrain.draw_indices(
+                skirts, self.shaders.get("terrain_fast"), "skirts")
             apron, apron_calls = self._draw_apron("terrain_fast", planes)
-            return triangles + apron, calls + apron_calls
+            return triangles + more + apron, calls + more_calls + apron_calls
         triangles, calls = self.terrain.draw_indices(patches, self.shaders.get("terrain_fast"))
         self.stats["terrain_shadow_triangles"] += triangles
         more, more_calls = self.terrain.draw_ranges(ranges, vaos["terrain_sunlit"])
+        # Skirts show only through cracks, a pixel wide: sunlit there.
+        skirt, skirt_calls = self.terrain.draw_indices(
+            skirts, self.shaders.get("terrain_sunlit"), "skirts")
+        more, more_calls = more + skirt, more_calls + skirt_calls
         # The ground beyond the edge takes the shadow tap where a shadow may leave the terrain.
         lo, hi = self.terrain.bounds[0][:2], self.terrain.bounds[1][:2]
         outside = bool(len(rects)) and bool(np.any((rects[:, :2] < lo) | (rects[:, 2:] > hi)))
