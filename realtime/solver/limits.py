@@ -757,12 +757,14 @@ def _load_window(frm: np.ndarray, out: np.ndarray, snap: np.ndarray, a: int, b: 
 
 
 @njit(cache=True, inline="always")
-def _window_target(frm: np.ndarray, out: np.ndarray, on: np.ndarray, snap: np.ndarray, b: int,
+def _window_target(frm: np.ndarray, out: np.ndarray, snap: np.ndarray, b: int,
                    wb: float, table: np.ndarray, n: int, stops: np.ndarray,
                    state: np.ndarray, target: np.ndarray) -> bool:
     """Where the car must be at the window's end b: at rest on its run's stop where the
-    tracker rests there (returns True), else the intent's state at b."""
-    if not on[b] and not _moving(out, b):
+    tracker rests there (returns True; also where it rests there on the intent, so the
+    refined motion too must come to rest, not crawl the last millimetres), else the
+    intent's state at b."""
+    if not _moving(out, b):
         run = int(snap[b, ZS_RUN])
         px, py, ph, _, _, _, _ = _lookup(table, n, stops[run + 1], state)
         target[Q_X], target[Q_Y] = px, py
@@ -867,7 +869,7 @@ def _try_window(frm: np.ndarray, a: int, b: int, cusp: int, lim: np.ndarray,
     steps = b - a
     state[ZS_HINT] = 0
     _load_window(frm, out, snap, a, b, cusp, lim, table, n, stops, dt, state, zs, us, q)
-    stop = _window_target(frm, out, on, snap, b, lim[L_WHEELBASE], table, n, stops, state,
+    stop = _window_target(frm, out, snap, b, lim[L_WHEELBASE], table, n, stops, state,
                           target)
     weight = STOP_WEIGHT if stop else REJOIN_WEIGHT
     if _largest_error(zs, q, steps) <= SKIP_ERROR:
