@@ -31,7 +31,7 @@ print(json.dumps(out))
 def _cases(xvfb: str, cases: list) -> list[dict]:
     env = dict(os.environ, DISPLAY=xvfb)
     proc = subprocess.run([sys.executable, "-c", CASE, json.dumps(cases)], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=600)
+                          capture_output=True, text=True, timeout=1500)  # (may compile)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
