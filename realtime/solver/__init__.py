@@ -28,7 +28,7 @@ from realtime.solver.report import key_report_kernel
 from realtime.solver.rigarrays import RigArrays
 from realtime.solver.secondary import secondary_angles
 from realtime.solver.wheels import ackermann
-from realtime.solver.zerocache import zero_rig
+from realtime.solver.zerocache import key_digests, zero_rig
 
 __all__ = ["Motion", "pose_from_state", "pose_from_trajectory", "settle_report", "solve",
            "solve_many"]
@@ -287,13 +287,13 @@ def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, 
     block = long if long is not None else intent_block(keys_list, np.arange(count) / fps, coast)
     reference = reference_table(block, limits, dt)
     short = _cut(block, count)
-    if long is None or _zero_rig_of(short, reference, limits, dt, [last])[2][0] < count:
-        out, flags, settled = _zero_rig_of(short, reference, limits, dt)
+    if long is None or _zero_rig_of(short, reference, limits, fps, coast, [last])[2][0] < count:
+        out, flags, settled = _zero_rig_of(short, reference, limits, fps, coast)
         if settled.max() < count:
             return np.arange(count) / fps, short, out, flags, settled
     if long is None:
         long = intent_block(keys_list, np.arange(cap) / fps, coast)
-    out, flags, settled = _zero_rig_of(long, reference, limits, dt)
+    out, flags, settled = _zero_rig_of(long, reference, limits, fps, coast)
     return np.arange(cap) / fps, long, out, flags, settled
 
 
@@ -309,16 +309,23 @@ def _intent_ends(keys_list: Sequence[Keys], coast: np.ndarray) -> np.ndarray:
     return ends
 
 
-def _zero_rig_of(block: IntentBlock, reference: np.ndarray, limits: np.ndarray, dt: float,
-                 pick: list[int] | None = None) -> tuple:
+def _zero_rig_of(block: IntentBlock, reference: np.ndarray, limits: np.ndarray, fps: float,
+                 coast: np.ndarray, pick: list[int] | None = None) -> tuple:
     """:func:`~realtime.solver.zerocache.zero_rig` over the block's frames, for the vehicles
-    ``pick`` (default: all)."""
+    ``pick`` (default: all). The block (over ``arange(F) / fps``) and the reference are
+    computed from the packed keys, ``coast`` and ``limits`` alone, so the cache hashes those
+    (:func:`~realtime.solver.zerocache.key_digests`) instead of the arrays."""
+    dt = 1.0 / fps
+    frames = block.frames.shape[2]
     if pick is None:
+        digests = key_digests(block.keys, block.key_input_count, coast, fps, frames, limits)
         return zero_rig(dt, block.frames, reference, block.table_count, block.run_start,
-                        block.run_direction, block.run_rests, limits)
+                        block.run_direction, block.run_rests, limits, digests=digests)
+    digests = key_digests(block.keys[pick], block.key_input_count[pick], coast[pick], fps,
+                          frames, limits[pick])
     return zero_rig(dt, block.frames[pick], reference[pick], block.table_count[pick],
                     block.run_start[pick], block.run_direction[pick], block.run_rests[pick],
-                    limits[pick])
+                    limits[pick], digests=digests)
 
 
 def _cut(block: IntentBlock, frames: int) -> IntentBlock:

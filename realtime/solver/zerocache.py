@@ -8,12 +8,18 @@ the limits alone, an undo), so the answers of the last ``CAPACITY`` vehicles are
 keyed by a digest of everything the kernel reads; only the vehicles not among them go
 through :func:`realtime.solver.limits.integrate_zero_rig`, shared out over the machine's
 cores (the kernel releases the GIL, and every vehicle is independent).
+
+The digest is of the kernel's arrays (about 88 KB a vehicle at 300 frames) unless the
+caller gives one per vehicle of what those arrays are computed from (:func:`key_digests`:
+its packed keys, coast deceleration, frame rate, frame count and limits row, a few hundred
+bytes), as :func:`realtime.solver.solve_many` does.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import struct
 import threading
 from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
@@ -56,10 +62,33 @@ def _integrate(dt: float, pick: np.ndarray, intent: np.ndarray, reference: np.nd
     return out, flags, settled
 
 
+def key_digests(keys: np.ndarray, key_input_count: np.ndarray, coast: np.ndarray, fps: float,
+                frames: int, limits: np.ndarray) -> list[bytes]:
+    """Per vehicle, a digest of what its zero rig (less the iteration count) is computed
+    from: its packed keys (V, K, C) as the intent kernel leaves them (every row, the spare
+    and the run-out key included), the keys given, its coast deceleration, the frame rate
+    and frame count of the time grid ``arange(frames) / fps``, and its limits row. The
+    shapes are in it too, so two different inputs never give the same bytes to hash."""
+    keys = np.ascontiguousarray(keys, dtype=np.float64)
+    limits = np.ascontiguousarray(limits, dtype=np.float64)
+    counts = np.asarray(key_input_count, dtype=np.int64)
+    coast = np.asarray(coast, dtype=np.float64)
+    head = struct.pack("<d4q", float(fps), int(frames), keys.shape[1], keys.shape[2],
+                       limits.shape[1])
+    digests = []
+    for i in range(keys.shape[0]):
+        h = hashlib.blake2b(head, digest_size=20, person=b"zero-rig keys")
+        h.update(struct.pack("<qd", int(counts[i]), float(coast[i])))
+        h.update(keys[i].tobytes())
+        h.update(limits[i].tobytes())
+        digests.append(h.digest())
+    return digests
+
+
 def _digest(dt: float, i: int, intent: np.ndarray, reference: np.ndarray, table_n: np.ndarray,
             stops: np.ndarray, run_dir: np.ndarray, run_rests: np.ndarray,
             limits: np.ndarray, iterations: int) -> bytes:
-    h = hashlib.blake2b(digest_size=20)
+    h = hashlib.blake2b(digest_size=20, person=b"zero-rig arrays")
     h.update(np.array([dt, iterations, intent.shape[2], table_n[i]], dtype=np.float64).tobytes())
     for part in (intent[i], reference[i, :, : int(table_n[i])], stops[i], run_dir[i],
                  run_rests[i], limits[i]):
@@ -69,15 +98,26 @@ def _digest(dt: float, i: int, intent: np.ndarray, reference: np.ndarray, table_
 
 def zero_rig(dt: float, intent: np.ndarray, reference: np.ndarray, table_n: np.ndarray,
              stops: np.ndarray, run_dir: np.ndarray, run_rests: np.ndarray, limits: np.ndarray,
-             iterations: int = ITERATIONS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+             iterations: int = ITERATIONS, digests: list[bytes] | None = None,
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(out, flags, settled)`` of :func:`~realtime.solver.limits.integrate_zero_rig` for
-    every vehicle, computing only those not solved before with the same inputs."""
+    every vehicle, computing only those not solved before with the same inputs.
+
+    ``digests`` (per vehicle, from :func:`key_digests`): what the arrays were computed
+    from, in place of a digest of the arrays themselves; the caller vouches that equal
+    digests mean equal arrays."""
     v, frames = intent.shape[0], intent.shape[2]
     out = np.zeros((v, ZERO_ROWS, frames))
     flags = np.zeros((v, frames), dtype=np.int64)
     settled = np.zeros(v, dtype=np.int64)
-    keys = [_digest(dt, i, intent, reference, table_n, stops, run_dir, run_rests, limits,
-                    iterations) for i in range(v)]
+    if digests is None:
+        keys = [_digest(dt, i, intent, reference, table_n, stops, run_dir, run_rests, limits,
+                        iterations) for i in range(v)]
+    else:
+        if len(digests) != v:
+            raise ValueError(f"{len(digests)} digests for {v} vehicles")
+        tail = struct.pack("<dq", dt, int(iterations))
+        keys = [d + tail for d in digests]
     missing = []
     with _lock:
         for i, key in enumerate(keys):
