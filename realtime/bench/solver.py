@@ -3,9 +3,13 @@
 Each vehicle drives 300 frames at 24 fps (the thesis's 12.5 s "Chase!" shot) through a
 hairpin tighter than its steering allows, with speed, acceleration and steering-rate
 limits, on flat ground. Prints the median ms per call and the ratio to the thesis's
-0.41 s per vehicle per 300 frames. ``--split`` adds where the largest size's call spends
-its CPU time, stage by stage: the zero-rig kernel's on every thread, the zero-rig cache's
-around it, and the other stages (on the calling thread).
+0.41 s per vehicle per 300 frames. The vehicles run late (the keys ask more than the rigs
+can do), so their zero rig runs on past the 300 frames until each rests, as in any solve
+(a range is always a stretch of the same motion), and the answer is cut to 300 frames: the
+ratio to the thesis counts those extra zero-rig frames against us. ``--split`` adds where
+the largest size's call spends its CPU time, stage by stage: the zero-rig kernel's on
+every thread, the zero-rig cache's around it, and the other stages (on the calling
+thread).
 """
 
 from __future__ import annotations
@@ -169,6 +173,8 @@ def run(args: argparse.Namespace) -> int:
     sizes = [int(s) for s in args.sizes.split(",")]
     print(f"solver: {FRAMES} frames at {FPS:g} fps, every vehicle's limits binding; "
           f"median of {args.repeats} calls")
+    print("(the vehicles run late: their zero rig runs on past the range until each rests, "
+          "as in every solve, and the answer is cut to the range)")
     print(f"load average {os.getloadavg()[0]:.2f} (other work on the machine slows every row)")
     print(f"{'vehicles':>8} {'median ms':>10} {'fastest ms':>11} {'ms/vehicle':>11} "
           f"{'vs thesis':>10}")
