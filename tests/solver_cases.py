@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import replace
+
+import numpy as np
 
 from realtime.model.rig import Dimensions, Limits, Rig, Secondary
 from realtime.model.take import DriverKey as K
@@ -62,3 +65,15 @@ LEFT_CIRCLE = tuple(  # constant-speed left circle of radius 20 m about (-20, 0)
 
 def with_secondary(rig: Rig, **changes) -> Rig:
     return replace(rig, secondary=replace(rig.secondary or Secondary(), **changes))
+
+
+def assert_same_motions(got, want) -> None:
+    """Every field of every motion equal, arrays bit for bit."""
+    assert len(got) == len(want)
+    for a, b in zip(got, want, strict=True):
+        for f in dataclasses.fields(a):
+            x, y = getattr(a, f.name), getattr(b, f.name)
+            if isinstance(x, np.ndarray):
+                assert x.shape == y.shape and np.array_equal(x, y), (a.name, f.name)
+            else:
+                assert x == y, (a.name, f.name)

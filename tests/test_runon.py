@@ -9,7 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from solver_cases import GENTLE, HAIRPIN, ROOMY, SEDAN
+from solver_cases import GENTLE, HAIRPIN, ROOMY, SEDAN, assert_same_motions
 
 import realtime.solver as solver
 from realtime.bench.limits_cases import scenario
@@ -37,17 +37,6 @@ def _plain_zero_rig(keys_list, arrays, limits, fps, count, cap):
     if answer[4].max() >= count:
         answer = over(cap)
     return answer
-
-
-def _assert_same_motions(got, want) -> None:
-    assert len(got) == len(want)
-    for a, b in zip(got, want, strict=True):
-        for f in dataclasses.fields(a):
-            x, y = getattr(a, f.name), getattr(b, f.name)
-            if isinstance(x, np.ndarray):
-                assert x.shape == y.shape and np.array_equal(x, y), (a.name, f.name)
-            else:
-                assert x == y, (a.name, f.name)
 
 
 def _solve_both(rigs, takes, monkeypatch, frames=None) -> tuple[list, list]:
@@ -134,7 +123,7 @@ def test_the_run_on_gives_the_plain_way_s_motions(case, monkeypatch) -> None:
     last = max(k[-1].t for k in takes)
     ran_on = got[0].frame_count > int(last * FPS) + 1
     assert ran_on == (case not in ("on_time", "looks_late", "range_asked"))
-    _assert_same_motions(got, want)
+    assert_same_motions(got, want)
 
 
 RANGE_CASES = [("hairpin", 0.8), ("hairpin", 0.9), ("parking", 1.2), ("slalom", 1.0),

@@ -4,13 +4,12 @@ remembered answer is the one computed, and any one of those changed is a fresh a
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from dataclasses import replace
 
 import numpy as np
 import pytest
-from solver_cases import GENTLE, HAIRPIN, ROOMY, SEDAN
+from solver_cases import GENTLE, HAIRPIN, ROOMY, SEDAN, assert_same_motions
 
 import realtime.solver as solver
 from realtime.solver import zerocache
@@ -18,17 +17,6 @@ from realtime.solver.intent import pack_keys
 
 FPS = 24.0
 GENTLE_BESIDE = tuple(replace(k, x=k.x + 30.0) for k in GENTLE[:3])
-
-
-def _same(got, want) -> None:
-    assert len(got) == len(want)
-    for a, b in zip(got, want, strict=True):
-        for f in dataclasses.fields(a):
-            x, y = getattr(a, f.name), getattr(b, f.name)
-            if isinstance(x, np.ndarray):
-                assert x.shape == y.shape and np.array_equal(x, y), (a.name, f.name)
-            else:
-                assert x == y, (a.name, f.name)
 
 
 @pytest.fixture
@@ -55,8 +43,8 @@ def test_a_remembered_answer_is_the_one_computed(integrated) -> None:
     assert sum(integrated) == 0  # every zero rig remembered
     zerocache.forget()
     fresh = solver.solve_many(rigs, takes, fps=FPS)
-    _same(again, first)
-    _same(fresh, first)
+    assert_same_motions(again, first)
+    assert_same_motions(fresh, first)
     # one vehicle changed: only its zero rig is computed again
     moved = (*GENTLE_BESIDE[:2], replace(GENTLE_BESIDE[2], x=GENTLE_BESIDE[2].x + 1.0))
     solver.solve_many(rigs, takes, fps=FPS)
@@ -102,7 +90,7 @@ def test_any_input_changed_is_a_fresh_answer(name, monkeypatch) -> None:
     after_base = solver.solve_many(**args)
     zerocache.forget()
     fresh = solver.solve_many(**args)
-    _same(after_base, fresh)
+    assert_same_motions(after_base, fresh)
     changed = after_base[0]
     assert (changed.zero_xy.shape != base[0].zero_xy.shape
             or not np.array_equal(changed.zero_xy, base[0].zero_xy)
