@@ -319,17 +319,12 @@ def _zero_rig_of(block: IntentBlock, reference: np.ndarray, limits: np.ndarray, 
     ``pick`` (default: all). The block (over ``arange(F) / fps``) and the reference are
     computed from the packed keys, ``coast`` and ``limits`` alone, so the cache hashes those
     (:func:`~realtime.solver.zerocache.key_digests`) instead of the arrays."""
-    dt = 1.0 / fps
-    frames = block.frames.shape[2]
-    if pick is None:
-        digests = key_digests(block.keys, block.key_input_count, coast, fps, frames, limits)
-        return zero_rig(dt, block.frames, reference, block.table_count, block.run_start,
-                        block.run_direction, block.run_rests, limits, digests=digests)
-    digests = key_digests(block.keys[pick], block.key_input_count[pick], coast[pick], fps,
-                          frames, limits[pick])
-    return zero_rig(dt, block.frames[pick], reference[pick], block.table_count[pick],
-                    block.run_start[pick], block.run_direction[pick], block.run_rests[pick],
-                    limits[pick], digests=digests)
+    i = slice(None) if pick is None else pick
+    digests = key_digests(block.keys[i], block.key_input_count[i], coast[i], fps,
+                          block.frames.shape[2], limits[i])
+    return zero_rig(1.0 / fps, block.frames[i], reference[i], block.table_count[i],
+                    block.run_start[i], block.run_direction[i], block.run_rests[i], limits[i],
+                    digests=digests)
 
 
 def _cut(block: IntentBlock, frames: int) -> IntentBlock:
