@@ -14,6 +14,7 @@ import re
 import sys
 
 from realtime.errors import RealtimeError
+from realtime.heap import keep_freed_memory
 
 COMMANDS = {
     "solve": "solve a scene and print a summary per vehicle; write per-frame CSV",
@@ -55,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or (argv[0] not in known and argv[0] not in ("-h", "--help")):
         argv = ["app", *argv]
     args = build_parser().parse_args(join_axis_values(argv))
+    keep_freed_memory()  # every solve reuses the memory the last one freed
     try:
         code = int(_module(args.command).run(args) or 0)
         sys.stdout.flush()
