@@ -8,11 +8,15 @@ layout(triangle_strip, max_vertices = 4) out;
 
 uniform vec2 u_viewport;      // pixels
 uniform float u_width;        // pixels
-uniform float u_depth_bias;   // pulls lines towards the camera in NDC depth
+// The projection's clip-depth constant (-2 far near / (far - near)): a point pulled a
+// fraction r of its distance towards the eye has its clip z moved by u_depth_c r / (1 - r)
+// at the same clip w, so it stays where it is on screen.
+uniform float u_depth_c;
 
 in vec4 g_color[];
 in vec4 g_tangent[];
 in float g_joint[];
+in float g_pull[];
 out vec4 f_line_color;
 out float f_across;
 
@@ -33,11 +37,18 @@ void main() {
     vec4 a = gl_in[0].gl_Position;
     vec4 b = gl_in[1].gl_Position;
     float joint_a = g_joint[0], joint_b = g_joint[1];
+    float pull_a = g_pull[0], pull_b = g_pull[1];
     // Clip against the near plane so segments behind the camera do not explode.
     float near_a = a.z + a.w, near_b = b.z + b.w;
     if (near_a < 0.0 && near_b < 0.0) return;
-    if (near_a < 0.0) { a = mix(a, b, near_a / (near_a - near_b)); joint_a = 0.0; }
-    if (near_b < 0.0) { b = mix(b, a, near_b / (near_b - near_a)); joint_b = 0.0; }
+    if (near_a < 0.0) {
+        float t = near_a / (near_a - near_b);
+        a = mix(a, b, t); pull_a = mix(pull_a, pull_b, t); joint_a = 0.0;
+    }
+    if (near_b < 0.0) {
+        float t = near_b / (near_b - near_a);
+        b = mix(b, a, t); pull_b = mix(pull_b, pull_a, t); joint_b = 0.0;
+    }
     vec2 half_vp = u_viewport * 0.5;
     vec2 sa = a.xy / a.w * half_vp;
     vec2 sb = b.xy / b.w * half_vp;
@@ -54,7 +65,8 @@ void main() {
     vec2 right_a = ta == vec2(0.0) ? -normal - ext : -vec2(-ta.y, ta.x) * half_width;
     vec2 left_b = tb == vec2(0.0) ? normal + ext : vec2(-tb.y, tb.x) * half_width;
     vec2 right_b = tb == vec2(0.0) ? -normal + ext : -vec2(-tb.y, tb.x) * half_width;
-    float bias_a = u_depth_bias * a.w, bias_b = u_depth_bias * b.w;
+    float bias_a = -u_depth_c * pull_a / (1.0 - pull_a);
+    float bias_b = -u_depth_c * pull_b / (1.0 - pull_b);
     f_line_color = g_color[0]; f_across = 1.0;
     gl_Position = vec4(a.xy + left_a / half_vp * a.w, a.z - bias_a, a.w); EmitVertex();
     f_line_color = g_color[0]; f_across = -1.0;

@@ -64,8 +64,8 @@ def test_render_is_not_blank_and_identical_twice(gl, view):
 
 
 def test_vehicle_is_where_the_solver_puts_it(gl, view):
-    """(Without the path overlays: their depth bias draws a path over the car from afar.)"""
-    view.refresh_overlays(show_paths=False, show_keys=False)
+    """With the paths drawn: the one under the car (pulled towards the camera so that the
+    ground does not hide it) stays under it."""
     frame = 48
     image, depth = render(gl, view, frame)
     mask = vehicle_mask(depth, ground_only(gl, view, frame))

@@ -5,6 +5,7 @@ off screen are culled and small ones get fewer segments."""
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -267,5 +268,52 @@ def test_all_layers_culled_at_once_draw_what_each_culled_alone_draws(gl):
                         assert np.array_equal(batch.drawn[:batch.count], drawn[name][1])
                 assert together == alone
                 assert together["line_chunks_drawn"] > 0
+    finally:
+        sv.release()
+
+
+def test_a_path_on_hills_seen_at_a_grazing_angle_is_not_hidden_by_the_ground(gl):
+    """A low camera over the default scene's hills, looking along the first vehicle's path:
+    every path point in view that no nearer hill hides is drawn. (The lines are pulled
+    towards the camera only a little where it looks down, so that a car hides the path
+    under it, test_render.py; here the ground nearly lies along the view ray.)"""
+    scene = load_scene(Path(__file__).resolve().parents[1] / "scenes" / "default")
+    sv = SceneView(gl, scene, solve_scene(scene), shadow_size=256)
+    try:
+        sv.renderer.draw_vehicles = False
+        motion = sv.motions[0]
+        z = overlays.ground_z(motion) + overlays.LIFT
+        pts = np.c_[motion.zero_xy, z]
+        eye = pts[0] + np.array([0.0, 0.0, 1.8])
+        view = View(tuple(eye), tuple(pts[min(60, len(pts) - 1)]), fov_deg=50.0)
+        target = OffscreenTarget(gl, W, H, samples=0)
+        try:
+            sv.draw(30, view, target.fbo, (W, H))
+            lit = target.read()[..., :3].astype(float)
+            for name in sv.renderer.line_layers:
+                sv.renderer.set_lines(name, np.zeros((0, 2, 3)), np.zeros((0, 2, 4)))
+            sv.draw(30, view, target.fbo, (W, H))
+            bare, depth = target.read()[..., :3].astype(float), target.read_depth()
+        finally:
+            target.release()
+        (px, py), ndc = view.project(pts, W, H)[0].T, view.project(pts, W, H)[1]
+        ahead = ((pts - eye) @ (np.asarray(view.target) - eye)) > 0
+        inside = ahead & (px > 2) & (px < W - 3) & (py > 2) & (py < H - 3)
+        ix, iy = np.floor(px).astype(int), np.floor(py).astype(int)
+        ix, iy = np.clip(ix, 0, W - 1), np.clip(iy, 0, H - 1)
+        # Distance along the view axis of each point and of the ground drawn at its pixel.
+        proj = view.projection(W / H)
+        p22, p23 = proj[2, 2], proj[2, 3]
+        axis_depth = p23 / (ndc + p22)
+        ground_depth = p23 / ((2.0 * depth[iy, ix] - 1.0) + p22)
+        unhidden = inside & (ground_depth > axis_depth - 1.0)  # no hill a metre nearer
+        assert unhidden.sum() > 20
+        assert np.ptp(axis_depth[unhidden]) > 30.0, "the path in view is not long"
+        changed = np.abs(lit - bare).max(axis=2)
+        near = np.max([changed[np.clip(iy + dy, 0, H - 1), np.clip(ix + dx, 0, W - 1)]
+                       for dy in (-1, 0, 1) for dx in (-1, 0, 1)], axis=0)
+        hidden = unhidden & (near <= 20)
+        assert hidden.sum() <= 0.02 * unhidden.sum(), \
+            f"{hidden.sum()} of {unhidden.sum()} path points in view are under the ground"
     finally:
         sv.release()

@@ -91,6 +91,16 @@ VEHICLE_TOLERANCE_PX = 1.0
 _NO_ROWS = np.zeros((0, INSTANCE_FLOATS), "f4")
 # The most an overlay line's level of detail may move it on screen, in pixels.
 LINE_TOLERANCE_PX = 0.75
+# How far off the drawn ground a line on it may be, so that the ground must not hide it:
+# a few centimetres between the line's own samples, plus a pixel on screen (the most the
+# software tier's terrain level of detail may move the ground: HEIGHT_TOLERANCE_PX times
+# its terrain tolerance). A line is pulled that far towards the eye along the view ray,
+# over the sine of the ray's angle with the ground (at least LINE_PULL_MIN_RISE): little
+# where the camera looks down, so a car hides the path under it, and more at a grazing
+# angle, where the ground nearly lies along the ray. (A line is LIFT above the ground too.)
+LINE_PULL_M = 0.03
+LINE_PULL_PX = 1.0
+LINE_PULL_MIN_RISE = 0.05
 
 
 @dataclass(frozen=True)
@@ -799,12 +809,15 @@ class SceneRenderer:
         ctx.enable_only(moderngl.DEPTH_TEST | moderngl.BLEND)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
         base_width = max(1.5, 2.4 * height / 720)
+        pixel = 2.0 * math.tan(math.radians(view.fov_deg) / 2.0) / height  # rad per pixel
+        pull = (LINE_PULL_M, LINE_PULL_PX * pixel, LINE_PULL_MIN_RISE)
         self._select_lines(camera_planes, eye, view.fov_deg, lod_height, base_width, stats)
         for batch, scale in self.line_layers.values():
             if batch.count:
                 self._set("line", u_view_proj=common["u_view_proj"],
                           u_viewport=(float(width), float(height)),
-                          u_width=base_width * scale, u_depth_bias=2e-4)
+                          u_width=base_width * scale, u_eye=tuple(eye), u_pull=pull,
+                          u_depth_c=-2.0 * view.far * view.near / (view.far - view.near))
                 batch.draw()
                 stats["draw_calls"] += 1
         fbo.depth_mask = True
