@@ -148,9 +148,10 @@ class PanelLayer:
                     and held.commands == drawn and held.scale == (sx, sy):
                 lists.append(replace(held, changed=False))
             else:
-                lists.append(_DrawnList(vertices, indices, drawn,
-                                        *_list_keys(vertices, pos, index, drawn, order,
-                                                    (sx, sy)), scale=(sx, sy), changed=True))
+                keys, boxes, covers = _list_keys(vertices, pos, index, drawn, order, (sx, sy))
+                lists.append(_DrawnList(vertices, indices, drawn, keys, boxes, covers,
+                                        scale=(sx, sy), changed=True,
+                                        sorted_keys=np.sort(keys)))
             # What each command can cover: its triangles' bounds inside its clip rect.
             rects += lists[-1].covers
         dirty = self._dirty(lists)
@@ -231,8 +232,8 @@ class PanelLayer:
         changed = [np.zeros((0, 4))]
         for now, before in zip(lists, self._lists, strict=True):
             if now.changed:
-                changed.append(now.boxes[~np.isin(now.keys, before.keys)])
-                changed.append(before.boxes[~np.isin(before.keys, now.keys)])
+                changed.append(now.boxes[~_found(now.keys, before.sorted_keys)])
+                changed.append(before.boxes[~_found(before.keys, now.sorted_keys)])
         dirty = _tile_runs(np.concatenate(changed), width, height)
         area = sum(w * h for _, _, w, h in dirty)
         if len(dirty) > MAX_DIRTY_RECTS or area > 0.5 * width * height:
@@ -314,6 +315,7 @@ class _DrawnList:
     covers: list[tuple[float, float, float, float]]
     scale: tuple[float, float]  # framebuffer pixels per imgui unit the boxes were made at
     changed: bool
+    sorted_keys: np.ndarray  # keys, sorted: what another draw's keys are looked up in
 
 
 def _list_keys(vertices: bytes, pos: np.ndarray, index: np.ndarray, commands: list[tuple],
@@ -345,6 +347,15 @@ def _list_keys(vertices: bytes, pos: np.ndarray, index: np.ndarray, commands: li
                              np.maximum.reduceat(units[:, 2:], starts, axis=0)], axis=1)
     covers = [(x0, y0, x1, y1) for x0, y0, x1, y1 in bounds.tolist() if x1 > x0 and y1 > y0]
     return keys, units * np.array([*scale, *scale]), covers
+
+
+def _found(keys: np.ndarray, sorted_keys: np.ndarray) -> np.ndarray:
+    """Which keys are among ``sorted_keys`` (a binary search each: a few times quicker
+    than ``np.isin`` on a few thousand 64-bit keys)."""
+    if not len(sorted_keys):
+        return np.zeros(len(keys), dtype=bool)
+    at = np.minimum(np.searchsorted(sorted_keys, keys), len(sorted_keys) - 1)
+    return sorted_keys[at] == keys
 
 
 def _tile_runs(boxes: np.ndarray, width: int, height: int) -> list[tuple[int, int, int, int]]:
