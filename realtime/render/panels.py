@@ -29,7 +29,8 @@ VERTEX_FORMAT = "2f 2f 4f1"  # imgui's ImDrawVert: position, uv, RGBA8 colour
 VERTEX_BYTES = 20
 DIRTY_TILE = 32  # pixels: what changed is drawn again in tiles this size
 MAX_DIRTY_RECTS = 24  # more runs of changed tiles than this: the whole texture again
-# Odd 64-bit multipliers: of a vertex's 5 words in its key, then of a triangle's 3 vertices.
+_VERTEX_WORDS = np.dtype([("a", "<u8"), ("b", "<u8"), ("c", "<u4")])  # an ImDrawVert's bytes
+# Odd 64-bit multipliers: of a vertex's 3 words in its key, then of a triangle's 3 vertices.
 _KEY_WEIGHTS = (np.arange(1, 9, dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15)
                 | np.uint64(1))
 
@@ -329,8 +330,9 @@ def _list_keys(vertices: bytes, pos: np.ndarray, index: np.ndarray, commands: li
     counts = np.array([count // 3 for *_, count in commands], np.int64)
     if not counts.sum():
         return np.zeros(0, np.uint64), np.zeros((0, 4)), []
-    words = np.frombuffer(vertices, np.uint32).reshape(-1, 5)
-    vertex_key = (words.astype(np.uint64) * _KEY_WEIGHTS[:5]).sum(axis=1, dtype=np.uint64)
+    words = np.frombuffer(vertices, _VERTEX_WORDS)  # a vertex's 20 bytes as 8 + 8 + 4
+    vertex_key = (words["a"] * _KEY_WEIGHTS[0] + words["b"] * _KEY_WEIGHTS[1]
+                  + words["c"].astype(np.uint64) * _KEY_WEIGHTS[2])
     tri = np.concatenate([index[first:first + 3 * n] for (*_, first, _), n
                           in zip(commands, counts.tolist(), strict=True)]).reshape(-1, 3)
     salts = np.array([hash((clip, tex, order)) & 0xFFFFFFFFFFFF
@@ -338,9 +340,12 @@ def _list_keys(vertices: bytes, pos: np.ndarray, index: np.ndarray, commands: li
     keys = (vertex_key[tri] * _KEY_WEIGHTS[5:8]).sum(axis=1, dtype=np.uint64) \
         ^ np.repeat(salts, counts)
     clips = np.repeat(np.array([clip for _, clip, *_ in commands], float), counts, axis=0)
-    corners = pos[tri]
-    units = np.concatenate([np.maximum(corners.min(axis=1), clips[:, :2]),
-                            np.minimum(corners.max(axis=1), clips[:, 2:])], axis=1)
+    # Each triangle's bounds inside its clip (three corners compared pairwise: a
+    # reduction along an axis of three costs numpy several times more).
+    c0, c1, c2 = pos[tri[:, 0]], pos[tri[:, 1]], pos[tri[:, 2]]
+    units = np.empty((len(tri), 4))
+    np.maximum(np.minimum(np.minimum(c0, c1), c2), clips[:, :2], out=units[:, :2])
+    np.minimum(np.maximum(np.maximum(c0, c1), c2), clips[:, 2:], out=units[:, 2:])
     kept = counts > 0
     starts = (np.cumsum(counts) - counts)[kept]
     bounds = np.concatenate([np.minimum.reduceat(units[:, :2], starts, axis=0),
