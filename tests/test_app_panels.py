@@ -265,3 +265,42 @@ def test_panels_drawn_again_only_where_they_changed_equal_a_whole_redraw(gl: mod
             layer.release()
         registry.release()
         white.release()
+
+
+HUD_SCRIPT = r"""
+import json, sys
+from realtime.app.loop import App
+from realtime.model.scene import load_scene
+from realtime.render.context import open_window
+
+window = open_window(900, 600, "hud test", vsync=False)
+app = App(window, load_scene(sys.argv[1]))
+app.playback.playing = False
+out = []
+for f in range(0, app.playback.last_frame + 1, 3):
+    app.playback.scrub(f)
+    app.ui.input_seen = True
+    app.run(2, fixed_frame_dt=1 / 60)  # (imgui sizes a window to fit on the next frame)
+    x0, _, x1, _ = app.ui.window_rects["HUD"]
+    out.append((x1 - x0, int(app.view.motions[0].limit_flags[f])))
+app.close()
+window.close()
+print(json.dumps(out))
+"""
+
+
+def test_the_hud_does_not_narrow_when_its_limit_text_goes(xvfb):
+    """Scrubbing the default scene's sedan through frames at and off its limits: the HUD
+    widens for the longest text it has shown and stays that wide, so its left edge holds
+    still."""
+    env = {k: v for k, v in os.environ.items() if k != "WAYLAND_DISPLAY"}
+    env.update(DISPLAY=xvfb, PYTHONPATH=str(REPO))
+    proc = subprocess.run([sys.executable, "-c", HUD_SCRIPT, str(REPO / "scenes" / "default")],
+                          capture_output=True, text=True, cwd=REPO, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    widths = [w for w, _ in out]
+    flags = [f for _, f in out]
+    widest = widths.index(max(widths))
+    assert len(set(flags[widest:])) > 2 and 0 in flags[widest:], "the text changes after"
+    assert all(b >= a for a, b in zip(widths, widths[1:], strict=False)), widths

@@ -343,6 +343,9 @@ class Ui:
         self.labels: list[dict] = []  # the late keys' labels as last laid out
         self._settle = 0
         self._frames_since = 0  # frames since the last rebuild
+        # The HUD's widest yet: it never narrows, so its left edge holds still while its
+        # numbers and limit text change (and the panels are not drawn again around it).
+        self._hud_width = 0.0
         self._signature: tuple | None = None
         self._built_at = -math.inf
         self._built_mouse = self.mouse
@@ -533,6 +536,8 @@ class Ui:
         width = imgui.get_io().display_size.x
         imgui.set_next_window_pos((width - 12, 12), imgui.Cond_.always, (1.0, 0.0))
         imgui.set_next_window_bg_alpha(0.62)
+        imgui.set_next_window_size_constraints((min(self._hud_width, width * 0.6), 0.0),
+                                               (width, imgui.get_io().display_size.y))
         flags = (imgui.WindowFlags_.no_decoration | imgui.WindowFlags_.always_auto_resize
                  | imgui.WindowFlags_.no_saved_settings | imgui.WindowFlags_.no_focus_on_appearing
                  | imgui.WindowFlags_.no_nav | imgui.WindowFlags_.no_move)
@@ -580,6 +585,7 @@ class Ui:
             imgui.same_line()
             imgui.progress_bar(view.brake, (110, 14), "brake")
         self._note("HUD")
+        self._hud_width = max(self._hud_width, imgui.get_window_size().x)
         imgui.end()
 
     def _record_section(self, view: UiView, out: list) -> None:
