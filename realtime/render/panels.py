@@ -204,19 +204,29 @@ class PanelLayer:
             return [(tex, first, count, _cut(px, height, dirty)[0])
                     for px, _, tex, first, count in drawn.commands
                     if _cut(px, height, dirty)], drawn.indices
+        if not dirty or not drawn.commands:
+            return [], b""
         dtype = np.uint16 if self.index_bytes == 2 else np.uint32
         index = np.frombuffer(drawn.indices, dtype)
-        draws, parts, cursor, start = [], [], 0, 0
-        for px, _, tex, first, count in drawn.commands:
-            boxes = drawn.boxes[start:start + count // 3]
-            start += count // 3
-            for scissor in _cut(px, height, dirty):
-                x, y, w, h = scissor
-                reach = (boxes[:, 0] <= x + w) & (boxes[:, 2] >= x) \
-                    & (boxes[:, 1] <= height - y) & (boxes[:, 3] >= height - y - h)
-                if not reach.any():
+        # Which triangles reach which dirty rectangle, all at once (T, R). A triangle's box
+        # lies inside its command's clip, so one that reaches a scissor (the clip within a
+        # rectangle) reaches that rectangle; one that reaches the rectangle only outside
+        # the scissor is drawn but cut away.
+        x, y, w, h = (np.array(v, float) for v in zip(*dirty, strict=True))
+        boxes = drawn.boxes
+        reach = ((boxes[:, 0, None] <= x + w) & (boxes[:, 2, None] >= x)
+                 & (boxes[:, 1, None] <= height - y) & (boxes[:, 3, None] >= height - y - h))
+        counts = [count // 3 for *_, count in drawn.commands]
+        starts = np.cumsum([0, *counts[:-1]])
+        hits = np.add.reduceat(reach, starts, axis=0) if len(reach) else reach  # (C, R)
+        draws, parts, cursor = [], [], 0
+        for c, (px, _, tex, first, count) in enumerate(drawn.commands):
+            for r, scissor in _cut_indexed(px, height, dirty):
+                if not count or not hits[c, r]:
                     continue
-                part = index[first:first + count].reshape(-1, 3)[reach].ravel()
+                start = starts[c]
+                mask = reach[start:start + counts[c], r]
+                part = index[first:first + count].reshape(-1, 3)[mask].ravel()
                 draws.append((tex, cursor, len(part), scissor))
                 parts.append(part)
                 cursor += len(part)
@@ -406,13 +416,20 @@ def _cut(clip: tuple[float, float, float, float], height: int,
          dirty: list[tuple[int, int, int, int]]) -> list[tuple[int, int, int, int]]:
     """GL scissors (x, y, w, h) of a command's clip rectangle (pixels, y down) inside each
     dirty rectangle it meets."""
+    return [scissor for _, scissor in _cut_indexed(clip, height, dirty)]
+
+
+def _cut_indexed(clip: tuple[float, float, float, float], height: int,
+                 dirty: list[tuple[int, int, int, int]]
+                 ) -> list[tuple[int, tuple[int, int, int, int]]]:
+    """:func:`_cut`'s scissors, each with the index of its dirty rectangle."""
     x0, y0 = int(clip[0]), int(height - clip[3])
     x1, y1 = x0 + int(clip[2] - clip[0]), y0 + int(clip[3] - clip[1])
     out = []
-    for x, y, w, h in dirty:
+    for r, (x, y, w, h) in enumerate(dirty):
         a0, b0, a1, b1 = max(x0, x), max(y0, y), min(x1, x + w), min(y1, y + h)
         if a1 > a0 and b1 > b0:
-            out.append((a0, b0, a1 - a0, b1 - b0))
+            out.append((r, (a0, b0, a1 - a0, b1 - b0)))
     return out
 
 
