@@ -149,3 +149,21 @@ def test_a_motion_is_the_same_over_any_longer_range_and_beside_any_vehicle(name,
         assert np.array_equal(m.steer[:n], alone.steer)
         assert np.array_equal(m.speed[:n], alone.speed)
         assert np.all(m.speed[n:] == 0.0) and np.ptp(m.steer[n - 1:]) == 0.0  # parked
+
+
+@pytest.mark.parametrize("frames", [None, 150])
+def test_the_vehicles_asked_for_alone_are_the_whole_batch_s(frames) -> None:
+    """``only``: the motions of some vehicles, each the one a solve of all of them gives,
+    bit for bit, on the whole batch's timeline (here on past one that rolls on), in the
+    order asked; an unknown or repeated vehicle is refused."""
+    rigs = [SEDAN, ROOMY, ROOMY, U_TURN.rig]
+    takes = [ROLLS_ON, _gentle(1.1), _gentle(0.8, 60.0), U_TURN.keys]
+    every = solver.solve_many(rigs, takes, fps=FPS, frames=frames)
+    if frames is None:
+        assert every[1].frame_count > int(_gentle(1.1)[-1].t * FPS) + 1 + 24, "no run-on"
+    for only in ([1], [3, 0], [2, 1, 0, 3]):
+        got = solver.solve_many(rigs, takes, fps=FPS, frames=frames, only=only)
+        assert_same_motions(got, [every[i] for i in only])
+    for bad in ([4], [1, 1], [-1]):
+        with pytest.raises(ValueError, match="only must name"):
+            solver.solve_many(rigs, takes, fps=FPS, only=bad)

@@ -62,7 +62,8 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
                fps: float = 24.0, frames: int | None = None,
                names: Sequence[str] | None = None,
                previous: Sequence[Previous | None] | None = None,
-               ground_budget: int | None = None, playhead: int | None = None) -> list[Motion]:
+               ground_budget: int | None = None, playhead: int | None = None,
+               only: Sequence[int] | None = None) -> list[Motion]:
     """Solve every vehicle on one shared timeline.
 
     Default ``frames``: up to the latest key, and on until every vehicle has come to rest
@@ -81,6 +82,13 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
     as ``previous`` goes on from there (in order, so the finished answer is the same).
     Frame ``playhead`` is solved in any case (from its provisional neighbours, within the
     ground's tolerance), so the frame on screen is right at once.
+
+    ``only`` (vehicle indices): the motions wanted, in that order (default: every
+    vehicle's). Every vehicle still shares the timeline (it runs on until each rests) and
+    goes through the zero rig (remembered: a vehicle unchanged since its last solve costs
+    a look-up), but only these go on through the ground and later stages; each motion is
+    then the one a solve of every vehicle gives, bit for bit. ``previous`` is per vehicle
+    of ``only``.
     """
     if len(rigs) != len(keys_list):
         raise ValueError(f"{len(rigs)} rigs but {len(keys_list)} key lists")
@@ -90,6 +98,9 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
     if frames is not None and not 1 <= int(frames) <= MAX_FRAMES:
         raise InputError(f"frames must lie in [1, {MAX_FRAMES}], got {frames}")
     names = list(names) if names is not None else [r.name for r in rigs]
+    picked = list(range(len(rigs))) if only is None else _picked(only, len(rigs))
+    if not picked:
+        return []
     for v, keys in enumerate(keys_list):
         check_keys(keys, repr(names[v]))
     if frames is None:
@@ -112,31 +123,46 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
     if end < time.shape[0]:
         time, out, flags = time[:end], out[..., :end], flags[:, :end]
         block = _cut(block, end)
-    v = len(rigs)
-    x, y, psi, speed, steer, progress = (out[:, i] for i in range(6))
+    rows: slice | np.ndarray = slice(None)
+    solved = list(rigs)
+    if only is not None:  # the later stages for the vehicles asked for alone
+        rows = np.array(picked)
+        solved = [rigs[i] for i in picked]
+        arrays = RigArrays.from_rigs(solved)
+    v = len(picked)
+    # (rows of a copy, then a row each: strided views, as the whole batch's)
+    x, y, psi, speed, steer, progress = (out[rows][:, i] for i in range(6))
     pending: list[int | None] = [None] * v
 
     def reuse(wheel_steer: np.ndarray) -> tuple[GroundPose, np.ndarray] | None:
-        found = ground_reuse(previous, list(rigs), arrays, x, y, psi, wheel_steer, fps,
+        found = ground_reuse(previous, solved, arrays, x, y, psi, wheel_steer, fps,
                              ground_budget, playhead)
         if found is None:
             return None
         pending[:] = found[2]
         return found[0], found[1]
 
-    pose, ground = _pose(list(rigs), arrays, time, x, y, psi, speed, steer, terrain,
+    pose, ground = _pose(solved, arrays, time, x, y, psi, speed, steer, terrain,
                          reuse=None if previous is None or terrain is None else reuse)
-    lateness, miss = key_report_kernel(time, progress, x, y, block.key_distance, block.keys,
-                                       block.key_input_count)
+    lateness, miss = key_report_kernel(time, progress, x, y, block.key_distance[rows],
+                                       block.keys[rows], block.key_input_count[rows])
     late, off = lateness.tolist(), miss.tolist()
-    motions = [_motion(names[i], fps, time, pose, i, block.frames[i, I_X:I_Y + 1].T,
+    motions = [_motion(names[i], fps, time, pose, j, block.frames[i, I_X:I_Y + 1].T,
                        block.frames[i, I_HEADING], flags[i],
-                       _key_report(keys_list[i], late[i], off[i]), pending[i])
-               for i in range(v)]
+                       _key_report(keys_list[i], late[j], off[j]), pending[j])
+               for j, i in enumerate(picked)]
     if not batch_finite(pose, ground):
         for m in motions:
             check_finite(m)
     return motions
+
+
+def _picked(only: Sequence[int], count: int) -> list[int]:
+    """``only`` of :func:`solve_many` checked: distinct indices of its ``count`` vehicles."""
+    picked = [int(i) for i in only]
+    if any(not 0 <= i < count for i in picked) or len(set(picked)) != len(picked):
+        raise ValueError(f"only must name distinct vehicles of {count}, got {list(only)}")
+    return picked
 
 
 def _key_report(keys: Keys, late: list[float], off: list[float]) -> list[KeyReport]:
