@@ -161,6 +161,25 @@ class Program:
             self.process.wait()
 
 
+def solved(scene: Path) -> tuple:
+    """``(loaded scene, motions)``: the scene's tracks solved as the program solves them."""
+    from realtime.app.edit import Document
+    from realtime.app.solving import solve_tracks
+    from realtime.model.scene import load_scene
+
+    loaded = load_scene(scene)
+    doc = Document(loaded.take, tuple(t.rig for t in loaded.tracks),
+                   tuple(str(t.rig_path) for t in loaded.tracks))
+    return loaded, solve_tracks(doc, loaded.terrain)
+
+
+def timeline_span(scene: Path) -> float:
+    """Seconds the program's timeline spans for ``scene`` (the time axes' and the frame
+    slider's ends): its solved range, on until every vehicle rests at its last key."""
+    loaded, motions = solved(scene)
+    return (motions[0].frame_count - 1) / loaded.fps
+
+
 def session(display: str, scene: Path, steps: list[list[str]], extra: list[str],
             report: Path, after: Callable[[str, int], None] | None = None,
             cwd: Path = REPO) -> dict:

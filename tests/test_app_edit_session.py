@@ -18,7 +18,7 @@ from realtime.app.solving import solve_tracks
 from realtime.model.scene import load_scene
 from realtime.model.take import load_take
 from realtime.render.camera import View
-from tests.app_session import SIZE, session
+from tests.app_session import SIZE, session, timeline_span
 from tests.render_scenes import STRAIGHT, TOP_CAMERA, straight_scene, write_scene
 
 
@@ -166,9 +166,10 @@ def test_lowering_max_speed_in_the_rig_panel_makes_the_car_arrive_later(xvfb, tm
 def test_box_select_then_retime_on_the_dope_sheet(xvfb, tmp_path):
     scene = straight_scene(tmp_path / "scene")
     x, y = key_pixel(scene, 0, 1, "above", (1024, 768))
-    # The dope sheet's time axis in a 1024x768 window: 0 s at x=42, 4 s at x=493; the
-    # car's row at y=634 (the timeline is the bottom 250 pixels).
-    t_to_x = lambda t: str(int(round(42 + t / 4.0 * (493 - 42))))  # noqa: E731
+    # The dope sheet's time axis in a 1024x768 window: 0 s at x=42, the timeline's end
+    # at x=493; the car's row at y=634 (the timeline is the bottom 250 pixels).
+    span = timeline_span(scene)
+    t_to_x = lambda t: str(int(round(42 + t / span * (493 - 42))))  # noqa: E731
     steps = [["key", "e"],
              ["mousemove", "--window", "WINDOW", str(x - 60), str(y - 50)], ["mousedown", "1"],
              ["mousemove", "--window", "WINDOW", str(x + 50), str(y + 50)], ["mouseup", "1"],

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from tests.app_session import SIZE, session
+from tests.app_session import SIZE, session, timeline_span
 from tests.render_scenes import REPO, straight_scene
 from tests.test_app_edit_session import key_pixel
 
@@ -109,10 +109,12 @@ def test_no_tooltip_or_plot_coordinates_stay_after_a_drag_or_when_the_mouse_leav
     once released nothing of it stays (nor the plot's mouse coordinates); the timing
     curve's coordinates, shown while hovered, go when the mouse leaves the window."""
     scene = straight_scene(tmp_path / "scene")
-    # The dope sheet in an 800x600 window: 0 s at x=42, 4 s at x=383, the car's row y=480.
-    key, to = (383, 480), (340, 480)
+    # The dope sheet in an 800x600 window: 0 s at x=42, the timeline's end at x=383, the
+    # car's row y=480; key 1 (4 s) dragged to 3.5 s.
+    t_to_x = lambda t: round(42 + t / timeline_span(scene) * (383 - 42))  # noqa: E731
+    key, to = (t_to_x(4.0), 480), (t_to_x(3.5), 480)
     move = lambda x, y: ["mousemove", "--window", "WINDOW", str(x), str(y)]  # noqa: E731
-    steps = [["key", "space", "Home"], move(*key), ["mousedown", "1"], move(360, 480),
+    steps = [["key", "space", "Home"], move(*key), ["mousedown", "1"], move(t_to_x(3.75), 480),
              move(*to), ["key", "F12"],  # 0: dragging
              ["mouseup", "1"], ["key", "F12"],  # 1: released, the mouse still there
              move(400, 150), ["key", "F12"],  # 2: the mouse over the 3D view
@@ -142,8 +144,8 @@ def test_no_tooltip_or_plot_coordinates_stay_after_a_drag_or_when_the_mouse_leav
 
 
 def test_a_late_key_label_keeps_off_the_panels(xvfb, tmp_path):
-    """Key 1 retimed (typed in the Keys tab) so early the car never reaches it: its label,
-    whose place beside the key lies under the HUD, is moved where it shows."""
+    """Key 1 retimed (typed in the Keys tab) so early the car reaches it late: its label
+    (how late) whose place beside the key lies under the HUD is moved where it shows."""
     scene = straight_scene(tmp_path / "scene")
     kx, ky = key_pixel(scene, 0, 1, "above")
     move = lambda x, y: ["mousemove", "--window", "WINDOW", str(x), str(y)]  # noqa: E731
@@ -154,7 +156,9 @@ def test_a_late_key_label_keeps_off_the_panels(xvfb, tmp_path):
     report = session(xvfb, scene, steps, ["--camera", "above"], tmp_path / "run.json")
     assert report["quit"] and report["undo"] == "retime keys"
     label, = report["key_labels"]
-    assert label["text"].startswith("key 1: never reached"), label
+    late = report["key_report"][1]  # reached: the timeline runs on until the car rests
+    assert 0.3 < late["lateness"] < 1.0, late
+    assert label["text"] == f"key 1: {late['lateness']:.2f} s late, {late['miss']:.2f} m off"
     x, y = label["anchor"]
     home = (x + 12, y - 20, x + 12 + label["rect"][2] - label["rect"][0],
             y - 20 + label["rect"][3] - label["rect"][1])

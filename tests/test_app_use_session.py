@@ -9,13 +9,13 @@ import pytest
 
 from realtime.app.cameras import CameraRig
 from realtime.app.edit import Document
-from realtime.app.pick import screen_points
+from realtime.app.pick import key_heights, screen_points
 from realtime.app.solving import solve_tracks
 from realtime.model.scene import load_scene
 from realtime.model.take import load_take
 from realtime.render.frames import MotionFrames
-from tests.app_session import SIZE, session
-from tests.render_scenes import straight_scene
+from tests.app_session import SIZE, session, solved, timeline_span
+from tests.render_scenes import TOP_CAMERA, straight_scene, write_scene
 from tests.test_app_edit_window import camera_view
 
 
@@ -68,8 +68,11 @@ def test_a_narrow_window_keeps_the_frame_slider_usable(xvfb, tmp_path):
              ["key", "Escape"]]
     report = session(xvfb, scene, steps, [], tmp_path / "run.json")
     assert report["quit"] and report["playing"] is False
-    # The slider spans the window (8 to 792): 700 is frame 85 of 96.
-    assert 82 / 24 <= report["playback_time"] <= 88 / 24, report["playback_time"]
+    # The slider spans the window (8 to 792) and the timeline (to frame 102: the car
+    # rests at its last key a little after the key's time): 700 is frame 90.
+    frame = (700 - 8) / (792 - 8) * timeline_span(scene) * 24
+    assert (frame - 3) / 24 <= report["playback_time"] <= (frame + 3) / 24, \
+        (frame, report["playback_time"])
 
 
 def test_a_key_dragged_in_the_following_top_view_stays_under_the_mouse(xvfb, tmp_path):
@@ -147,11 +150,65 @@ def test_a_key_clicked_on_the_dope_sheet_can_be_deleted_at_once(xvfb, tmp_path):
     sheet enters edit mode as one in the view does, and an edit key pressed in play
     mode says where it works."""
     scene = straight_scene(tmp_path / "scene")
+    # the dope sheet: 0 s at x=42, the timeline's end at x=383, the car's row at y=480
+    x = str(round(42 + 4.0 / timeline_span(scene) * (383 - 42)))
     steps = [["mousemove", "--window", "WINDOW", "400", "200"],
              ["key", "g"],  # play mode: says that grabbing works in edit mode
-             ["mousemove", "--window", "WINDOW", "383", "480"], ["click", "1"],  # key 1
+             ["mousemove", "--window", "WINDOW", x, "480"], ["click", "1"],  # key 1 (4 s)
              ["key", "x"], ["key", "ctrl+s"], ["key", "Escape"], ["key", "Escape"]]
     report = session(xvfb, scene, steps, [], tmp_path / "run.json")
     assert report["messages"][0] == "G (grab) works in edit mode: E first (or click a key)"
     assert report["undo"] == "delete keys" and not report["dirty"] and report["quit"]
     assert len(load_take(scene / "take.take.json").tracks[0].keys) == 1
+
+
+# 24 m from rest in 2 s: far more than the sedan's 4.5 m/s^2, it reaches its last key late
+RUSHED = [{"t": 0.0, "x": 0.0, "y": 0.0, "heading_deg": 0.0},
+          {"t": 2.0, "x": 0.0, "y": 24.0, "heading_deg": 0.0}]
+
+
+def _solved(scene):
+    loaded, motions = solved(scene)
+    return loaded, motions[0]
+
+
+def test_a_late_vehicle_plays_on_until_it_rests_at_its_last_key(xvfb, tmp_path):
+    """Keyed faster than it can go, the car reaches its last key long after the key's
+    time: the timeline runs on until it rests there (End goes to that frame), instead of
+    ending at the key's time with the car frozen halfway; the key report says how late."""
+    scene = write_scene(tmp_path / "scene", [{"name": "car", "keys": RUSHED}], TOP_CAMERA)
+    loaded, motion = _solved(scene)
+    assert motion.frame_count > loaded.take.frame_count + 48, "the car is not late"
+    report = session(xvfb, scene, [["key", "space", "End"], ["key", "Escape"]],
+                     ["--camera", "above"], tmp_path / "run.json")
+    assert report["quit"] and not report["playing"]
+    assert report["playback_time"] == pytest.approx((motion.frame_count - 1) / 24)
+    last = report["key_report"][-1]
+    assert 2.0 < last["lateness"] < 3.0, "reached late, not never"
+    assert last["miss"] < 0.05, "the car rests on its last key"
+    assert abs(motion.speed[-1]) < 1e-9 and abs(motion.zero_xy[-1, 1] - 24.0) < 0.05
+
+
+def test_a_key_dragged_so_the_car_is_on_time_shortens_the_timeline(xvfb, tmp_path):
+    """The late car's last key dragged 20 m nearer: it is on time now, so the timeline
+    ends at that key again (the playhead at the end comes along); saving keeps the key's
+    time (the take stores keys, never the solved length)."""
+    scene = write_scene(tmp_path / "scene", [{"name": "car", "keys": RUSHED}], TOP_CAMERA)
+    loaded, motion = _solved(scene)
+    keys = loaded.take.tracks[0].keys
+    z = float(key_heights(keys, motion)[1])
+    (x, y0), (_, y1) = screen_points(camera_view(scene), [[0.0, 24.0, z], [0.0, 4.0, z]],
+                                     *SIZE).round().astype(int)
+    move = lambda x, y: ["mousemove", "--window", "WINDOW", str(x), str(y)]  # noqa: E731
+    steps = [["key", "h"], ["key", "space", "End", "e"], move(x, y0), ["mousedown", "1"],
+             *[move(x, y0 + (y1 - y0) * n // 8) for n in range(1, 9)], ["mouseup", "1"],
+             ["key", "ctrl+s"], ["key", "Escape"], ["key", "Escape"]]
+    report = session(xvfb, scene, steps, ["--camera", "above"], tmp_path / "run.json")
+    assert report["quit"] and report["undo"] == "move keys" and not report["dirty"]
+    saved = load_take(scene / "take.take.json")
+    last = saved.tracks[0].keys[-1]
+    assert last.t == 2.0 and abs(last.y - 4.0) < 1.0 and abs(last.x) < 0.3, last
+    _, on_time = _solved(scene)
+    assert on_time.frame_count <= saved.frame_count + 1 < motion.frame_count
+    assert report["playback_time"] == pytest.approx((on_time.frame_count - 1) / 24)
+    assert report["key_report"][-1]["lateness"] < 0.05

@@ -42,8 +42,9 @@ def ground_frames_solved(monkeypatch) -> list[int]:
 
 
 def _moved_frames(after, before) -> np.ndarray:
-    """The frames (of ``after``) whose zero-rig position moved from ``before``'s."""
-    shift = np.abs(after.zero_xy - before.zero_xy[: after.frame_count]).max(axis=1)
+    """The frames both have whose zero-rig position moved from ``before``'s."""
+    n = min(after.frame_count, before.frame_count)
+    shift = np.abs(after.zero_xy[:n] - before.zero_xy[:n]).max(axis=1)
     return np.flatnonzero(shift > 1e-9)
 
 
@@ -64,8 +65,9 @@ def test_resolve_with_the_motion_before_equals_a_full_solve(rough, kind, monkeyp
     after = cmd.apply(doc)
     counts = ground_frames_solved(monkeypatch)
     again = solve_tracks(after, terrain, [track], previous=[(doc.rigs[track], motions[track])])[0]
-    full = solve_tracks(after, terrain, [track])[0]
-    frames = motions[track].frame_count
+    full = solve_tracks(after, terrain)[track]
+    frames = full.frame_count  # 12 km/h: far late, the timeline runs on (696 frames, not 507)
+    assert (frames > motions[track].frame_count) == (kind == "speed limit")
     assert counts[0] < frames if kind != "wheelbase" else counts[0] == frames
     # A zero-rig pose that moved by less than REUSE_TOLERANCE keeps its ground answer (a
     # refined window the edit reaches may move that little anywhere along it), where the
@@ -83,6 +85,61 @@ def test_resolve_with_the_motion_before_equals_a_full_solve(rough, kind, monkeyp
                                    rtol=0, atol=1e-5)
     if kind in ("move", "retime"):  # a key at 14 s leaves the first seconds alone
         assert moved[0] > 5 * doc.take.fps
+
+
+def _same(a, b) -> bool:
+    return all(np.array_equal(getattr(a, n), getattr(b, n)) for n in solver.FINITE_FIELDS) \
+        and a.key_report == b.key_report
+
+
+def test_a_track_solved_alone_is_the_whole_document_s_solve(rough) -> None:
+    """Whichever tracks are asked for, each motion is the one a solve of every track gives,
+    bit for bit, over the whole document's range: on until the latest vehicle rests at its
+    last key (here one slowed to 12 km/h, late by seconds), as ``solve_many`` has it."""
+    doc, terrain, motions = rough
+    slow = set_field(doc.rigs[1], "limits", "max_speed_kmh", 12.0)
+    late = edit.change_rig(doc, doc.rig_files[1], slow).apply(doc)
+    for d in (doc, late):
+        plain = solver.solve_many(list(d.rigs), [t.keys for t in d.tracks], terrain=terrain,
+                                  fps=d.take.fps)
+        alone = [solve_tracks(d, terrain, [i])[0] for i in range(len(d.tracks))]
+        together = solve_tracks(d, terrain, [2, 0])
+        for i, m in enumerate(plain):
+            assert _same(alone[i], m), i
+        assert _same(together[0], plain[2]) and _same(together[1], plain[0])
+    assert alone[0].frame_count > motions[0].frame_count + 4 * doc.take.fps
+    assert alone[0].frame_count == alone[1].frame_count == alone[2].frame_count
+
+
+def test_an_edit_that_changes_the_timeline_s_length_moves_every_track_to_it(rough) -> None:
+    """A vehicle slowed so that it is late lengthens the timeline: the other tracks run on,
+    at rest at their last keys, their ground answers kept on every frame they had; back
+    to its pace, every track is cut to the shorter timeline again. Either way each motion
+    is the whole document's solve."""
+    from realtime.app.solving import resolve_edit
+
+    doc, terrain, motions = rough
+    slow = set_field(doc.rigs[1], "limits", "max_speed_kmh", 12.0)
+    late = edit.change_rig(doc, doc.rig_files[1], slow).apply(doc)
+    changed = resolve_edit(late, terrain, motions, [1], [(doc.rigs[1], motions[1])],
+                           budget=None)
+    assert sorted(changed) == [0, 1, 2]
+    full = solve_tracks(late, terrain)
+    assert full[0].frame_count > motions[0].frame_count
+    for i, m in changed.items():
+        assert m.ground_pending is None
+        for name in solver.FINITE_FIELDS:
+            np.testing.assert_allclose(getattr(m, name), getattr(full[i], name), rtol=0,
+                                       atol=1e-5 if i == 1 else 0.0, err_msg=f"{i} {name}")
+    shown = [changed[i] for i in range(3)]
+    back = resolve_edit(doc, terrain, shown, [1], [(late.rigs[1], shown[1])], budget=None)
+    assert sorted(back) == [0, 1, 2]
+    for i in (0, 2):
+        assert _same(back[i], motions[i]), i
+    assert back[1].frame_count == motions[1].frame_count
+    # Nothing else changes the length: a small drag re-solves the dragged vehicle alone.
+    nudged = edit.move_keys(doc, 2, [1], 0.2, 0.0).apply(doc)
+    assert list(resolve_edit(nudged, terrain, motions, [2], [(doc.rigs[2], motions[2])])) == [2]
 
 
 def test_an_unchanged_track_solves_no_ground_frame(rough, monkeypatch) -> None:

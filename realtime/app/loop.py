@@ -41,16 +41,17 @@ from realtime.app.input import Controls, ControlScript, GlfwInputPoller
 from realtime.app.overlaycache import OverlayCache
 from realtime.app.recordmode import RecordMode
 from realtime.app.simclock import FIXED_DT, SimClock
-from realtime.app.solving import GROUND_BUDGET, finish_pending, solve_tracks
+from realtime.app.solving import GROUND_BUDGET, finish_pending, resolve_edit, solve_tracks
 from realtime.app.trace import FrameTrace
 from realtime.app.trail import LiveTrail
 from realtime.capture.drive import LiveVehicle
 from realtime.capture.journal import journal_path
 from realtime.capture.recording import recovered_take
 from realtime.errors import RealtimeError
+from realtime.model.motion import Motion
 from realtime.model.scene import Scene
 from realtime.render.context import Window
-from realtime.render.frames import FramePose
+from realtime.render.frames import FramePose, MotionFrames
 from realtime.render.quality import ScaledView, tier_named
 from realtime.render.sceneview import SceneView
 
@@ -379,30 +380,44 @@ class App:
                                            rig=doc.rigs[i])
         self.scene.take = doc.take
         if touched:  # only the frames the edit moved go through the ground stage again
-            frames = self.view.frames
-            solved = solve_tracks(doc, self.scene.terrain, touched, previous=earlier,
-                                  budget=GROUND_BUDGET, playhead=self.playback.frame)
-            for i, motion in zip(touched, solved, strict=True):
-                frames = frames.replace(i, motion)
-            self.view.frames = frames
-            self.view.motions = frames.motions
+            solved = resolve_edit(doc, self.scene.terrain, self.view.motions, touched, earlier,
+                                  GROUND_BUDGET, self.playback.frame)
+            self._put_motions(solved)
         keys = self.state.selected_keys
         count = len(doc.tracks[self.state.selected].keys)
         self.state.selected_keys = frozenset(k for k in keys if k < count)
-        self.playback.duration = doc.take.duration
         self.refresh_overlays()
+
+    def _put_motions(self, solved: dict[int, Motion]) -> None:
+        """Re-solved tracks' motions into the view: in place, or a new stack where the
+        timeline's length changed (every track is then among them); the playback follows
+        that length."""
+        frames = self.view.frames
+        if any(m.frame_count != frames.frame_count for m in solved.values()):
+            motions = list(self.view.motions)
+            for i, motion in solved.items():
+                motions[i] = motion
+            frames = MotionFrames(motions)
+        else:
+            for i, motion in solved.items():
+                frames = frames.replace(i, motion)
+        self.view.frames = frames
+        self.view.motions = frames.motions
+        self._fit_playback()
+
+    def _fit_playback(self) -> None:
+        """The playback spans the solved timeline (a shorter one takes the playhead along)."""
+        pb = self.playback
+        pb.duration = (self.view.frame_count - 1) / self.scene.fps
+        pb.time = min(pb.time, pb.duration)
 
     def _finish_solves(self) -> None:
         """An edit's re-solve left frames to finish (its ground, beyond the budget): one more
         step of it this frame."""
         if not any(m.ground_pending is not None for m in self.view.motions):
             return
-        frames = self.view.frames
-        for i, motion in finish_pending(self.shown_doc, self.scene.terrain, self.view.motions,
-                                        self.playback.frame).items():
-            frames = frames.replace(i, motion)
-        self.view.frames = frames
-        self.view.motions = frames.motions
+        self._put_motions(finish_pending(self.shown_doc, self.scene.terrain, self.view.motions,
+                                         self.playback.frame))
 
     def refresh_overlays(self) -> None:
         """Paths, key gizmos and the selection; only what changed is rebuilt."""
@@ -416,7 +431,6 @@ class App:
         """A vehicle was added or removed: the scene, the solves and the drawn vehicles
         follow the document."""
         from realtime.model.scene import PALETTE, SceneTrack
-        from realtime.render.frames import MotionFrames
         from realtime.render.sceneview import vehicle_parts
 
         tracks = list(self.scene.tracks[: len(doc.tracks)])
@@ -429,6 +443,7 @@ class App:
         motions = solve_tracks(doc, self.scene.terrain)
         self.view.motions = motions
         self.view.frames = MotionFrames(motions)
+        self._fit_playback()
         self.view.renderer.set_vehicles(vehicle_parts(tracks), np.array([t.color for t in tracks]))
         self.overlays = OverlayCache(self.view.renderer)
         if self.state.selected >= len(tracks):

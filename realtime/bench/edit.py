@@ -11,7 +11,9 @@ time (on a shared machine the wall-time tail is mostly other programs' turns).
 
 The edited vehicle re-solves as the app does it (:mod:`realtime.app.solving`): from its
 motion before the edit, at most ``GROUND_BUDGET`` ground frames (the playhead's among
-them) in the edit's frame and the rest over the next frames, timed as "rest".
+them) in the edit's frame and the rest over the next frames, timed as "rest"; where the
+edit changes the timeline's length (a vehicle slowed until it is late), the others follow
+it in the same solve.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import numpy as np
 from realtime.app import edit
 from realtime.app.overlaycache import track_lines
 from realtime.app.rigpanel import set_field
-from realtime.app.solving import GROUND_BUDGET, finish_pending, solve_tracks
+from realtime.app.solving import GROUND_BUDGET, finish_pending, resolve_edit, solve_tracks
 from realtime.model.scene import load_scene
 from realtime.render import overlays
 from realtime.render.frames import MotionFrames
@@ -102,12 +104,16 @@ def time_edits(kind: str, repeats: int, doc: edit.Document, terrain: object,
         solve_start, cpu_start = time.perf_counter(), time.thread_time()
         earlier = [(before.rigs[i], motions[i]) for i in touched]
         playhead = n % frames.frame_count
-        solved_motions = solve_tracks(history.doc, terrain, touched, previous=earlier,
-                                      budget=GROUND_BUDGET, playhead=playhead)
+        changed = resolve_edit(history.doc, terrain, motions, touched, earlier, GROUND_BUDGET,
+                               playhead)
         solved, cpu_end = time.perf_counter(), time.thread_time()
-        for i, motion in zip(touched, solved_motions, strict=True):
-            frames = frames.replace(i, motion)
+        for i, motion in changed.items():
             motions[i] = motion
+        if any(m.frame_count != frames.frame_count for m in changed.values()):
+            frames = MotionFrames(list(motions))  # the timeline's length changed
+        else:
+            for i, motion in changed.items():
+                frames = frames.replace(i, motion)
         frames.pose(playhead)
         for i in touched:  # the edited vehicle's path and key lines, welded for drawing
             intent, over = track_lines(history.doc.tracks[i].keys, motions[i], (1, 1, 1),
@@ -118,7 +124,7 @@ def time_edits(kind: str, repeats: int, doc: edit.Document, terrain: object,
         out.solves.append((solved - solve_start) * 1e3)
         out.solve_cpu.append((cpu_end - cpu_start) * 1e3)
         rest_start, steps = time.perf_counter(), 0
-        while any(motions[i].ground_pending is not None for i in touched):
+        while any(m.ground_pending is not None for m in motions):
             for i, motion in finish_pending(history.doc, terrain, motions, playhead).items():
                 motions[i] = motion
             steps += 1

@@ -91,9 +91,6 @@ def run(args: argparse.Namespace) -> int:
     # (the first recording would otherwise stop the window while the fit's kernels load)
     threading.Thread(target=warm_up, name="fit-warm-up", daemon=True).start()
 
-    print(f"playing {scene.name}: {len(scene.tracks)} vehicles, {scene.frame_count} frames at "
-          f"{scene.fps:g} fps (Space pauses, Enter drives, E edits keys, Esc quits)",
-          flush=True)
     trace = None
     try:
         if args.trace is not None:
@@ -102,6 +99,10 @@ def run(args: argparse.Namespace) -> int:
             trace = FrameTrace(args.trace)
         app = App(window, scene, script=script, drive=args.drive, ui=not args.no_ui,
                   actions=actions, target_fps=args.target_fps, tier=args.tier, trace=trace)
+        # the solved timeline: on past the last key until every vehicle rests at its own
+        print(f"playing {scene.name}: {len(scene.tracks)} vehicles, {app.view.frame_count} "
+              f"frames at {scene.fps:g} fps (Space pauses, Enter drives, E edits keys, "
+              "Esc quits)", flush=True)
         if args.camera is not None:
             app.cameras.choose(args.camera)
         try:
@@ -138,6 +139,6 @@ def _headless_preview(scene, args: argparse.Namespace, problem: str) -> int:
         render_scene(scene.path, str(frame), tmp, args.size, "overview")
         Path(tmp, f"frame_{frame:05d}.png").replace(path)
     print(f"preview (frame {frame}, overview camera): {path}")
-    print(f"  for frames or a playblast: python run.py render {scene.path} --frames 0-"
-          f"{scene.frame_count - 1} --out renders/ --video renders/{scene.name}.mp4")
+    print(f"  for frames or a playblast (every frame until each vehicle rests): python run.py "
+          f"render {scene.path} --out renders/ --video renders/{scene.name}.mp4")
     return 0
