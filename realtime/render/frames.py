@@ -1,7 +1,9 @@
 """Solver output packed for drawing: every vehicle's per-frame transforms as (V, F, ...) arrays.
 
 The renderer never computes motion: it indexes these arrays with a frame number and
-uploads the result. Vehicles with fewer frames hold their last frame.
+uploads the result. Every motion spans the same frames (the solver gives every vehicle
+one timeline, on until the last comes to rest): a shorter one held at its last frame would
+freeze a body still swaying on its springs.
 """
 
 from __future__ import annotations
@@ -31,20 +33,22 @@ class MotionFrames:
             raise ValueError("MotionFrames needs at least one motion")
         self.motions = list(motions)
         self.fps = float(motions[0].fps)
-        self.frame_count = max(m.frame_count for m in motions)
-        f = self.frame_count
-        self.body = np.stack([_pad(m.body, f) for m in motions])  # (V, F, 4, 4)
-        self.chassis = np.stack([_pad(m.chassis, f) for m in motions])
-        self.wheels = np.stack([_pad(m.wheels, f) for m in motions])  # (V, F, 4, 4, 4)
-        self.limit_flags = np.stack([_pad(m.limit_flags.astype(np.int64), f) for m in motions])
+        self.frame_count = motions[0].frame_count
+        counts = sorted({m.frame_count for m in motions})
+        if len(counts) > 1:
+            raise ValueError(f"motions of {', '.join(map(str, counts))} frames: MotionFrames "
+                             "needs one timeline")
+        self.body = np.stack([m.body for m in motions])  # (V, F, 4, 4)
+        self.chassis = np.stack([m.chassis for m in motions])
+        self.wheels = np.stack([m.wheels for m in motions])  # (V, F, 4, 4, 4)
+        self.limit_flags = np.stack([m.limit_flags.astype(np.int64) for m in motions])
 
     def replace(self, index: int, motion: Motion) -> MotionFrames:
-        """One vehicle's motion swapped in place (an edit's re-solve); a new stack only
-        when the take's length changed."""
+        """One vehicle's motion swapped in place (an edit's re-solve on the same timeline;
+        where its length changed, every motion changed: build a new stack)."""
         if motion.frame_count != self.frame_count:
-            motions = list(self.motions)
-            motions[index] = motion
-            return MotionFrames(motions)
+            raise ValueError(f"a motion of {motion.frame_count} frames into a stack of "
+                             f"{self.frame_count}: a new timeline needs a new stack")
         self.motions[index] = motion
         self.body[index] = motion.body
         self.chassis[index] = motion.chassis
@@ -64,9 +68,3 @@ class MotionFrames:
         """(V * F, 3) every vehicle origin over the take, for framing cameras."""
         return self.chassis[:, :, :3, 3].reshape(-1, 3)
 
-
-def _pad(a: np.ndarray, frames: int) -> np.ndarray:
-    a = np.asarray(a)
-    if len(a) >= frames:
-        return a[:frames]
-    return np.concatenate([a, np.repeat(a[-1:], frames - len(a), axis=0)])
