@@ -137,6 +137,24 @@ def test_an_edit_that_changes_the_timeline_s_length_moves_every_track_to_it(roug
     for i in (0, 2):
         assert _same(back[i], motions[i]), i
     assert back[1].frame_count == motions[1].frame_count
+    # With the app's ground budget the new frames are finished over the next steps.
+    from realtime.app.solving import GROUND_BUDGET, finish_pending
+
+    shown = list(motions)
+    for i, m in resolve_edit(late, terrain, shown, [1], [(doc.rigs[1], motions[1])],
+                             playhead=0).items():
+        shown[i] = m
+    assert {m.frame_count for m in shown} == {full[0].frame_count}
+    assert any(m.ground_pending is not None for m in shown)
+    steps = 0
+    while any(m.ground_pending is not None for m in shown):
+        for i, m in finish_pending(late, terrain, shown, playhead=0).items():
+            shown[i] = m
+        steps += 1
+    assert steps >= (full[1].frame_count - motions[1].frame_count) // GROUND_BUDGET
+    for i in range(3):
+        np.testing.assert_allclose(shown[i].body, full[i].body, rtol=0,
+                                   atol=1e-5 if i == 1 else 0.0, err_msg=str(i))
     # Nothing else changes the length: a small drag re-solves the dragged vehicle alone.
     nudged = edit.move_keys(doc, 2, [1], 0.2, 0.0).apply(doc)
     assert list(resolve_edit(nudged, terrain, motions, [2], [(doc.rigs[2], motions[2])])) == [2]
