@@ -77,8 +77,8 @@ def time_solve(count: int, repeats: int) -> list[float]:
 # The stages ``--split`` times: (module, function, label), the calling thread's CPU time
 # inside each call; a stage's calls to those listed after it count in both.
 STAGES = (
-    (solver, "check_keys", "key checks"),
-    (solver, "intent_block", "intent"),
+    (solver, "checked", "key checks"),
+    (solver, "intent", "intent"),
     (solver, "reference_table", "reference"),
     (solver, "key_digests", "zero-rig cache: key digests"),
     (zerocache, "_digest", "zero-rig cache: array digests"),

@@ -20,7 +20,8 @@ from realtime.model.rig import Rig
 from realtime.model.take import DriverKey
 from realtime.solver.assemble import assemble
 from realtime.solver.ground import GroundPose, ground_stage
-from realtime.solver.intent import IntentBlock, check_keys, intent_block
+from realtime.solver.intent import IntentBlock
+from realtime.solver.intentcache import checked, intent
 from realtime.solver.layout import I_HEADING, I_X, I_Y
 from realtime.solver.limits import limit_rows, range_margin
 from realtime.solver.preview import reference_table
@@ -102,7 +103,7 @@ def solve_many(rigs: Sequence[Rig], keys_list: Sequence[Keys], terrain: object |
     if not picked:
         return []
     for v, keys in enumerate(keys_list):
-        check_keys(keys, repr(names[v]))
+        checked(keys, repr(names[v]))
     if frames is None:
         too_long = frame_limit_problem(fps, max(k[-1].t for k in keys_list if len(k)))
         if too_long:
@@ -313,8 +314,8 @@ def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, 
     coast = np.minimum(COAST_DECEL, arrays.max_brake)
     ends = _intent_ends(keys_list, coast) * fps - (count - 1)  # frames past the range's last
     last = int(np.argmax(ends))
-    long = intent_block(keys_list, np.arange(cap) / fps, coast) if ends[last] > 1e-6 else None
-    block = long if long is not None else intent_block(keys_list, np.arange(count) / fps, coast)
+    long = intent(keys_list, np.arange(cap) / fps, coast) if ends[last] > 1e-6 else None
+    block = long if long is not None else intent(keys_list, np.arange(count) / fps, coast)
     reference = reference_table(block, limits, dt)
     short = _cut(block, count)
     if long is None or _zero_rig_of(short, reference, limits, fps, coast, [last])[2][0] < count:
@@ -322,7 +323,7 @@ def _zero_rig(keys_list: Sequence[Keys], arrays: RigArrays, limits: np.ndarray, 
         if settled.max() < count or cap <= count:
             return np.arange(count) / fps, short, out, flags, settled
     if long is None:
-        long = intent_block(keys_list, np.arange(cap) / fps, coast)
+        long = intent(keys_list, np.arange(cap) / fps, coast)
     out, flags, settled = _zero_rig_of(long, reference, limits, fps, coast)
     return np.arange(cap) / fps, long, out, flags, settled
 

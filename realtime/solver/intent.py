@@ -179,9 +179,17 @@ def _or_nan(value: float | None) -> float:
     return np.nan if value is None else value
 
 
+def key_rows(keys_list: Sequence[Sequence[DriverKey]]) -> int:
+    """Rows per vehicle of :func:`pack_keys`'s array: the most keys (a lone key counts as
+    two: it holds), plus the spare."""
+    return max((max(2, len(k)) for k in keys_list), default=2) + 1
+
+
 def pack_keys(keys_list: Sequence[Sequence[DriverKey]],
-              names: Sequence[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Keys as (V, K + 1, KEY_COLUMNS) (one spare row per vehicle) and counts (V,).
+              names: Sequence[str] | None = None,
+              rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Keys as (V, K + 1, KEY_COLUMNS) (one spare row per vehicle; ``rows``: K + 1 at
+    least this, as for a larger batch these vehicles belong to) and counts (V,).
 
     Raises ValueError naming the track (``names[v]``, else its number) and the key when a
     track has no keys, a key's time, position or heading is not a finite number, or the
@@ -190,7 +198,8 @@ def pack_keys(keys_list: Sequence[Sequence[DriverKey]],
         return f"track {names[v]!r}" if names is not None else f"track {v}"
 
     counts = np.array([max(2, len(k)) for k in keys_list], dtype=np.int64)
-    packed = np.full((len(keys_list), int(counts.max()) + 1, KEY_COLUMNS), np.nan)
+    packed = np.full((len(keys_list), max(int(counts.max()) + 1, rows or 0), KEY_COLUMNS),
+                     np.nan)
     for v, keys in enumerate(keys_list):
         if not keys:
             check_track_keys(keys, track(v))
@@ -392,9 +401,12 @@ def intent_kernel(keys: np.ndarray, counts: np.ndarray, coast: np.ndarray, time:
 
 
 def intent_block(keys_list: Sequence[Sequence[DriverKey]], time: np.ndarray,
-                 coast_decel: np.ndarray, names: Sequence[str] | None = None) -> IntentBlock:
-    """Every vehicle's intent at ``time`` (F,); ``names`` name the tracks in errors."""
-    packed, counts = pack_keys(keys_list, names)
+                 coast_decel: np.ndarray, names: Sequence[str] | None = None,
+                 rows: int | None = None) -> IntentBlock:
+    """Every vehicle's intent at ``time`` (F,); ``names`` name the tracks in errors;
+    ``rows``: as in :func:`pack_keys` (each vehicle's answer is the same in any batch
+    whose arrays are as wide)."""
+    packed, counts = pack_keys(keys_list, names, rows)
     n_v, k_max = packed.shape[:2]
     frames = np.empty((n_v, FRAME_ROWS, len(time)))  # (the kernel writes every frame)
     table = np.zeros((n_v, TABLE_ROWS, (k_max - 1) * TABLE_SAMPLES))

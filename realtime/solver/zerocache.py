@@ -26,6 +26,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from realtime.solver import intentcache
 from realtime.solver.layout import ZERO_ROWS
 from realtime.solver.limits import ITERATIONS, integrate_zero_rig
 
@@ -147,6 +148,8 @@ def zero_rig(dt: float, intent: np.ndarray, reference: np.ndarray, table_n: np.n
 
 
 def forget() -> None:
-    """Drop every kept answer (for benchmarks that time the kernel itself)."""
+    """Drop every kept answer, and the kept intents and key checks
+    (:mod:`realtime.solver.intentcache`): for benchmarks that time the work itself."""
+    intentcache.forget()
     with _lock:
         _answers.clear()
