@@ -79,3 +79,14 @@ def test_playback_loops_and_scrub_clamps():
     assert pb.frame == 0
     pb.scrub(999)
     assert pb.frame == 48
+
+
+def test_a_shorter_timeline_takes_the_playhead_and_the_play_range_along():
+    pb = Playback(duration=19.0, fps=24.0, time=17.0, range=(5.0, 18.0))
+    pb.fit(14.0)
+    assert pb.time == 14.0 and pb.range == (5.0, 14.0) and pb.last_frame == 336
+    pb.fit(19.0)  # longer again: the range stays as it was cut
+    assert pb.range == (5.0, 14.0) and pb.time == 14.0
+    pb.range = (15.0, 18.0)
+    pb.fit(12.0)  # a range wholly past the end: the whole timeline plays
+    assert pb.range is None and pb.time == 12.0

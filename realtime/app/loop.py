@@ -94,6 +94,15 @@ class Playback:
     def scrub(self, frame: int) -> None:
         self.time = min(max(frame, 0), self.last_frame) / self.fps
 
+    def fit(self, duration: float) -> None:
+        """A timeline ``duration`` s long now: a shorter one takes the playhead along, and
+        cuts a play range reaching past its end there (or drops one left wholly beyond)."""
+        self.duration = float(duration)
+        self.time = min(self.time, self.duration)
+        if self.range is not None:
+            start, end = self.range
+            self.range = (start, min(end, self.duration)) if start < self.duration else None
+
 
 @dataclass
 class RunResult:
@@ -406,10 +415,8 @@ class App:
         self._fit_playback()
 
     def _fit_playback(self) -> None:
-        """The playback spans the solved timeline (a shorter one takes the playhead along)."""
-        pb = self.playback
-        pb.duration = (self.view.frame_count - 1) / self.scene.fps
-        pb.time = min(pb.time, pb.duration)
+        """The playback spans the solved timeline."""
+        self.playback.fit((self.view.frame_count - 1) / self.scene.fps)
 
     def _finish_solves(self) -> None:
         """An edit's re-solve left frames to finish (its ground, beyond the budget): one more
