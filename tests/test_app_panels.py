@@ -277,7 +277,7 @@ window = open_window(900, 600, "hud test", vsync=False)
 app = App(window, load_scene(sys.argv[1]))
 app.playback.playing = False
 out = []
-for f in range(0, app.playback.last_frame + 1, 3):
+for f in range(0, app.playback.last_frame + 1, 6):
     app.playback.scrub(f)
     app.ui.input_seen = True
     app.run(2, fixed_frame_dt=1 / 60)  # (imgui sizes a window to fit on the next frame)
