@@ -401,15 +401,7 @@ class App:
         """Re-solved tracks' motions into the view: in place, or a new stack where the
         timeline's length changed (every track is then among them); the playback follows
         that length."""
-        frames = self.view.frames
-        if any(m.frame_count != frames.frame_count for m in solved.values()):
-            motions = list(self.view.motions)
-            for i, motion in solved.items():
-                motions[i] = motion
-            frames = MotionFrames(motions)
-        else:
-            for i, motion in solved.items():
-                frames = frames.replace(i, motion)
+        frames = self.view.frames.updated(solved)
         self.view.frames = frames
         self.view.motions = frames.motions
         self._fit_playback()

@@ -109,11 +109,7 @@ def time_edits(kind: str, repeats: int, doc: edit.Document, terrain: object,
         solved, cpu_end = time.perf_counter(), time.thread_time()
         for i, motion in changed.items():
             motions[i] = motion
-        if any(m.frame_count != frames.frame_count for m in changed.values()):
-            frames = MotionFrames(list(motions))  # the timeline's length changed
-        else:
-            for i, motion in changed.items():
-                frames = frames.replace(i, motion)
+        frames = frames.updated(changed)
         frames.pose(playhead)
         for i in touched:  # the edited vehicle's path and key lines, welded for drawing
             intent, over = track_lines(history.doc.tracks[i].keys, motions[i], (1, 1, 1),

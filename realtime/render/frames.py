@@ -56,6 +56,18 @@ class MotionFrames:
         self.limit_flags[index] = motion.limit_flags
         return self
 
+    def updated(self, changed: dict[int, Motion]) -> MotionFrames:
+        """Re-solved vehicles' motions ({index: motion}) swapped in place, or a new stack
+        where the timeline's length changed (every motion is then among them)."""
+        if any(m.frame_count != self.frame_count for m in changed.values()):
+            motions = list(self.motions)
+            for i, motion in changed.items():
+                motions[i] = motion
+            return MotionFrames(motions)
+        for i, motion in changed.items():
+            self.replace(i, motion)
+        return self
+
     def clamp(self, frame: int) -> int:
         return int(min(max(frame, 0), self.frame_count - 1))
 
