@@ -201,9 +201,8 @@ class PanelLayer:
         vertices)."""
         height = self.size[1]
         if whole:
-            return [(tex, first, count, _cut(px, height, dirty)[0])
-                    for px, _, tex, first, count in drawn.commands
-                    if _cut(px, height, dirty)], drawn.indices
+            return [(tex, first, count, cut[0]) for px, _, tex, first, count in drawn.commands
+                    if (cut := _cut(px, height, dirty))], drawn.indices
         if not dirty or not drawn.commands:
             return [], b""
         dtype = np.uint16 if self.index_bytes == 2 else np.uint32

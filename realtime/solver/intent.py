@@ -198,8 +198,7 @@ def pack_keys(keys_list: Sequence[Sequence[DriverKey]],
         return f"track {names[v]!r}" if names is not None else f"track {v}"
 
     counts = np.array([max(2, len(k)) for k in keys_list], dtype=np.int64)
-    packed = np.full((len(keys_list), max(int(counts.max()) + 1, rows or 0), KEY_COLUMNS),
-                     np.nan)
+    packed = np.full((len(keys_list), max(key_rows(keys_list), rows or 0), KEY_COLUMNS), np.nan)
     for v, keys in enumerate(keys_list):
         if not keys:
             check_track_keys(keys, track(v))
